@@ -1,0 +1,156 @@
+"""Simulation throughput benchmark: robot-steps per second of MJX and MuJoCo C on the same scenes.
+
+robot-steps/s = worlds x physics steps x robots / wall time, after compilation,
+best of `repeats` runs. Engines:
+  mjx        the `blocks` engine used everywhere in swarm-sim (one-drone blocks vmapped over worlds x robots)
+  mjx-swarm  the whole N-drone MJCF in MJX, vmapped over worlds (for comparison; O(N^2) actuator moments)
+  mujoco-c   the whole N-drone MJCF in MuJoCo C via `mujoco.rollout` on every core
+"""
+
+from __future__ import annotations
+
+import os
+import platform
+import time
+from collections.abc import Iterable
+
+import jax
+import jax.numpy as jnp
+import mujoco
+import numpy as np
+from mujoco import rollout as mj_rollout
+from tqdm import tqdm
+
+from swarm_sim import sim
+from swarm_sim._mjx import mjx
+from swarm_sim.config import DroneConfig
+from swarm_sim.scene import compile_model
+
+ENGINES = ("mjx", "mjx-swarm", "mujoco-c")
+DEFAULT_BATCH_ROBOTS = (1024, 16384)  # robots per batch; worlds = batch / N
+MJX_SWARM_MAX_ROBOTS = 101  # beyond this the whole-scene MJX model takes minutes to compile
+
+
+def default_worlds(robots: int) -> list[int]:
+    return sorted({max(1, round(b / robots)) for b in DEFAULT_BATCH_ROBOTS})
+
+
+def device_name(engine: str) -> str:
+    if engine == "mujoco-c":
+        return f"{platform.processor() or platform.machine()} x{os.cpu_count()} cores"
+    d = jax.devices()[0]
+    return f"{d.platform}:{getattr(d, 'device_kind', d.platform)}"
+
+
+def _best_of(fn, repeats: int) -> float:
+    best = float("inf")
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        fn()
+        best = min(best, time.perf_counter() - t0)
+    return best
+
+
+def bench_mjx_blocks(robots: int, worlds: int, steps: int, drone: DroneConfig, repeats: int = 3) -> tuple[float, float]:
+    _, mx = sim.drone_block_model(drone)
+    batch = worlds * robots
+    key = jax.random.PRNGKey(0)
+    pos = jax.random.uniform(key, (batch, drone.dim), minval=-10, maxval=10)
+    cmd = jax.random.uniform(jax.random.fold_in(key, 1), (batch, drone.dim), minval=-1, maxval=1)
+    data = sim.init_blocks(mx, drone, pos, jnp.zeros_like(pos))
+    run = jax.jit(lambda d, c: sim.step_blocks(mx, d, c, steps))
+    t0 = time.perf_counter()
+    jax.block_until_ready(run(data, cmd))
+    compile_s = time.perf_counter() - t0
+    wall = _best_of(lambda: jax.block_until_ready(run(data, cmd)), repeats)
+    return wall, compile_s
+
+
+def bench_mjx_swarm(robots: int, worlds: int, steps: int, drone: DroneConfig, repeats: int = 3) -> tuple[float, float]:
+    m = compile_model(robots, drone)
+    mx = mjx.put_model(m)
+    step = sim.swarm_step_fn(mx, steps)
+    cmd = jax.random.uniform(jax.random.PRNGKey(0), (worlds, m.nu), minval=-1, maxval=1)
+    data = jax.vmap(lambda _: mjx.make_data(mx))(jnp.arange(worlds))
+    run = jax.jit(jax.vmap(step))
+    t0 = time.perf_counter()
+    jax.block_until_ready(run(data, cmd))
+    compile_s = time.perf_counter() - t0
+    wall = _best_of(lambda: jax.block_until_ready(run(data, cmd)), repeats)
+    return wall, compile_s
+
+
+def bench_mujoco_c(robots: int, worlds: int, steps: int, drone: DroneConfig, repeats: int = 3) -> tuple[float, float]:
+    m = compile_model(robots, drone)
+    nthread = os.cpu_count() or 1
+    datas = [mujoco.MjData(m) for _ in range(nthread)]
+    spec = mujoco.mjtState.mjSTATE_FULLPHYSICS
+    state0 = np.empty(mujoco.mj_stateSize(m, spec))
+    mujoco.mj_getState(m, datas[0], state0, spec)
+    initial = np.tile(state0, (worlds, 1))
+    rng = np.random.default_rng(0)
+    control = np.repeat(rng.uniform(-1, 1, (worlds, 1, m.nu)), steps, axis=1)
+    with mj_rollout.Rollout(nthread=nthread) as r:
+        t0 = time.perf_counter()
+        r.rollout(m, datas, initial, control, nstep=steps)
+        first = time.perf_counter() - t0
+        wall = min(first, _best_of(lambda: r.rollout(m, datas, initial, control, nstep=steps), max(1, repeats - 1)))
+    return wall, 0.0
+
+
+RUNNERS = {"mjx": bench_mjx_blocks, "mjx-swarm": bench_mjx_swarm, "mujoco-c": bench_mujoco_c}
+
+
+def run_bench(
+    robots: Iterable[int],
+    worlds: Iterable[int] | None,
+    steps: int,
+    engines: Iterable[str] = ("mjx", "mujoco-c"),
+    drone: DroneConfig = DroneConfig(),
+    progress: bool = True,
+) -> list[dict]:
+    """One row per (engine, robots, worlds)."""
+    from swarm_sim.errors import UserError
+
+    engines = tuple(engines)
+    for e in engines:
+        if e not in RUNNERS:
+            raise UserError(f"unknown engine {e!r}: choose from {', '.join(ENGINES)}")
+    jobs = []
+    for n in robots:
+        for w in worlds or default_worlds(n):
+            for e in engines:
+                if e == "mjx-swarm" and n > MJX_SWARM_MAX_ROBOTS:
+                    continue
+                jobs.append((e, n, w))
+    rows = []
+    for e, n, w in tqdm(jobs, desc="bench", disable=not progress):
+        wall, compile_s = RUNNERS[e](n, w, steps, drone)
+        rows.append(
+            {
+                "engine": e,
+                "device": device_name(e),
+                "robots": n,
+                "worlds": w,
+                "steps": steps,
+                "robot_steps_per_s": round(w * steps * n / wall),
+                "wall_s": round(wall, 4),
+                "compile_s": round(compile_s, 2),
+                "us_per_robot_step": round(1e6 * wall / (w * steps * n), 4),
+            }
+        )
+    return rows
+
+
+def format_table(rows: list[dict]) -> str:
+    head = (
+        f"{'engine':<10} {'device':<28} {'robots':>6} {'worlds':>7} {'steps':>6} "
+        f"{'robot-steps/s':>14} {'us/robot-step':>13} {'compile s':>9}"
+    )
+    lines = [head, "-" * len(head)]
+    for r in rows:
+        lines.append(
+            f"{r['engine']:<10} {r['device'][:28]:<28} {r['robots']:>6} {r['worlds']:>7} {r['steps']:>6} "
+            f"{r['robot_steps_per_s']:>14,} {r['us_per_robot_step']:>13.4f} {r['compile_s']:>9.1f}"
+        )
+    return "\n".join(lines)

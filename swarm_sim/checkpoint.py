@@ -1,0 +1,116 @@
+"""Checkpoints: msgpack files (never pickle) holding parameters, optimiser state and the configs.
+
+A checkpoint is one msgpack map:
+  format: "swarm-sim-checkpoint", version: 1,
+  policy / swarm / train: the config dicts it was trained with,
+  params: the Flax state dict, opt_state (optional), update, key (optional),
+  meta: free-form JSON-able notes (command, metrics).
+Loading checks the format and rebuilds the parameters against the policy
+config, so a file whose architecture doesn't match is refused with a clear
+message rather than failing later inside a jit.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Any
+
+import jax
+import numpy as np
+from flax import serialization
+
+from swarm_sim.config import PolicyConfig, SwarmConfig, TrainConfig, from_dict, to_dict
+from swarm_sim.errors import UserError
+from swarm_sim.io_utils import atomic_write_bytes
+
+FORMAT = "swarm-sim-checkpoint"
+CHECKPOINT_NAME = "checkpoint.msgpack"  # the file inside a run folder
+VERSION = 1
+
+
+def save(
+    path: str | Path,
+    params,
+    policy: PolicyConfig,
+    swarm: SwarmConfig,
+    train: TrainConfig | None = None,
+    opt_state=None,
+    update: int = 0,
+    key=None,
+    meta: dict | None = None,
+) -> Path:
+    blob = {
+        "format": FORMAT,
+        "version": VERSION,
+        "policy": _plain(to_dict(policy)),
+        "swarm": _plain(to_dict(swarm)),
+        "train": _plain(to_dict(train)) if train is not None else None,
+        "params": _to_numpy(serialization.to_state_dict(params)),
+        "opt_state": _to_numpy(serialization.to_state_dict(opt_state)) if opt_state is not None else None,
+        "update": int(update),
+        "key": np.asarray(jax.random.key_data(key) if _is_typed_key(key) else key) if key is not None else None,
+        "meta": _plain(meta or {}),
+    }
+    return atomic_write_bytes(path, serialization.msgpack_serialize(blob))
+
+
+def load(path: str | Path) -> dict[str, Any]:
+    """The raw checkpoint map, validated; configs come back as dataclasses."""
+    path = resolve(path)
+    if not path.is_file():
+        raise UserError(f"checkpoint {path} not found: give the path of a .msgpack policy or a run folder")
+    try:
+        blob = serialization.msgpack_restore(path.read_bytes())
+    except Exception as exc:  # msgpack raises several types for truncated or foreign data
+        raise UserError(
+            f"checkpoint {path} is corrupt or truncated ({type(exc).__name__}): retrain or restore the file"
+        ) from None
+    if not isinstance(blob, dict) or blob.get("format") != FORMAT:
+        raise UserError(f"{path} is not a swarm-sim checkpoint: give a file written by 'swarm-sim train'")
+    if blob.get("version") != VERSION:
+        raise UserError(f"checkpoint {path} has version {blob.get('version')}, this swarm-sim reads version {VERSION}")
+    try:
+        blob["policy"] = from_dict(PolicyConfig, blob["policy"])
+        blob["swarm"] = from_dict(SwarmConfig, blob["swarm"])
+        blob["train"] = from_dict(TrainConfig, blob["train"]) if blob.get("train") else None
+    except (KeyError, TypeError, ValueError) as exc:
+        raise UserError(f"checkpoint {path} has an unreadable config ({exc}): retrain with this version") from None
+    return blob
+
+
+def restore_params(blob: dict, template):
+    """Parameters from a loaded checkpoint, shaped like `template`; a mismatch is a UserError."""
+    want = jax.tree_util.tree_map(np.shape, serialization.to_state_dict(template))
+    got = jax.tree_util.tree_map(np.shape, blob["params"])
+    if want != got:
+        raise UserError(
+            "checkpoint architecture does not match the flags (layers, widths, hops or planar/3-D): "
+            "drop the architecture flags to use the checkpoint's own, or train a new policy"
+        )
+    return serialization.from_state_dict(template, jax.tree_util.tree_map(np.asarray, blob["params"]))
+
+
+def restore_opt_state(blob: dict, template):
+    if blob.get("opt_state") is None:
+        return template
+    return serialization.from_state_dict(template, blob["opt_state"])
+
+
+def _plain(obj):
+    """JSON-able values only (tuples become lists), which msgpack can store."""
+    return json.loads(json.dumps(obj))
+
+
+def resolve(path: str | Path) -> Path:
+    """A checkpoint file, or the checkpoint inside a run folder."""
+    path = Path(path)
+    return path / CHECKPOINT_NAME if path.is_dir() else path
+
+
+def _to_numpy(tree):
+    return jax.tree_util.tree_map(np.asarray, tree)
+
+
+def _is_typed_key(key) -> bool:
+    return hasattr(key, "dtype") and jax.dtypes.issubdtype(key.dtype, jax.dtypes.prng_key)

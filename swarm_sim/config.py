@@ -1,0 +1,153 @@
+"""Every default of swarm-sim, in one place: frozen, typed config dataclasses.
+
+Physical defaults are Crazyflie-class (27 g, 92 mm motor-to-motor). Change a
+default here and every command, test and recording follows.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass, field
+
+
+@dataclass(frozen=True)
+class DroneConfig:
+    """Physical parameters of one quadrotor and of the simulation clock."""
+
+    mass: float = 0.027
+    """Body mass in kg (Crazyflie 2.1 with battery)."""
+    arm_length: float = 0.046
+    """Centre-to-rotor distance in m (92 mm motor-to-motor diagonal)."""
+    collision_radius: float = 0.08
+    """Radius in m of the sphere used as the drone's collision shape."""
+    tau: float = 0.135
+    """Time constant in s of the velocity actuator: kv = mass / tau."""
+    v_max: float = 1.0
+    """Commanded velocities are clipped to [-v_max, v_max] m/s per axis (the paper's AirSim setting)."""
+    dv_max: float = 0.5
+    """Largest change of commanded velocity per control step, m/s; actions in [-1, 1] are scaled by it."""
+    physics_dt: float = 0.02
+    """MuJoCo timestep in s (Euler integrator)."""
+    substeps: int = 5
+    """Physics steps per control step: the control period is physics_dt * substeps (0.1 s, 10 Hz)."""
+    altitude: float = 1.0
+    """Flight altitude in m; planar mode keeps every drone at this height."""
+    planar: bool = True
+    """Planar mode (the paper's setting): x and y are actuated, the height is fixed. False: x, y and z."""
+
+    @property
+    def kv(self) -> float:
+        return self.mass / self.tau
+
+    @property
+    def control_dt(self) -> float:
+        return self.physics_dt * self.substeps
+
+    @property
+    def dim(self) -> int:
+        """Number of actuated translational axes (2 planar, 3 in 3-D)."""
+        return 2 if self.planar else 3
+
+
+@dataclass(frozen=True)
+class TaskConfig:
+    """The formation-flying task: reward, collision and success thresholds."""
+
+    delta: float = 0.3
+    """Two robots closer than this (m, centre to centre) are in collision."""
+    epsilon: float = 0.2
+    """A robot within this distance (m) of its goal is at its goal."""
+    beta: float = 100.0
+    """Reward on a step with any collision is -beta; keep it above N x the largest goal distance in training."""
+    goal_clip: float = 2.0
+    """Goal offsets longer than this (m) are scaled down to it in the observation, so far goals look like training goals."""
+
+
+@dataclass(frozen=True)
+class GraphConfig:
+    """How the communication graph and its shift operator are built."""
+
+    kind: str = "knn"
+    """'knn' (k nearest neighbours, symmetrised) or 'radius' (all robots within `radius`)."""
+    k: int = 2
+    """Neighbours per robot for kind='knn' (capped at N - 1)."""
+    radius: float = 3.0
+    """Connection radius in m for kind='radius'."""
+    shift: str = "laplacian"
+    """Shift operator: 'laplacian' (I - D^-1/2 A D^-1/2, the paper's), 'adjacency' or 'random_walk' (D^-1 A)."""
+    dynamic: bool = True
+    """Rebuild the graph every step (True) or keep the graph of the first step (False, the paper's training choice)."""
+    sense_radius: float = 1.5
+    """Neighbours within this distance (m) contribute to the relative-position channel; its weight falls linearly to 0."""
+
+
+@dataclass(frozen=True)
+class PolicyConfig:
+    """Architecture of the GCN policy."""
+
+    hops: int = 2
+    """K: taps of every graph filter (S^0 .. S^(K-1))."""
+    hidden: tuple[int, ...] = (32, 32)
+    """Widths of the hidden graph-filter layers."""
+    init_log_std: float = -0.7
+    """Initial log standard deviation of the Gaussian head (per action axis)."""
+
+
+@dataclass(frozen=True)
+class TrainConfig:
+    """GPG training settings."""
+
+    robots: int = 3
+    """Robots per training world."""
+    worlds: int = 256
+    """Parallel MJX worlds per update."""
+    updates: int = 400
+    """Policy updates."""
+    horizon: int = 100
+    """Control steps per training episode."""
+    lr: float = 3e-3
+    """Adam learning rate."""
+    gamma: float = 0.99
+    """Discount for reward-to-go."""
+    seed: int = 0
+    """Seed of every random draw in training."""
+    eval_every: int = 25
+    """Updates between evaluations (mean action, fresh seeded scenarios)."""
+    eval_episodes: int = 100
+    """Episodes in each evaluation."""
+    static_graph: bool = True
+    """Keep each world's first graph through the episode while training (the paper's choice)."""
+
+
+@dataclass(frozen=True)
+class SwarmConfig:
+    """Everything that defines a swarm simulation."""
+
+    drone: DroneConfig = field(default_factory=DroneConfig)
+    task: TaskConfig = field(default_factory=TaskConfig)
+    graph: GraphConfig = field(default_factory=GraphConfig)
+
+
+def to_dict(cfg) -> dict:
+    """A JSON-ready dict of a config dataclass (tuples become lists)."""
+    return dataclasses.asdict(cfg)
+
+
+def from_dict(cls, data: dict):
+    """Rebuild a (possibly nested) config dataclass from `to_dict` output; unknown keys are an error."""
+    kwargs = {}
+    fields = {f.name: f for f in dataclasses.fields(cls)}
+    for key, value in data.items():
+        if key not in fields:
+            raise ValueError(f"unknown field {key!r} for {cls.__name__}")
+        ftype = fields[key].type
+        sub = _DATACLASSES.get(ftype if isinstance(ftype, str) else getattr(ftype, "__name__", ""))
+        if sub is not None and isinstance(value, dict):
+            value = from_dict(sub, value)
+        elif isinstance(value, list):
+            value = tuple(value)
+        kwargs[key] = value
+    return cls(**kwargs)
+
+
+_DATACLASSES = {c.__name__: c for c in (DroneConfig, TaskConfig, GraphConfig, PolicyConfig, TrainConfig, SwarmConfig)}

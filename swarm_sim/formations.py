@@ -1,0 +1,169 @@
+"""Start layouts, goal formations and goal assignment (host-side NumPy, seeded).
+
+All layouts are 2-D (x, y) in metres, centred on the origin; 3-D mode puts
+them at the flight altitude. Every generator returns exactly N points at
+least `spacing` apart (figure8: about 0.65 x spacing where its two lobes cross).
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+from scipy.optimize import linear_sum_assignment
+
+from swarm_sim.errors import UserError
+
+FORMATIONS = ("line", "arrowhead", "circle", "figure8", "grid", "swap")
+STARTS = ("random", "line", "circle")
+ARROW_HALF_ANGLE = math.radians(35.0)  # > 30 deg keeps the two arms' points >= spacing apart
+
+
+def line(n: int, spacing: float) -> np.ndarray:
+    x = (np.arange(n) - (n - 1) / 2) * spacing
+    return np.stack([x, np.zeros(n)], axis=1)
+
+
+def arrowhead(n: int, spacing: float) -> np.ndarray:
+    """A V pointing along +x: the tip at the front, robots alternating between the two arms."""
+    pts = np.zeros((n, 2))
+    for i in range(1, n):
+        along = math.ceil(i / 2) * spacing
+        side = 1.0 if i % 2 else -1.0
+        pts[i] = (-along * math.cos(ARROW_HALF_ANGLE), side * along * math.sin(ARROW_HALF_ANGLE))
+    return pts - pts.mean(axis=0)
+
+
+def circle(n: int, spacing: float) -> np.ndarray:
+    radius = _circle_radius(n, spacing)
+    ang = 2 * np.pi * np.arange(n) / n
+    return radius * np.stack([np.cos(ang), np.sin(ang)], axis=1)
+
+
+def _circle_radius(n: int, spacing: float) -> float:
+    # chord between neighbours = 2 r sin(pi / n) >= spacing
+    return spacing if n < 2 else max(spacing, spacing / (2 * math.sin(math.pi / n)))
+
+
+def figure8(n: int, spacing: float) -> np.ndarray:
+    """Points evenly spaced in arc length on a lemniscate of Gerono (x = a sin t, y = a sin t cos t)."""
+    t = np.linspace(0, 2 * np.pi, 20001)
+    unit = np.stack([np.sin(t), np.sin(t) * np.cos(t)], axis=1)
+    seg = np.linalg.norm(np.diff(unit, axis=0), axis=1)
+    arc = np.concatenate([[0.0], np.cumsum(seg)])
+    # An even number of slots puts both lobes' points half a slot either side of the
+    # crossing (0.7 x spacing apart there); odd n leaves one slot empty.
+    slots = n + (n % 2)
+    scale = max(slots * spacing / arc[-1], 2.0 * spacing)
+    targets = (np.arange(n) + 0.5) / slots * arc[-1]
+    idx = np.searchsorted(arc, targets)
+    return unit[np.clip(idx, 0, len(t) - 1)] * scale
+
+
+def grid(n: int, spacing: float) -> np.ndarray:
+    cols = math.ceil(math.sqrt(n))
+    idx = np.arange(n)
+    pts = np.stack([idx % cols, idx // cols], axis=1).astype(float) * spacing
+    return pts - pts.mean(axis=0)
+
+
+def random_rectangle(n: int, spacing: float, rng: np.random.Generator) -> np.ndarray:
+    """Uniform random points in a square sized for n robots, at least `spacing` apart (dart throwing)."""
+    side = spacing * math.sqrt(n) * 1.6 + spacing
+    pts = np.empty((0, 2))
+    tries = 0
+    while len(pts) < n:
+        cand = rng.uniform(-side / 2, side / 2, size=(4 * n, 2))
+        for c in cand:
+            if len(pts) == n:
+                break
+            if len(pts) == 0 or np.min(np.sum((pts - c) ** 2, axis=1)) >= spacing**2:
+                pts = np.vstack([pts, c])
+        tries += 1
+        if tries > 50:  # too dense: grow the square rather than loop forever
+            side *= 1.2
+            tries = 0
+    return pts
+
+
+def formation(name: str, n: int, spacing: float) -> np.ndarray:
+    """Goal points (n, 2) of a named formation ('swap' goals are antipodal points of the start circle)."""
+    builders = {"line": line, "arrowhead": arrowhead, "circle": circle, "figure8": figure8, "grid": grid}
+    if name == "swap":
+        return -circle(n, spacing)
+    if name not in builders:
+        raise UserError(f"unknown formation {name!r}: choose one of {', '.join(FORMATIONS)} or a .csv/.json file")
+    return builders[name](n, spacing)
+
+
+def start_layout(name: str, n: int, spacing: float, rng: np.random.Generator) -> np.ndarray:
+    if name == "random":
+        return random_rectangle(n, spacing, rng)
+    if name == "line":
+        return line(n, spacing)
+    if name == "circle":
+        return circle(n, spacing)
+    raise UserError(f"unknown start layout {name!r}: choose one of {', '.join(STARTS)}")
+
+
+def load_points(path: str | Path, n: int) -> np.ndarray:
+    """Goal points from a CSV (x,y per row, optional header) or JSON file (a list of [x, y] or {"points": [...]})."""
+    path = Path(path)
+    if not path.is_file():
+        raise UserError(f"formation file {path} not found: give an existing .csv or .json file")
+    try:
+        if path.suffix.lower() == ".json":
+            data = json.loads(path.read_text())
+            if isinstance(data, dict):
+                data = data.get("points")
+            pts = np.asarray(data, dtype=float)
+        else:
+            rows = [r for r in csv.reader(path.read_text().splitlines()) if r and not r[0].lstrip().startswith("#")]
+            if rows and not _is_number(rows[0][0]):
+                rows = rows[1:]  # header
+            pts = np.asarray([[float(v) for v in r[:2]] for r in rows], dtype=float)
+    except (ValueError, TypeError, json.JSONDecodeError) as exc:
+        raise UserError(
+            f"formation file {path} is malformed ({exc}): write one 'x,y' pair per row or a JSON list of [x, y]"
+        ) from None
+    if pts.ndim != 2 or pts.shape[1] < 2 or not np.all(np.isfinite(pts)):
+        raise UserError(f"formation file {path} is malformed: expected a list of [x, y] points")
+    if len(pts) < n:
+        raise UserError(f"formation file {path} has {len(pts)} points but {n} robots fly: add points or use --robots {len(pts)}")
+    return pts[:n, :2]
+
+
+def _is_number(s: str) -> bool:
+    try:
+        float(s)
+        return True
+    except ValueError:
+        return False
+
+
+def assign_goals(starts: np.ndarray, goals: np.ndarray, method: str = "optimal") -> np.ndarray:
+    """Goals reordered so row i is robot i's goal.
+
+    'optimal' minimises the summed straight-line distance (linear assignment);
+    in the plane such an assignment has no two straight paths crossing.
+    'index' keeps the given order.
+    """
+    if method == "index":
+        return goals
+    if method != "optimal":
+        raise UserError(f"unknown assignment {method!r}: choose 'optimal' or 'index'")
+    cost = np.linalg.norm(starts[:, None, :] - goals[None, :, :], axis=-1)
+    _, cols = linear_sum_assignment(cost)
+    return goals[cols]
+
+
+def min_spacing(points: np.ndarray) -> float:
+    """Smallest pairwise distance (inf for a single point)."""
+    if len(points) < 2:
+        return math.inf
+    d = np.linalg.norm(points[:, None] - points[None], axis=-1)
+    d[np.diag_indices(len(points))] = np.inf
+    return float(d.min())

@@ -1,0 +1,97 @@
+"""Communication graphs and graph shift operators.
+
+A graph is an (N, N) 0/1 adjacency matrix without self-loops, built from
+positions: symmetrised k nearest neighbours or a radius. The shift operator S
+is chosen when the policy is built (`shift_operator_fn`), never branched on
+inside traced code.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import jax
+import jax.numpy as jnp
+
+from swarm_sim.config import GraphConfig
+
+Array = jax.Array
+
+
+def knn_adjacency(dist: Array, k: int) -> Array:
+    """Symmetrised k-nearest-neighbour adjacency from an (N, N) distance matrix with +inf diagonal."""
+    n = dist.shape[0]
+    k = min(k, n - 1)
+    if k <= 0:
+        return jnp.zeros((n, n), dist.dtype)
+    _, idx = jax.lax.top_k(-dist, k)  # (N, k)
+    a = jnp.zeros((n, n), dist.dtype).at[jnp.arange(n)[:, None], idx].set(1.0)
+    return jnp.maximum(a, a.T)
+
+
+def radius_adjacency(dist: Array, radius: float) -> Array:
+    return (dist <= radius).astype(dist.dtype)
+
+
+def adjacency_fn(cfg: GraphConfig) -> Callable[[Array], Array]:
+    """dist (N, N) -> adjacency (N, N), for the configured kind."""
+    if cfg.kind == "knn":
+        return lambda dist: knn_adjacency(dist, cfg.k)
+    if cfg.kind == "radius":
+        return lambda dist: radius_adjacency(dist, cfg.radius)
+    raise ValueError(f"unknown graph kind {cfg.kind!r}: use 'knn' or 'radius'")
+
+
+def _inv_degree(a: Array, power: float) -> Array:
+    deg = jnp.sum(a, axis=-1)
+    return jnp.where(deg > 0, jnp.maximum(deg, 1e-12) ** -power, 0.0)
+
+
+def normalized_laplacian(a: Array) -> Array:
+    """I - D^-1/2 A D^-1/2 (the paper's shift operator); isolated nodes get S_ii = 1."""
+    d = _inv_degree(a, 0.5)
+    return jnp.eye(a.shape[-1], dtype=a.dtype) - d[:, None] * a * d[None, :]
+
+
+def random_walk(a: Array) -> Array:
+    """D^-1 A: the mean over neighbours."""
+    return _inv_degree(a, 1.0)[:, None] * a
+
+
+SHIFTS: dict[str, Callable[[Array], Array]] = {
+    "laplacian": normalized_laplacian,
+    "adjacency": lambda a: a,
+    "random_walk": random_walk,
+}
+
+
+def shift_operator_fn(name: str) -> Callable[[Array], Array]:
+    if name not in SHIFTS:
+        raise ValueError(f"unknown shift operator {name!r}: use one of {', '.join(SHIFTS)}")
+    return SHIFTS[name]
+
+
+def neighbour_offsets(pos: Array, dist: Array, adjacency: Array, sense_radius: float) -> Array:
+    """(N, dim) proximity-weighted sum of unit vectors from graph neighbours to each robot.
+
+    sum_j a_ij w(d_ij) (p_i - p_j) / d_ij with w(d) = max(0, 1 - d / sense_radius):
+    a weighted graph Laplacian applied to positions, so invariant to where the
+    swarm is. It is what a robot measures of its neighbours with relative
+    sensing; the goal-relative states alone say nothing about where
+    neighbours are.
+    """
+    finite = jnp.where(jnp.isfinite(dist), dist, 1.0)
+    w = adjacency * jnp.clip(1.0 - finite / sense_radius, 0.0, 1.0) / finite
+    return jnp.sum(w, axis=-1, keepdims=True) * pos - w @ pos
+
+
+def edge_list(adjacency: Array, dist: Array, max_degree: int) -> tuple[Array, Array]:
+    """Up to `max_degree` neighbours per robot, nearest first: indices (N, M) and a validity mask (N, M).
+
+    A fixed-size view of the graph for recordings; every edge of a knn graph
+    appears (its degree is at most 2k).
+    """
+    finite = jnp.where(jnp.isfinite(dist), dist, 0.0)
+    score = jnp.where(adjacency > 0, -finite, -jnp.inf)
+    vals, idx = jax.lax.top_k(score, max_degree)
+    return idx, jnp.isfinite(vals)

@@ -1,0 +1,44 @@
+"""Swarm metrics computed from positions: collisions, separation, distance to goals.
+
+Collisions are counted over all pairs from the dense distance matrix, the
+same matrix the graph is built from; `tests/test_metrics.py` checks the count
+against a brute-force double loop, also at N = 1000.
+"""
+
+from __future__ import annotations
+
+import jax
+import jax.numpy as jnp
+
+Array = jax.Array
+
+
+def pairwise_distances(pos: Array) -> Array:
+    """(N, N) distances between robots; the diagonal is +inf so self-pairs never count."""
+    diff = pos[:, None, :] - pos[None, :, :]
+    dist = jnp.sqrt(jnp.maximum(jnp.sum(diff * diff, axis=-1), 1e-18))
+    return jnp.where(jnp.eye(pos.shape[0], dtype=bool), jnp.inf, dist)
+
+
+def collision_pairs(dist: Array, delta: float) -> Array:
+    """Number of unordered pairs closer than delta."""
+    return jnp.sum(dist < delta) // 2
+
+
+def step_metrics(pos: Array, goals: Array, dist: Array, delta: float, epsilon: float) -> dict[str, Array]:
+    """Per-step scalars of one world."""
+    to_goal = jnp.linalg.norm(pos - goals, axis=-1)
+    n = pos.shape[0]
+    return {
+        "collisions": collision_pairs(dist, delta),
+        "min_separation": jnp.min(dist) if n > 1 else jnp.array(jnp.inf),
+        "mean_dist": jnp.mean(to_goal),
+        "max_dist": jnp.max(to_goal),
+        "at_goal": jnp.sum(to_goal <= epsilon),
+        "sum_dist": jnp.sum(to_goal),
+    }
+
+
+def reward(metrics: dict[str, Array], beta: float) -> Array:
+    """The paper's centralised reward: -beta on any collision, else minus the summed distances to goals."""
+    return jnp.where(metrics["collisions"] > 0, -beta, -metrics["sum_dist"])

@@ -1,0 +1,310 @@
+"""Rerun recordings of flights and training runs: written headlessly (no viewer) with the columnar API, opened by `view`.
+
+A flight recording's entities (timelines `step` and `sim_time` on every temporal row):
+
+    world                  view coordinates, z up (static)
+    world/drones           the quadrotor mesh (static Mesh3D) drawn once per InstancePoses3D translation: N per step
+    world/drone_status     Points3D just above each drone, class id = status (0 flying, 1 at goal, 2 in collision)
+    world/trails           LineStrips3D, one strip per drone: its last ~TRAIL_STEPS steps, a vertex every TRAIL_STRIDE
+    world/graph            LineStrips3D, one 2-point strip per undirected communication edge
+    world/goals            Points3D at the goals (static)
+    world/goal_zones       LineStrips3D circles of radius TaskConfig.epsilon around the goals (static)
+    metrics/<name>         Scalars: reward, mean_dist, max_dist, min_separation, collisions, robots_at_goal
+    summary                TextDocument (markdown) of the flight summary (static)
+
+Every temporal entity holds exactly one row per control step, so scrubbing to any step shows the whole state.
+"""
+
+from __future__ import annotations
+
+import numbers
+import os
+import shutil
+import subprocess
+import sys
+import tempfile
+import uuid
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pyarrow as pa
+import rerun as rr
+import rerun.blueprint as rrb
+from rerun.error_utils import catch_and_log_exceptions
+
+from swarm_sim.config import TaskConfig
+from swarm_sim.errors import UserError
+from swarm_sim.io_utils import ensure_writable
+
+APPLICATION_ID = "swarm-sim"
+RRD_MAGIC = b"RRF2"
+"""First bytes of every .rrd file Rerun 0.41 writes."""
+
+TRAIL_STEPS = 50
+"""A trail shows about this many past steps (5 s at 10 Hz)."""
+TRAIL_STRIDE = 5
+"""Trail vertices sit every TRAIL_STRIDE steps, plus the drone's current position: 11 vertices instead of 51 keeps
+1001-drone recordings small, and vertices at fixed steps keep the trail from wriggling as it advances."""
+STATUS_LIGHT_HEIGHT = 0.02
+"""Status points float this far (m) above the drone's centre so the hull does not hide them when zoomed in."""
+LINE_STRIP_TYPE = rr.components.LineStrip3DBatch(np.zeros((1, 2, 3), np.float32)).as_arrow_array().type
+"""Arrow type of a LineStrip3D column, taken from Rerun itself so it always matches."""
+GRPC_PORT = 9876
+"""Rerun's default gRPC port; the web viewer streams the recording from it."""
+
+FLIGHT_METRICS = {  # entity name under metrics/ -> key of traj["metrics"]
+    "mean_dist": "mean_dist",
+    "max_dist": "max_dist",
+    "min_separation": "min_separation",
+    "collisions": "collisions",
+    "robots_at_goal": "at_goal",
+}
+
+
+def write_flight(path: str | os.PathLike, traj: dict[str, Any], summary: dict[str, Any], task: TaskConfig | None = None) -> Path:
+    """Write one flight (`fly(..., keep_trajectory=True)`'s trajectory and summary) to a .rrd file, atomically."""
+    task = task or TaskConfig()
+    blueprint = flight_blueprint()
+    return _write_atomically(path, blueprint, lambda rec: _log_flight(rec, traj, summary, task))
+
+
+def write_training(path: str | os.PathLike, rows: list[dict[str, Any]]) -> Path:
+    """Write training scalars (one dict per update, as in metrics.jsonl) to a .rrd file, atomically.
+
+    Each numeric key but `update` becomes `train/<key>` on the `update` timeline, with a row wherever a dict has it.
+    """
+    keys = _scalar_keys(rows)
+    plots = rrb.Grid(*[rrb.TimeSeriesView(origin=f"train/{k}", name=k) for k in keys])  # one plot each: scales differ
+    blueprint = rrb.Blueprint(plots, rrb.TimePanel(timeline="update"))
+    return _write_atomically(path, blueprint, lambda rec: _log_training(rec, rows, keys))
+
+
+def view(path: str | os.PathLike, web: bool = False, port: int = 9090) -> int:
+    """Open a recording in the Rerun viewer (native window, or web viewer on 127.0.0.1:`port`); returns the viewer's exit code."""
+    path = Path(path)
+    check_recording(path)
+    if not web and sys.platform.startswith("linux") and not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):
+        raise UserError(f"no display for the native viewer (DISPLAY is not set): run 'swarm-sim view {path} --web' instead")
+    # The viewer also starts a gRPC server, which Rerun binds to 0.0.0.0 unless told otherwise.
+    command = [str(rerun_executable()), str(path), "--bind", "127.0.0.1"]
+    if web:
+        command += ["--port", str(GRPC_PORT), "--web-viewer", "--web-viewer-port", str(port)]
+        print(f"serving {path} at {web_viewer_url(port)} (Ctrl-C to stop)", flush=True)
+    return subprocess.call(command)
+
+
+def check_recording(path: Path) -> None:
+    """Raise UserError unless `path` is a readable Rerun recording."""
+    if not path.is_file():
+        what = "is a folder" if path.is_dir() else "does not exist"
+        raise UserError(f"cannot open {path}: it {what}; give a .rrd file written by 'swarm-sim fly --record' or 'train'")
+    with path.open("rb") as f:
+        magic = f.read(len(RRD_MAGIC))
+    if magic != RRD_MAGIC:
+        raise UserError(f"{path} is not a Rerun recording (no RRF2 header); give a .rrd file written by swarm-sim")
+
+
+def rerun_executable() -> Path:
+    """The `rerun` launcher that came with this interpreter's rerun-sdk (the venv may not be on PATH)."""
+    beside_python = Path(sys.executable).parent / "rerun"
+    found = beside_python if beside_python.is_file() else shutil.which("rerun")
+    if not found:
+        raise UserError("cannot find the 'rerun' executable: reinstall rerun-sdk (pip install rerun-sdk==0.41.0)")
+    return Path(found)
+
+
+def web_viewer_url(port: int) -> str:
+    return f"http://127.0.0.1:{port}/?url=rerun%2Bhttp%3A%2F%2F127.0.0.1%3A{GRPC_PORT}%2Fproxy"
+
+
+def flight_blueprint() -> rrb.Blueprint:
+    """3-D world beside the metric plots (summary below them), played back in simulated time."""
+    return rrb.Blueprint(
+        rrb.Horizontal(
+            rrb.Spatial3DView(origin="world", name="swarm"),
+            rrb.Vertical(rrb.TimeSeriesView(origin="metrics"), rrb.TextDocumentView(origin="summary"), row_shares=[3, 1]),
+            column_shares=[2, 1],
+        ),
+        rrb.TimePanel(timeline="sim_time"),
+    )
+
+
+def _write_atomically(path: str | os.PathLike, blueprint: rrb.Blueprint, log: Callable[[rr.RecordingStream], None]) -> Path:
+    """Record into a temporary file beside `path`, then rename it over `path`; readers never see half a recording."""
+    path = ensure_writable(path)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    os.close(fd)
+    try:
+        # A stream of our own, not the global one: two recordings in one process stay apart.
+        rec = rr.RecordingStream(APPLICATION_ID, recording_id=str(uuid.uuid4()))
+        try:
+            rec.save(tmp, default_blueprint=blueprint)
+            # Strict (for this thread only): Rerun otherwise turns malformed data into a warning and a partial recording.
+            with catch_and_log_exceptions(strict=True):
+                log(rec)
+            rec.flush()
+        finally:
+            rec.disconnect()  # closes the file (and writes its footer) before we rename or delete it
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+    return path
+
+
+def _log_flight(rec: rr.RecordingStream, traj: dict[str, Any], summary: dict[str, Any], task: TaskConfig) -> None:
+    pos = world_positions(traj["pos"], traj["altitude"])  # (T, N, 3)
+    start = world_positions(traj["pos0"][None], traj["altitude"])[0]  # (N, 3)
+    goals = world_positions(traj["goals"][None], traj["altitude"])[0]  # (N, 3)
+    steps, robots = pos.shape[:2]
+    indexes = step_indexes(steps, traj["control_dt"])
+    per_step = np.full(steps, robots)  # rows of N instances each
+
+    rec.send_recording_name(f"{summary.get('formation', 'flight')}, {robots} robots")
+    rec.log("world", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
+    rec.log("world/drones", quadrotor_mesh(), static=True)
+    rec.send_columns("world/drones", indexes, rr.InstancePoses3D.columns(translations=pos.reshape(-1, 3)).partition(per_step))
+
+    rec.log("world/drone_status", status_annotations(), static=True)
+    rec.log("world/drone_status", rr.Points3D.from_fields(radii=rr.Radius.ui_points(5.0), show_labels=False), static=True)
+    lights = pos + np.array([0.0, 0.0, STATUS_LIGHT_HEIGHT], np.float32)
+    status_columns = rr.Points3D.columns(positions=lights.reshape(-1, 3), class_ids=traj["status"].reshape(-1).astype(np.uint16))
+    rec.send_columns("world/drone_status", indexes, status_columns.partition(per_step))
+
+    rec.log("world/trails", rr.LineStrips3D.from_fields(radii=rr.Radius.ui_points(1.0), colors=(150, 150, 150)), static=True)
+    trails = trail_strips(np.concatenate([start[None], pos]))  # (T, N, P, 3)
+    trail_columns = rr.LineStrips3D.columns(strips=line_strips(trails.reshape(steps * robots, *trails.shape[2:])))
+    rec.send_columns("world/trails", indexes, trail_columns.partition(per_step))
+
+    rec.log("world/graph", rr.LineStrips3D.from_fields(radii=rr.Radius.ui_points(1.0), colors=(255, 170, 0)), static=True)
+    segments, edges_per_step = graph_segments(pos, traj["edges"], traj["edge_valid"])  # (E, 2, 3), (T,)
+    rec.send_columns("world/graph", indexes, rr.LineStrips3D.columns(strips=line_strips(segments)).partition(edges_per_step))
+
+    rec.log("world/goals", rr.Points3D(goals, radii=rr.Radius.ui_points(3.0), colors=(40, 200, 80)), static=True)
+    zones = rr.LineStrips3D(circles(goals, task.epsilon), radii=rr.Radius.ui_points(1.0), colors=(40, 200, 80))
+    rec.log("world/goal_zones", zones, static=True)
+
+    rec.send_columns("metrics/reward", indexes, rr.Scalars.columns(scalars=finite_or_nan(traj["reward"])))
+    for name, key in FLIGHT_METRICS.items():
+        rec.send_columns(f"metrics/{name}", indexes, rr.Scalars.columns(scalars=finite_or_nan(traj["metrics"][key])))
+    rec.log("summary", rr.TextDocument(summary_markdown(summary), media_type=rr.MediaType.MARKDOWN), static=True)
+
+
+def _log_training(rec: rr.RecordingStream, rows: list[dict[str, Any]], keys: list[str]) -> None:
+    for key in keys:
+        logged = [r for r in rows if _is_number(r.get(key))]  # eval_* keys appear only on evaluation rows
+        updates = np.array([int(r["update"]) for r in logged], np.int64)
+        values = np.array([float(r[key]) for r in logged], np.float64)
+        index = rr.TimeColumn("update", sequence=updates)
+        rec.send_columns(f"train/{key}", [index], rr.Scalars.columns(scalars=finite_or_nan(values)))
+
+
+def _scalar_keys(rows: list[dict[str, Any]]) -> list[str]:
+    """Numeric keys other than `update`, in first-seen order."""
+    keys = {k: None for r in rows for k, v in r.items() if k != "update" and _is_number(v)}
+    return list(keys)
+
+
+def _is_number(v: Any) -> bool:
+    return isinstance(v, numbers.Real)  # ints and floats, Python or NumPy (and Python bools); not None or strings
+
+
+def step_indexes(steps: int, control_dt: float) -> list[rr.TimeColumn]:
+    """Row t is the state after control step t, i.e. at (t + 1) * control_dt seconds of simulated time."""
+    step = np.arange(steps, dtype=np.int64)
+    return [rr.TimeColumn("step", sequence=step), rr.TimeColumn("sim_time", duration=(step + 1) * float(control_dt))]
+
+
+def world_positions(pos: np.ndarray, altitude: float) -> np.ndarray:
+    """(T, N, dim) -> (T, N, 3) float32: planar trajectories (dim 2) fly at `altitude`."""
+    pos = np.asarray(pos, np.float32)
+    if pos.shape[-1] == 3:
+        return pos
+    z = np.full((*pos.shape[:-1], 1), altitude, np.float32)
+    return np.concatenate([pos, z], axis=-1)
+
+
+def status_annotations() -> rr.AnnotationContext:
+    """Colour and label of each drone status class."""
+    # Imported here, not at the top: fly imports JAX, which `view` does not need.
+    from swarm_sim.fly import STATUS_AT_GOAL, STATUS_COLLISION, STATUS_FLYING
+
+    return rr.AnnotationContext(
+        [
+            rr.AnnotationInfo(id=STATUS_FLYING, label="flying", color=(80, 150, 255)),
+            rr.AnnotationInfo(id=STATUS_AT_GOAL, label="at goal", color=(40, 200, 80)),
+            rr.AnnotationInfo(id=STATUS_COLLISION, label="in collision", color=(240, 40, 40)),
+        ]
+    )
+
+
+def quadrotor_mesh() -> rr.Mesh3D:
+    """The scenes' quadrotor mesh, in its body frame."""
+    from swarm_sim.mesh import load_quadrotor_mesh  # here, not at the top: `view` needs no trimesh
+
+    mesh = load_quadrotor_mesh()
+    return rr.Mesh3D(
+        vertex_positions=np.asarray(mesh.vertices, np.float32),
+        triangle_indices=np.asarray(mesh.faces, np.uint32),
+        vertex_normals=np.asarray(mesh.vertex_normals, np.float32),
+        albedo_factor=(200, 200, 210),
+    )
+
+
+def trail_strips(history: np.ndarray) -> np.ndarray:
+    """(T + 1, N, 3) positions, start first -> (T, N, P, 3) trails, P = TRAIL_STEPS / TRAIL_STRIDE + 1.
+
+    The trail after step t has vertices at the last TRAIL_STEPS // TRAIL_STRIDE multiples of TRAIL_STRIDE up to t, then t
+    itself; before the first TRAIL_STEPS steps the early vertices repeat the start (zero-length segments).
+    """
+    steps = history.shape[0] - 1
+    now = np.arange(1, steps + 1)  # index into history of the state after step t
+    fixed = (now // TRAIL_STRIDE)[:, None] * TRAIL_STRIDE - TRAIL_STRIDE * np.arange(TRAIL_STEPS // TRAIL_STRIDE)[::-1]
+    vertex_index = np.concatenate([np.maximum(fixed, 0), now[:, None]], axis=1)  # (T, P)
+    return history[vertex_index].transpose(0, 2, 1, 3)
+
+
+def graph_segments(pos: np.ndarray, edges: np.ndarray, valid: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Each undirected edge once per step: (E, 2, 3) segments sorted by step, and (T,) edges per step.
+
+    `edges[t, i, m]` is the m-th neighbour of drone i at step t where `valid[t, i, m]`; i -> j and j -> i become one
+    segment, even if only one direction is listed (an edge list capped at its maximum degree may drop the other).
+    """
+    steps, robots = pos.shape[:2]
+    t, i, m = np.nonzero(valid)
+    j = edges[t, i, m].astype(np.int64)
+    lo, hi = np.minimum(i, j), np.maximum(i, j)
+    keys = np.sort((t * robots + lo) * robots + hi)  # sorted by step
+    keys = keys[np.r_[True, keys[1:] != keys[:-1]]]  # each duplicate once (np.unique's hashing is 20x slower here)
+    t, lo, hi = keys // (robots * robots), (keys // robots) % robots, keys % robots
+    segments = np.stack([pos[t, lo], pos[t, hi]], axis=1)
+    return segments, np.bincount(t, minlength=steps)
+
+
+def line_strips(points: np.ndarray) -> pa.Array:
+    """(S, P, 3) -> S strips of P points as one Arrow array; Rerun's own conversion loops over strips in Python (~1 us each)."""
+    strips, per_strip = points.shape[:2]
+    vertices = pa.FixedSizeListArray.from_arrays(pa.array(points.reshape(-1), pa.float32()), type=LINE_STRIP_TYPE.value_type)
+    offsets = pa.array(np.arange(strips + 1, dtype=np.int32) * per_strip)
+    return pa.ListArray.from_arrays(offsets, vertices, type=LINE_STRIP_TYPE)
+
+
+def circles(centres: np.ndarray, radius: float, vertices: int = 33) -> np.ndarray:
+    """(N, 3) centres -> (N, vertices, 3) closed horizontal circles."""
+    angle = np.linspace(0.0, 2 * np.pi, vertices)
+    ring = np.stack([np.cos(angle), np.sin(angle), np.zeros_like(angle)], axis=1) * radius  # (V, 3)
+    return (centres[:, None, :] + ring[None]).astype(np.float32)
+
+
+def finite_or_nan(values: np.ndarray) -> np.ndarray:
+    """Scalars as float64; inf (e.g. the min separation of a lone drone) becomes NaN: no value rather than an infinite one."""
+    values = np.asarray(values, np.float64)
+    return np.where(np.isfinite(values), values, np.nan)
+
+
+def summary_markdown(summary: dict[str, Any]) -> str:
+    lines = ["# Flight summary", "", "| key | value |", "|---|---|"]
+    lines += [f"| {key} | {value} |" for key, value in summary.items()]
+    return "\n".join(lines) + "\n"

@@ -1,0 +1,100 @@
+"""Physics: MJX stepping of a swarm, and the MuJoCo C reference on the same scene.
+
+Why blocks. Drones touch only through the policy (contacts are disabled, see
+`scene.py`), so the swarm's dynamics are block-diagonal: one block per drone.
+MJX stores the actuator moment matrix densely (nu x nv), which makes a full
+N-drone MJX model cost O(N^2) per step (35x worse per robot at N = 1001 than
+at N = 11 on the CPU, and 165 s to compile). The `blocks` engine therefore
+compiles the one-drone block of the same generated scene (`scene_xml(1)`) and
+vmaps `mjx.step` over (robots,), which is exactly the N-drone scene's
+dynamics at a flat cost per robot. `tests/test_sim.py` checks it against
+MuJoCo C stepping the full N-drone MJCF. The `swarm` engine (the whole MJCF in
+MJX) is kept for that comparison and for the benchmark.
+
+Every function here is pure: `f(model, data, ...) -> data`.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import jax
+import jax.numpy as jnp
+import mujoco
+import numpy as np
+
+from swarm_sim._mjx import mjx
+from swarm_sim.config import DroneConfig
+from swarm_sim.scene import compile_model
+
+Array = jax.Array
+
+
+def drone_block_model(drone: DroneConfig) -> tuple[mujoco.MjModel, mjx.Model]:
+    """The one-drone block of the swarm scene, in MuJoCo C and on the JAX device."""
+    m = compile_model(1, drone, home=np.zeros((1, 2)))
+    return m, mjx.put_model(m)
+
+
+def init_blocks(mx: mjx.Model, drone: DroneConfig, pos: Array, vel: Array) -> mjx.Data:
+    """MJX data for a swarm at positions `pos` (robots, dim) with velocities `vel` (robots, dim).
+
+    qpos of a block is the drone's displacement from (0, 0, altitude).
+    """
+    qpos = pos - _origin(drone)
+    base = mjx.make_data(mx)
+    return jax.vmap(lambda q, v: base.replace(qpos=q, qvel=v))(qpos, vel)
+
+
+def step_blocks(mx: mjx.Model, data: mjx.Data, cmd: Array, substeps: int) -> mjx.Data:
+    """Advance every drone by `substeps` physics steps holding commanded velocities `cmd` (robots, dim)."""
+    data = data.replace(ctrl=cmd)
+
+    def one(d, _):
+        return jax.vmap(mjx.step, in_axes=(None, 0))(mx, d), None
+
+    data, _ = jax.lax.scan(one, data, None, length=substeps)
+    return data
+
+
+def positions(data: mjx.Data, drone: DroneConfig) -> Array:
+    """World positions (robots, dim) of the drones in `blocks` data."""
+    return data.qpos + _origin(drone)
+
+
+def velocities(data: mjx.Data) -> Array:
+    """Velocities (robots, dim)."""
+    return data.qvel
+
+
+def _origin(drone: DroneConfig) -> Array:
+    return jnp.array([0.0, 0.0, drone.altitude][: drone.dim])
+
+
+# ---------------------------------------------------------------- the whole scene
+def swarm_step_fn(mx: mjx.Model, substeps: int) -> Callable[[mjx.Data, Array], mjx.Data]:
+    """Step function of the full N-drone MJX model (ctrl laid out drone by drone)."""
+
+    def step(d: mjx.Data, cmd: Array) -> mjx.Data:
+        d = d.replace(ctrl=cmd.reshape(-1))
+
+        def one(d, _):
+            return mjx.step(mx, d), None
+
+        return jax.lax.scan(one, d, None, length=substeps)[0]
+
+    return step
+
+
+def mujoco_c_trajectory(m: mujoco.MjModel, qpos0: np.ndarray, cmds: np.ndarray, substeps: int) -> np.ndarray:
+    """Reference: step the full scene in MuJoCo C. cmds (T, nu); returns qpos (T, nq) after each control step."""
+    d = mujoco.MjData(m)
+    d.qpos[:] = qpos0
+    mujoco.mj_forward(m, d)
+    out = np.empty((len(cmds), m.nq))
+    for t, c in enumerate(cmds):
+        d.ctrl[:] = c
+        for _ in range(substeps):
+            mujoco.mj_step(m, d)
+        out[t] = d.qpos
+    return out

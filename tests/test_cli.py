@@ -1,0 +1,71 @@
+"""The swarm-sim command as a user runs it: subprocesses, exit codes, one-line errors, no partial files."""
+
+from __future__ import annotations
+
+import json
+
+import mujoco
+import pytest
+
+from tests.conftest import assert_user_error, run_cli
+
+
+def test_help_lists_subcommands():
+    proc = run_cli("--help")
+    assert proc.returncode == 0
+    for cmd in ("scene", "fly", "train", "bench", "view"):
+        assert cmd in proc.stdout
+
+
+def test_scene_writes_loadable_mjcf_with_mesh(tmp_path):
+    out = tmp_path / "scene.xml"
+    proc = run_cli("scene", "--robots", "11", "-o", str(out))
+    assert proc.returncode == 0, proc.stderr
+    assert (tmp_path / "quadrotor.stl").is_file()
+    m = mujoco.MjModel.from_xml_path(str(out))
+    assert m.nbody == 12 and m.nu == 22
+    from swarm_sim._mjx import mjx
+
+    mx = mjx.put_model(m)
+    assert mx.nu == 22
+
+
+@pytest.mark.parametrize("value", ["0", "-3", "abc"])
+def test_bad_robot_counts(value, tmp_path):
+    assert_user_error(run_cli("fly", "--robots", value, "--controller", "goto"), "--robots")
+    out = tmp_path / "s.xml"
+    assert_user_error(run_cli("scene", "--robots", value, "-o", str(out)), "--robots")
+    assert not out.exists()
+
+
+def test_unknown_formation():
+    assert_user_error(run_cli("fly", "--robots", "3", "--formation", "hexagon", "--controller", "goto"), "unknown formation")
+
+
+def test_formation_file_errors(tmp_path):
+    missing = tmp_path / "nope.csv"
+    assert_user_error(run_cli("fly", "--robots", "3", "--formation", str(missing), "--controller", "goto"), "not found")
+    bad = tmp_path / "bad.json"
+    bad.write_text("{not json")
+    assert_user_error(run_cli("fly", "--robots", "3", "--formation", str(bad), "--controller", "goto"), "malformed")
+    short = tmp_path / "short.csv"
+    short.write_text("0,0\n2,0\n")
+    assert_user_error(run_cli("fly", "--robots", "3", "--formation", str(short), "--controller", "goto"), "has 2 points")
+
+
+def test_unwritable_scene_output(tmp_path):
+    assert_user_error(run_cli("scene", "--robots", "3", "-o", str(tmp_path / "missing" / "s.xml")), "does not exist")
+    assert_user_error(run_cli("scene", "--robots", "3", "-o", str(tmp_path)), "folder")
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_fly_goto_json(tmp_path):
+    pts = tmp_path / "goals.csv"
+    pts.write_text("x,y\n" + "\n".join(f"{4 + 2 * i},1" for i in range(4)))
+    proc = run_cli("fly", "--robots", "4", "--formation", str(pts), "--controller", "goto", "--json", "--seed", "3")
+    assert proc.returncode == 0, proc.stderr
+    out = json.loads(proc.stdout)
+    for key in ("robots", "robots_at_goal", "success", "collisions", "min_separation_m", "time_to_formation_s", "seed", "policy"):
+        assert key in out
+    assert out["robots"] == 4 and out["seed"] == 3 and out["robots_at_goal"] == 4 and out["policy"] == "goto"
+    assert isinstance(out["collisions"], int) and out["time_to_formation_s"] > 0

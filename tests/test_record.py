@@ -1,0 +1,215 @@
+"""Rerun recordings: read back with Rerun's own reader, checked against the simulation; CLI errors; `view`'s error paths."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pyarrow as pa
+import pytest
+from rerun.chunk import RrdReader
+
+from swarm_sim import record
+from swarm_sim.errors import UserError
+
+ROBOTS, SECONDS = 5, 5.0
+TEMPORAL = [
+    "/world/drones",
+    "/world/drone_status",
+    "/world/trails",
+    "/world/graph",
+    *(f"/metrics/{name}" for name in ["reward", "mean_dist", "max_dist", "min_separation", "collisions", "robots_at_goal"]),
+]
+STATIC = ["/world", "/world/goals", "/world/goal_zones", "/summary"]
+
+
+@pytest.fixture(scope="module")
+def flight():
+    from swarm_sim.fly import build_scenario, fly
+
+    return fly(build_scenario(ROBOTS, "arrowhead", "random", 0), "goto", duration=SECONDS, keep_trajectory=True)
+
+
+@pytest.fixture(scope="module")
+def flight_rrd(flight, tmp_path_factory) -> Path:
+    summary, traj = flight
+    return record.write_flight(tmp_path_factory.mktemp("rec") / "flight.rrd", traj, summary)
+
+
+def temporal_table(path: Path, entity: str, timeline: str = "step") -> pa.Table:
+    """All temporal rows of one entity in time order (a long recording may split an entity over several chunks)."""
+    chunks = [c for c in RrdReader(path).store().stream() if c.entity_path == entity and not c.is_static]
+    return pa.concat_tables([pa.Table.from_batches([c.to_record_batch()]) for c in chunks]).sort_by(timeline)
+
+
+def flat_values(table: pa.Table, column: str) -> np.ndarray:
+    """Every number of a (nested) list column, in order."""
+    values = table.column(column).combine_chunks()
+    while pa.types.is_list(values.type) or pa.types.is_fixed_size_list(values.type):
+        values = values.flatten()
+    return np.asarray(values)
+
+
+def points(table: pa.Table, column: str, per_row: int) -> np.ndarray:
+    """A column of Vec3 lists -> (rows, per_row, 3)."""
+    return flat_values(table, column).reshape(len(table), per_row, 3)
+
+
+def scalars(table: pa.Table) -> np.ndarray:
+    return flat_values(table, "Scalars:scalars")
+
+
+def world(traj: dict, key: str = "pos") -> np.ndarray:
+    """Planar (T, N, 2) positions at the flight altitude -> (T, N, 3) float32."""
+    xy = traj[key]
+    return np.concatenate([xy, np.full((*xy.shape[:-1], 1), traj["altitude"])], axis=-1).astype(np.float32)
+
+
+def swarm_sim(*args: str, cwd: Path) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, "-m", "swarm_sim.cli", *args], cwd=cwd, capture_output=True, text=True, timeout=300)
+
+
+def test_flight_recording_holds_every_entity_and_a_blueprint(flight_rrd):
+    reader = RrdReader(flight_rrd)
+    assert set(TEMPORAL + STATIC) <= set(reader.store().schema().entity_paths())
+    assert len(reader.recordings()) == 1 and len(reader.blueprints()) == 1
+    assert flight_rrd.read_bytes()[:4] == record.RRD_MAGIC
+
+
+def test_every_temporal_entity_has_one_row_per_step_on_both_timelines(flight, flight_rrd):
+    _, traj = flight
+    steps = len(traj["pos"])
+    for entity in TEMPORAL:
+        table = temporal_table(flight_rrd, entity)
+        assert len(table) == steps, entity
+        np.testing.assert_array_equal(table.column("step").to_numpy(), np.arange(steps))
+        sim_ns = table.column("sim_time").cast(pa.int64()).to_numpy()
+        np.testing.assert_allclose(sim_ns, (np.arange(steps) + 1) * traj["control_dt"] * 1e9, atol=1)
+
+
+def test_logged_drone_poses_and_status_equal_the_simulation(flight, flight_rrd):
+    _, traj = flight
+    pos = world(traj)  # (T, N, 3)
+    poses = points(temporal_table(flight_rrd, "/world/drones"), "InstancePoses3D:translations", ROBOTS)
+    np.testing.assert_array_equal(poses, pos)
+
+    status = temporal_table(flight_rrd, "/world/drone_status")
+    lights = points(status, "Points3D:positions", ROBOTS)
+    np.testing.assert_allclose(lights, pos + [0, 0, record.STATUS_LIGHT_HEIGHT], rtol=0, atol=1e-6)
+    class_ids = flat_values(status, "Points3D:class_ids").reshape(pos.shape[:2])
+    np.testing.assert_array_equal(class_ids, traj["status"])
+
+
+def test_trails_end_at_the_drone_and_start_at_take_off(flight, flight_rrd):
+    _, traj = flight
+    pos = world(traj)
+    per_trail = record.TRAIL_STEPS // record.TRAIL_STRIDE + 1
+    trails = points(temporal_table(flight_rrd, "/world/trails"), "LineStrips3D:strips", ROBOTS * per_trail)
+    trails = trails.reshape(len(pos), ROBOTS, per_trail, 3)
+    np.testing.assert_array_equal(trails[:, :, -1], pos)
+    np.testing.assert_array_equal(trails[0, :, 0], world(traj, "pos0"))
+
+
+def test_graph_has_each_undirected_edge_once_per_step(flight, flight_rrd):
+    _, traj = flight
+    pos = world(traj)
+    table = temporal_table(flight_rrd, "/world/graph")
+    segments = table.column("LineStrips3D:strips").to_pylist()  # per step: list of [[x, y, z], [x, y, z]]
+    for t in [0, len(pos) // 2, len(pos) - 1]:
+        i, m = np.nonzero(traj["edge_valid"][t])
+        j = traj["edges"][t, i, m]
+        expected = {(min(a, b), max(a, b)) for a, b in zip(i.tolist(), j.tolist(), strict=True)}
+        assert expected, "a knn graph of five drones has edges"
+        drone_at = {tuple(p): k for k, p in enumerate(pos[t].tolist())}
+        logged = [tuple(sorted((drone_at[tuple(a)], drone_at[tuple(b)]))) for a, b in segments[t]]
+        assert sorted(logged) == sorted(expected)
+
+
+def test_metrics_equal_the_simulation(flight, flight_rrd):
+    _, traj = flight
+    expected = {"reward": traj["reward"], "robots_at_goal": traj["metrics"]["at_goal"]}
+    expected |= {k: traj["metrics"][k] for k in ["mean_dist", "max_dist", "min_separation", "collisions"]}
+    for name, values in expected.items():
+        np.testing.assert_allclose(scalars(temporal_table(flight_rrd, f"/metrics/{name}")), values, rtol=1e-6, err_msg=name)
+
+
+def test_three_d_trajectories_are_logged_as_given(flight, tmp_path):
+    summary, traj = flight
+    z = 1.0 + 0.01 * np.arange(len(traj["pos"]))[:, None, None] * np.ones((1, ROBOTS, 1))
+    traj3 = traj | {"pos": np.concatenate([traj["pos"], z], -1).astype(np.float32)}
+    traj3 |= {k: np.concatenate([traj[k], np.full((ROBOTS, 1), 2.0)], -1) for k in ["pos0", "goals"]}
+    path = record.write_flight(tmp_path / "flight3d.rrd", traj3, summary)
+    poses = points(temporal_table(path, "/world/drones"), "InstancePoses3D:translations", ROBOTS)
+    np.testing.assert_array_equal(poses, traj3["pos"])
+
+
+def test_a_failed_write_leaves_the_old_file_and_no_temporary(flight, tmp_path):
+    summary, traj = flight
+    out = tmp_path / "flight.rrd"
+    out.write_bytes(b"old")
+    broken = traj | {"status": traj["status"][:, :1]}  # one status per step for five drones
+    with pytest.raises(ValueError):
+        record.write_flight(out, broken, summary)
+    assert [p.name for p in tmp_path.iterdir()] == ["flight.rrd"] and out.read_bytes() == b"old"
+
+
+def test_write_training_round_trip(tmp_path):
+    rows = [{"update": u, "time_s": 0.3 * u, "reward": -2.0 + 0.1 * u, "loss": 0.01, "collision_rate": 0.0} for u in range(1, 7)]
+    for row in rows[2::3]:
+        row |= {"eval_success": 1.0, "eval_collisions": 0, "eval_at_goal": 3.0}
+    path = record.write_training(tmp_path / "train.rrd", rows)
+    assert {f"/train/{k}" for k in rows[2] if k != "update"} <= set(RrdReader(path).store().schema().entity_paths())
+    reward = temporal_table(path, "/train/reward", "update")
+    assert len(reward) == len(rows)
+    np.testing.assert_array_equal(reward.column("update").to_numpy(), [r["update"] for r in rows])
+    np.testing.assert_allclose(scalars(reward), [r["reward"] for r in rows])
+    np.testing.assert_array_equal(temporal_table(path, "/train/eval_success", "update").column("update").to_numpy(), [3, 6])
+
+
+def test_cli_recording_passes_rerun_verify(tmp_path):
+    flags = ["--robots", str(ROBOTS), "--controller", "goto", "--duration", str(SECONDS)]
+    done = swarm_sim("fly", *flags, "--record", "out.rrd", cwd=tmp_path)
+    assert done.returncode == 0, done.stderr
+    assert [p.name for p in tmp_path.iterdir()] == ["out.rrd"]  # no temporary left beside it
+    verify = subprocess.run([record.rerun_executable(), "rrd", "verify", "out.rrd"], cwd=tmp_path, capture_output=True, text=True)
+    assert verify.returncode == 0, verify.stdout + verify.stderr
+
+
+def assert_one_line_error(done: subprocess.CompletedProcess) -> None:
+    assert done.returncode == 2
+    assert done.stderr.startswith("swarm-sim: error:") and done.stderr.count("\n") == 1, done.stderr
+
+
+@pytest.mark.parametrize("target", ["folder", "missing/flight.rrd"])
+def test_cli_record_to_an_unwritable_path_fails_before_flying(tmp_path, target):
+    (tmp_path / "folder").mkdir()
+    done = swarm_sim("fly", "--robots", "3", "--controller", "goto", "--duration", "1", "--record", target, cwd=tmp_path)
+    assert_one_line_error(done)
+    assert [p.name for p in tmp_path.rglob("*")] == ["folder"]
+
+
+@pytest.mark.parametrize("name, content", [("missing.rrd", None), ("notes.rrd", "not a recording\n")])
+def test_cli_view_rejects_what_is_not_a_recording(tmp_path, name, content):
+    if content is not None:
+        (tmp_path / name).write_text(content)
+    assert_one_line_error(swarm_sim("view", name, cwd=tmp_path))
+
+
+def test_view_without_a_display_points_to_the_web_viewer(flight_rrd, monkeypatch):
+    monkeypatch.setattr(sys, "platform", "linux")
+    monkeypatch.delenv("DISPLAY", raising=False)
+    monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
+    monkeypatch.setattr(record.subprocess, "call", lambda command: pytest.fail(f"launched {command}"))
+    with pytest.raises(UserError, match="--web"):
+        record.view(flight_rrd)
+
+
+def test_web_view_serves_on_localhost_only_and_prints_the_url(flight_rrd, monkeypatch, capsys):
+    launched = []
+    monkeypatch.setattr(record.subprocess, "call", lambda command: launched.append(command) or 0)
+    assert record.view(flight_rrd, web=True, port=9123) == 0
+    command = " ".join(launched[0])
+    assert "--bind 127.0.0.1" in command and "--web-viewer --web-viewer-port 9123" in command
+    assert "http://127.0.0.1:9123/?url=" in capsys.readouterr().out
