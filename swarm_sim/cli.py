@@ -137,6 +137,11 @@ def build_parser() -> argparse.ArgumentParser:
     )
     b.add_argument("--json", action="store_true", help="print a JSON list of rows instead of a table")
 
+    e = sub.add_parser("eval", help="run the experiment matrix (training curves, transfer, baselines) into a report")
+    from swarm_sim.evaluate import add_eval_arguments
+
+    add_eval_arguments(e)
+
     v = sub.add_parser("view", help="open a Rerun recording in the viewer")
     v.add_argument("recording", help="a .rrd file written by fly or train")
     v.add_argument("--web", action="store_true", help="serve the web viewer on 127.0.0.1 and print its URL")
@@ -286,7 +291,13 @@ def cmd_view(args) -> int:
     return view(args.recording, web=args.web, port=args.port)
 
 
-COMMANDS = {"scene": cmd_scene, "fly": cmd_fly, "train": cmd_train, "bench": cmd_bench, "view": cmd_view}
+def cmd_eval(args) -> int:
+    from swarm_sim.evaluate import run_eval
+
+    return run_eval(args)
+
+
+COMMANDS = {"scene": cmd_scene, "fly": cmd_fly, "train": cmd_train, "bench": cmd_bench, "eval": cmd_eval, "view": cmd_view}
 
 
 if __name__ == "__main__":

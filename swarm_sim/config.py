@@ -117,6 +117,9 @@ class TrainConfig:
     """Episodes in each evaluation."""
     static_graph: bool = True
     """Keep each world's first graph through the episode while training (the paper's choice)."""
+    collision_margin: float = 0.2
+    """While training, robots closer than delta + margin count as colliding (reward -beta), so the policy keeps a buffer;
+    evaluations and every reported metric use delta itself."""
 
 
 @dataclass(frozen=True)

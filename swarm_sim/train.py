@@ -131,12 +131,12 @@ def advantages(rewards: Array, gamma: float) -> Array:
 
 
 def evaluate_fn(env: SwarmEnv, policy_fn_of_params: Callable, steps: int) -> Callable:
-    """jit(params, keys (E, 2)) -> per-episode summaries, with the deterministic policy."""
+    """jit(params, keys (E, 2)) -> per-episode summaries (plus the mean reward per step), episodes from env.reset."""
 
     def one(params, key):
         k_reset, k_run = jax.random.split(key)
-        state, _ = rollout(env, policy_fn_of_params(params), env.reset(k_reset), k_run, steps, lambda s: ())
-        return episode_summary(state, env.robots, env.cfg.drone.control_dt)
+        state, rewards = rollout(env, policy_fn_of_params(params), env.reset(k_reset), k_run, steps, lambda s: s.reward)
+        return {**episode_summary(state, env.robots, env.cfg.drone.control_dt), "mean_reward": jnp.mean(rewards)}
 
     return jax.jit(jax.vmap(one, in_axes=(None, 0)))
 
@@ -149,10 +149,11 @@ HELD_OUT_SEED = 54321  # the final evaluation of the best checkpoint uses fresh 
 def build(train_cfg: TrainConfig, policy_cfg: PolicyConfig, swarm: SwarmConfig):
     """(GPG, evaluate function, eval keys) for a run; the training env keeps its first graph if static_graph."""
     train_graph = dataclasses.replace(swarm.graph, dynamic=not train_cfg.static_graph)
+    train_task = dataclasses.replace(swarm.task, delta=swarm.task.delta + train_cfg.collision_margin)
     train_env = SwarmEnv(
         train_cfg.robots,
         training_scenario_fn(train_cfg.robots, swarm.drone.dim, swarm.drone.altitude),
-        dataclasses.replace(swarm, graph=train_graph),
+        dataclasses.replace(swarm, graph=train_graph, task=train_task),
     )
     eval_env = SwarmEnv(
         train_cfg.robots,
@@ -174,6 +175,7 @@ def eval_stats(summary: dict[str, Array], prefix: str = "eval_") -> dict[str, fl
         f"{prefix}success": float(jnp.mean(summary["success"])),
         f"{prefix}collisions": int(jnp.sum(summary["collisions"])),
         f"{prefix}at_goal": float(jnp.mean(summary["robots_at_goal"])),
+        f"{prefix}reward": float(jnp.mean(summary["mean_reward"])),
     }
 
 
@@ -223,26 +225,30 @@ def train(
     t0 = time.perf_counter()
     bar = tqdm(total=train_cfg.updates, initial=start, disable=not progress, desc="train", unit="upd", dynamic_ncols=True)
 
-    def save(path: Path, params) -> None:
+    def save(path: Path, state: TrainState) -> None:
         meta = {"last_eval": last_eval, "best_eval": best}
-        checkpoint.save(path, params, policy_cfg, swarm, train_cfg, ts.opt_state, int(ts.update), ts.key, meta)
+        checkpoint.save(path, state.params, policy_cfg, swarm, train_cfg, state.opt_state, int(state.update), state.key, meta)
 
+    # `ts` is the last state whose metrics row is written: Ctrl-C anywhere saves a checkpoint that matches the log.
     try:
         with open(run / METRICS, "a") as log:
             for u in range(start, train_cfg.updates):
-                ts, stats = update_fn(ts)
+                new_ts, stats = update_fn(ts)
                 row = {"update": u + 1, "time_s": round(time.perf_counter() - t0, 2), **{k: float(v) for k, v in stats.items()}}
-                if (u + 1) % train_cfg.eval_every == 0 or u + 1 == train_cfg.updates:
-                    last_eval = {"update": u + 1, **eval_stats(ev(ts.params, eval_keys))}
+                evaluate_now = (u + 1) % train_cfg.eval_every == 0 or u + 1 == train_cfg.updates
+                if evaluate_now:
+                    last_eval = {"update": u + 1, **eval_stats(ev(new_ts.params, eval_keys))}
                     row.update(last_eval)
-                    if better(last_eval, best):
-                        best = last_eval
-                        save(run / BEST, ts.params)
-                    save(run / CHECKPOINT, ts.params)  # a crash or kill loses at most eval_every updates
-                    if recorder is not None:
-                        recorder.record(u + 1, ts.params)
                 log.write(json.dumps(row) + "\n")
                 log.flush()
+                ts = new_ts
+                if evaluate_now:
+                    if better(last_eval, best):
+                        best = last_eval
+                        save(run / BEST, ts)
+                    save(run / CHECKPOINT, ts)  # a crash or kill loses at most eval_every updates
+                    if recorder is not None:
+                        recorder.record(u + 1, ts.params)
                 bar.update(1)
                 bar.set_postfix(
                     reward=f"{row['reward']:.2f}",
@@ -251,10 +257,10 @@ def train(
                 )
     except KeyboardInterrupt:
         bar.close()
-        save(run / CHECKPOINT, ts.params)
+        save(run / CHECKPOINT, ts)
         raise
     bar.close()
-    save(run / CHECKPOINT, ts.params)
+    save(run / CHECKPOINT, ts)
     summary = finish(run, gpg, ev, best, train_cfg, time.perf_counter() - t0)
     if recorder is not None:
         recorder.training_scalars()
