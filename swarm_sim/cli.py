@@ -125,6 +125,7 @@ def build_parser() -> argparse.ArgumentParser:
     t.add_argument("--out", default=None, help="run folder (default runs/gcn-<robots>robots-k<hops>-seed<seed>)")
     t.add_argument("--resume", default=None, metavar="RUN", help="continue the run in this folder up to --updates")
     t.add_argument("--no-record", action="store_true", help="do not write Rerun recordings of evaluation rollouts")
+    t.add_argument("--devices", type=positive_int, default=None, help="devices to split the worlds over (default: all visible)")
 
     b = sub.add_parser("bench", help="measure simulation throughput (robot-steps/s) of MJX and MuJoCo C")
     b.add_argument("--robots", type=int_list, default=(3, 11, 101, 1001), help="swarm sizes (default 3,11,101,1001)")
@@ -247,7 +248,7 @@ def cmd_train(args) -> int:
         if not run.parent.exists():
             run.parent.mkdir(parents=True)
     try:
-        result = train.train(run, tc, pc, swarm, resume=bool(args.resume), record=not args.no_record)
+        result = train.train(run, tc, pc, swarm, resume=bool(args.resume), record=not args.no_record, devices=args.devices)
     except KeyboardInterrupt:
         print(
             f"swarm-sim: interrupted; checkpoint saved in {run}; continue with: swarm-sim train --resume {run}", file=sys.stderr

@@ -25,9 +25,10 @@ import jax.numpy as jnp
 import numpy as np
 import optax
 from flax import struct
+from jax.sharding import Mesh
 from tqdm import tqdm
 
-from swarm_sim import checkpoint, graph
+from swarm_sim import checkpoint, graph, parallel
 from swarm_sim.config import PolicyConfig, SwarmConfig, TrainConfig, to_dict
 from swarm_sim.env import EnvState, SwarmEnv, episode_summary, rollout
 from swarm_sim.io_utils import atomic_write_text
@@ -68,31 +69,29 @@ class GPG:
     worlds: int
     horizon: int
     gamma: float
+    shard: Callable[[Array], Array] = lambda x: x  # parallel.shard_worlds_fn: splits the world axis over devices
 
     def init(self, params, key: Array) -> TrainState:
         return TrainState(params=params, opt_state=self.optimizer.init(params), key=key, update=jnp.array(0))
 
     def collect(self, params, key: Array) -> Batch:
-        """Sample W scenarios and roll the stochastic policy out for `horizon` steps."""
+        """Sample W scenarios and roll the stochastic policy out for `horizon` steps (worlds split over devices)."""
         policy = gcn_policy_fn(self.model, params, self.shift, deterministic=False)
-
-        def observe_before(state: EnvState, key: Array):
-            action = policy(state, key)
-            return action, (state.obs, state.adjacency, action)
 
         def one(key):
             k_reset, k_run = jax.random.split(key)
-            state = self.env.reset(k_reset)
 
-            def body(state, key):
-                action, rec = observe_before(state, key)
+            def body(state: EnvState, key):
+                action = policy(state, key)
+                record = (state.obs, state.adjacency, action)
                 state = self.env.step(state, action)
-                return state, rec + (state.reward,)
+                return state, record + (state.reward,)
 
-            _, (obs, adj, act, rew) = jax.lax.scan(body, state, jax.random.split(k_run, self.horizon))
+            _, (obs, adj, act, rew) = jax.lax.scan(body, self.env.reset(k_reset), jax.random.split(k_run, self.horizon))
             return obs, adj, act, rew
 
-        obs, adj, act, rew = jax.vmap(one, out_axes=1)(jax.random.split(key, self.worlds))
+        keys = self.shard(jax.random.split(key, self.worlds))
+        obs, adj, act, rew = jax.vmap(one, out_axes=1)(keys)
         return Batch(obs=obs, adjacency=adj, actions=act, rewards=rew)
 
     def loss(self, params, batch: Batch) -> tuple[Array, dict[str, Array]]:
@@ -130,7 +129,7 @@ def advantages(rewards: Array, gamma: float) -> Array:
     return centred / (jnp.std(centred) + 1e-8)
 
 
-def evaluate_fn(env: SwarmEnv, policy_fn_of_params: Callable, steps: int) -> Callable:
+def evaluate_fn(env: SwarmEnv, policy_fn_of_params: Callable, steps: int, shard: Callable = lambda x: x) -> Callable:
     """jit(params, keys (E, 2)) -> per-episode summaries (plus the mean reward per step), episodes from env.reset."""
 
     def one(params, key):
@@ -138,7 +137,7 @@ def evaluate_fn(env: SwarmEnv, policy_fn_of_params: Callable, steps: int) -> Cal
         state, rewards = rollout(env, policy_fn_of_params(params), env.reset(k_reset), k_run, steps, lambda s: s.reward)
         return {**episode_summary(state, env.robots, env.cfg.drone.control_dt), "mean_reward": jnp.mean(rewards)}
 
-    return jax.jit(jax.vmap(one, in_axes=(None, 0)))
+    return jax.jit(lambda params, keys: jax.vmap(one, in_axes=(None, 0))(params, shard(keys)))
 
 
 # ---------------------------------------------------------------------------- host loop
@@ -146,8 +145,15 @@ EVAL_SEED = 12345  # evaluation scenarios during training are drawn from this se
 HELD_OUT_SEED = 54321  # the final evaluation of the best checkpoint uses fresh scenarios from this seed
 
 
-def build(train_cfg: TrainConfig, policy_cfg: PolicyConfig, swarm: SwarmConfig):
-    """(GPG, evaluate function, eval keys) for a run; the training env keeps its first graph if static_graph."""
+def build(train_cfg: TrainConfig, policy_cfg: PolicyConfig, swarm: SwarmConfig, mesh: Mesh | None = None):
+    """(GPG, evaluate function, eval keys) for a run; the training env keeps its first graph if static_graph.
+
+    With a mesh, training and evaluation worlds are split over its devices.
+    """
+    parallel.check_divisible(train_cfg.worlds, mesh)
+    shard = parallel.shard_worlds_fn(mesh)
+    # evaluation episodes split over the devices when they divide evenly, else every device runs all (same numbers)
+    eval_shard = shard if mesh is None or train_cfg.eval_episodes % mesh.size == 0 else parallel.shard_worlds_fn(None)
     train_graph = dataclasses.replace(swarm.graph, dynamic=not train_cfg.static_graph)
     train_task = dataclasses.replace(swarm.task, delta=swarm.task.delta + train_cfg.collision_margin)
     train_env = SwarmEnv(
@@ -164,8 +170,9 @@ def build(train_cfg: TrainConfig, policy_cfg: PolicyConfig, swarm: SwarmConfig):
     model = make_policy(policy_cfg, swarm.drone.dim)
     schedule = optax.cosine_decay_schedule(train_cfg.lr, max(1, train_cfg.updates), alpha=0.1)
     optimizer = optax.chain(optax.clip_by_global_norm(1.0), optax.adam(schedule))
-    gpg = GPG(train_env, model, optimizer, swarm.graph.shift, train_cfg.worlds, train_cfg.horizon, train_cfg.gamma)
-    ev = evaluate_fn(eval_env, lambda p: gcn_policy_fn(model, p, swarm.graph.shift, deterministic=True), train_cfg.horizon)
+    gpg = GPG(train_env, model, optimizer, swarm.graph.shift, train_cfg.worlds, train_cfg.horizon, train_cfg.gamma, shard)
+    policy_of = lambda p: gcn_policy_fn(model, p, swarm.graph.shift, deterministic=True)  # noqa: E731
+    ev = evaluate_fn(eval_env, policy_of, train_cfg.horizon, eval_shard)
     eval_keys = jax.random.split(jax.random.PRNGKey(EVAL_SEED), train_cfg.eval_episodes)
     return gpg, ev, eval_keys
 
@@ -192,8 +199,9 @@ def train(
     resume: bool = False,
     progress: bool = True,
     record: bool = True,
+    devices: int | None = None,
 ) -> dict[str, Any]:
-    """Train (or resume) a GPG run in `run_dir`.
+    """Train (or resume) a GPG run in `run_dir`, its worlds split over `devices` devices (default: all visible).
 
     Writes config.json, metrics.jsonl, checkpoint.msgpack (latest, for --resume), best.msgpack (best
     evaluation so far, what `fly --policy RUN` uses), curve.png, summary.json and, with `record`, Rerun
@@ -201,7 +209,7 @@ def train(
     evaluation). Returns the summary. Ctrl-C saves a checkpoint and re-raises KeyboardInterrupt.
     """
     run = Path(run_dir)
-    gpg, ev, eval_keys = build(train_cfg, policy_cfg, swarm)
+    gpg, ev, eval_keys = build(train_cfg, policy_cfg, swarm, parallel.world_mesh(devices))
     params = init_params(gpg.model, jax.random.PRNGKey(train_cfg.seed), gpg.env.obs_dim, train_cfg.robots)
     ts = gpg.init(params, jax.random.PRNGKey(train_cfg.seed + 1))
     best = None
