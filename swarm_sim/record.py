@@ -22,7 +22,6 @@ import os
 import shutil
 import subprocess
 import sys
-import tempfile
 import uuid
 from collections.abc import Callable
 from pathlib import Path
@@ -36,7 +35,7 @@ from rerun.error_utils import catch_and_log_exceptions
 
 from swarm_sim.config import TaskConfig
 from swarm_sim.errors import UserError
-from swarm_sim.io_utils import ensure_writable
+from swarm_sim.io_utils import atomic_output
 
 APPLICATION_ID = "swarm-sim"
 RRD_MAGIC = b"RRF2"
@@ -133,24 +132,19 @@ def flight_blueprint() -> rrb.Blueprint:
 
 def _write_atomically(path: str | os.PathLike, blueprint: rrb.Blueprint, log: Callable[[rr.RecordingStream], None]) -> Path:
     """Record into a temporary file beside `path`, then rename it over `path`; readers never see half a recording."""
-    path = ensure_writable(path)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    os.close(fd)
-    try:
-        # A stream of our own, not the global one: two recordings in one process stay apart.
-        rec = rr.RecordingStream(APPLICATION_ID, recording_id=str(uuid.uuid4()))
+    path = Path(path)
+    with atomic_output(path) as tmp:
+        # A stream of our own, not the global one: two recordings in one process stay apart. Its id is derived
+        # from the output path, not drawn at random, so the same flight gives the same recording.
+        rec = rr.RecordingStream(APPLICATION_ID, recording_id=str(uuid.uuid5(uuid.NAMESPACE_URL, str(path.resolve()))))
         try:
-            rec.save(tmp, default_blueprint=blueprint)
+            rec.save(str(tmp), default_blueprint=blueprint)
             # Strict (for this thread only): Rerun otherwise turns malformed data into a warning and a partial recording.
             with catch_and_log_exceptions(strict=True):
                 log(rec)
             rec.flush()
         finally:
-            rec.disconnect()  # closes the file (and writes its footer) before we rename or delete it
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+            rec.disconnect()  # closes the file (and writes its footer) before it is renamed or deleted
     return path
 
 

@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import math
 import os
-import shutil
 from pathlib import Path
 
 import mujoco
@@ -99,7 +98,5 @@ def write_scene(path: str | os.PathLike, robots: int, drone: DroneConfig = Drone
     atomic_write_bytes(path, xml.encode())
     mesh_target = path.parent / MESH_FILE
     if mesh_target.resolve() != (ASSET_DIR / MESH_FILE).resolve():
-        tmp = mesh_target.with_name(f".{MESH_FILE}.tmp{os.getpid()}")
-        shutil.copyfile(ASSET_DIR / MESH_FILE, tmp)
-        os.replace(tmp, mesh_target)
+        atomic_write_bytes(mesh_target, mesh_bytes())
     return path

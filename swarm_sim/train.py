@@ -13,7 +13,6 @@ from __future__ import annotations
 
 import dataclasses
 import json
-import os
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -31,7 +30,7 @@ from tqdm import tqdm
 from swarm_sim import checkpoint, graph, parallel
 from swarm_sim.config import PolicyConfig, SwarmConfig, TrainConfig, to_dict
 from swarm_sim.env import EnvState, SwarmEnv, episode_summary, rollout
-from swarm_sim.io_utils import atomic_write_text
+from swarm_sim.io_utils import atomic_output, atomic_write_text
 from swarm_sim.policy import GCNPolicy, gaussian_log_prob, gcn_policy_fn, init_params, make_policy
 from swarm_sim.scenarios import training_scenario_fn
 
@@ -344,8 +343,7 @@ def write_curve(run: Path) -> Path:
     ax[1].set(xlabel="update", ylabel="success rate", ylim=(-0.02, 1.02), title="evaluation (mean action)")
     fig.tight_layout()
     out = run / "curve.png"
-    tmp = run / ".curve.png.tmp"
-    fig.savefig(tmp, dpi=110, format="png")
+    with atomic_output(out) as tmp:
+        fig.savefig(tmp, dpi=110, format="png")
     plt.close(fig)
-    os.replace(tmp, out)
     return out
