@@ -58,12 +58,7 @@ def bench_mjx_blocks(robots: int, worlds: int, steps: int, drone: DroneConfig, r
     pos = jax.random.uniform(key, (batch, drone.dim), minval=-10, maxval=10)
     cmd = jax.random.uniform(jax.random.fold_in(key, 1), (batch, drone.dim), minval=-1, maxval=1)
     data = sim.init_blocks(mx, drone, pos, jnp.zeros_like(pos))
-    run = jax.jit(lambda d, c: sim.step_blocks(mx, d, c, steps))
-    t0 = time.perf_counter()
-    jax.block_until_ready(run(data, cmd))
-    compile_s = time.perf_counter() - t0
-    wall = _best_of(lambda: jax.block_until_ready(run(data, cmd)), repeats)
-    return wall, compile_s
+    return _time_jitted(jax.jit(lambda d, c: sim.step_blocks(mx, d, c, steps)), (data, cmd), repeats)
 
 
 def bench_mjx_swarm(robots: int, worlds: int, steps: int, drone: DroneConfig, repeats: int = 3) -> tuple[float, float]:
@@ -72,12 +67,15 @@ def bench_mjx_swarm(robots: int, worlds: int, steps: int, drone: DroneConfig, re
     step = sim.swarm_step_fn(mx, steps)
     cmd = jax.random.uniform(jax.random.PRNGKey(0), (worlds, m.nu), minval=-1, maxval=1)
     data = jax.vmap(lambda _: mjx.make_data(mx))(jnp.arange(worlds))
-    run = jax.jit(jax.vmap(step))
+    return _time_jitted(jax.jit(jax.vmap(step)), (data, cmd), repeats)
+
+
+def _time_jitted(run, args: tuple, repeats: int) -> tuple[float, float]:
+    """(best wall time after compilation, compile time) of a jitted function."""
     t0 = time.perf_counter()
-    jax.block_until_ready(run(data, cmd))
+    jax.block_until_ready(run(*args))
     compile_s = time.perf_counter() - t0
-    wall = _best_of(lambda: jax.block_until_ready(run(data, cmd)), repeats)
-    return wall, compile_s
+    return _best_of(lambda: jax.block_until_ready(run(*args)), repeats), compile_s
 
 
 def bench_mujoco_c(robots: int, worlds: int, steps: int, drone: DroneConfig, repeats: int = 3) -> tuple[float, float]:

@@ -118,6 +118,12 @@ def build_parser() -> argparse.ArgumentParser:
         help=f"episodes per evaluation (default {tc.eval_episodes})",
     )
     t.add_argument(
+        "--swap-fraction",
+        type=float,
+        default=tc.swap_fraction,
+        help=f"share of training worlds that are antipodal swaps (default {tc.swap_fraction})",
+    )
+    t.add_argument(
         "--dynamic-graph",
         action="store_true",
         help="rebuild the graph every step while training (default: static, the paper's choice)",
@@ -226,6 +232,7 @@ def cmd_train(args) -> int:
         horizon=args.horizon,
         lr=args.lr,
         seed=args.seed,
+        swap_fraction=args.swap_fraction,
         eval_every=args.eval_every,
         eval_episodes=args.eval_episodes,
         static_graph=not args.dynamic_graph,

@@ -117,6 +117,8 @@ class TrainConfig:
     """Episodes in each evaluation."""
     static_graph: bool = True
     """Keep each world's first graph through the episode while training (the paper's choice)."""
+    swap_fraction: float = 0.5
+    """Share of training worlds that are antipodal swaps (the rest fly to a permuted line of goals)."""
     collision_margin: float = 0.2
     """While training, robots closer than delta + margin count as colliding (reward -beta), so the policy keeps a buffer;
     evaluations and every reported metric use delta itself."""

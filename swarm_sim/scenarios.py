@@ -1,9 +1,9 @@
 """Scenario samplers (pure JAX): where robots start and where their goals are.
 
-`training_scenario_fn` is the training distribution. Half of the worlds are
-swaps: robots on a circle fly to the antipodal points, so every straight path
+`training_scenario_fn` is the training distribution. A share of the worlds
+(half by default) are swaps: robots on a circle fly to the antipodal points, so every straight path
 crosses the centre and the policy must learn from its neighbours to get
-through. The other half fly from a jittered circle to a randomly permuted
+through. The others fly from a jittered circle to a randomly permuted
 line or circle of goals offset from the start. Distances run from about 1 m to
 7 m, beyond `goal_clip`, so the policy also sees saturated goal offsets.
 """
@@ -19,6 +19,7 @@ import numpy as np
 from swarm_sim.env import ScenarioFn
 
 Array = jax.Array
+MAX_LINE_EXTENT = 5.0  # m
 
 
 def _ring(key: Array, n: int, radius: Array, jitter: float) -> Array:
@@ -29,9 +30,14 @@ def _ring(key: Array, n: int, radius: Array, jitter: float) -> Array:
     return pts + jax.random.uniform(k2, (n, 2), minval=-jitter, maxval=jitter)
 
 
-def training_scenario_fn(robots: int, dim: int = 2, altitude: float = 1.0, min_spacing: float = 1.2) -> ScenarioFn:
+def training_scenario_fn(
+    robots: int, dim: int = 2, altitude: float = 1.0, min_spacing: float = 1.2, swap_fraction: float = 0.5
+) -> ScenarioFn:
     """key -> (starts, goals), each (robots, dim)."""
     r_min = max(1.5, min_spacing / (2 * math.sin(math.pi / robots))) if robots > 1 else 1.5
+    # The line of goals is at most MAX_LINE_EXTENT long, so every goal stays reachable within a training episode
+    # as N grows (spacing never below min_spacing).
+    max_line_spacing = max(min_spacing, min(2.5, MAX_LINE_EXTENT / max(robots - 1, 1)))
 
     def sample(key: Array) -> tuple[Array, Array]:
         k_mode, k_r, k_start, k_goal, k_perm, k_off, k_rot, k_sp = jax.random.split(key, 8)
@@ -39,13 +45,13 @@ def training_scenario_fn(robots: int, dim: int = 2, altitude: float = 1.0, min_s
         starts = _ring(k_start, robots, radius, 0.25)
         swap_goals = -starts + jax.random.uniform(k_goal, (robots, 2), minval=-0.25, maxval=0.25)
         # a line of goals, rotated and offset, in random order
-        spacing = jax.random.uniform(k_sp, (), minval=min_spacing, maxval=2.5)
+        spacing = jax.random.uniform(k_sp, (), minval=min_spacing, maxval=max_line_spacing)
         line = (jnp.arange(robots) - (robots - 1) / 2) * spacing
         rot = jax.random.uniform(k_rot, (), maxval=2 * jnp.pi)
         line = jnp.stack([line * jnp.cos(rot), line * jnp.sin(rot)], axis=1)
         offset = jax.random.uniform(k_off, (2,), minval=-2.0, maxval=2.0)
         line_goals = jax.random.permutation(k_perm, line) + offset
-        goals = jnp.where(jax.random.bernoulli(k_mode), swap_goals, line_goals)
+        goals = jnp.where(jax.random.bernoulli(k_mode, swap_fraction), swap_goals, line_goals)
         return lift(starts, dim, altitude), lift(goals, dim, altitude)
 
     return sample

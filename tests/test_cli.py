@@ -69,3 +69,14 @@ def test_fly_goto_json(tmp_path):
         assert key in out
     assert out["robots"] == 4 and out["seed"] == 3 and out["robots_at_goal"] == 4 and out["policy"] == "goto"
     assert isinstance(out["collisions"], int) and out["time_to_formation_s"] > 0
+
+
+def test_bench_json_rows():
+    proc = run_cli("bench", "--robots", "2", "--worlds", "3", "--steps", "2", "--engines", "mjx,mujoco-c", "--json")
+    assert proc.returncode == 0, proc.stderr
+    rows = json.loads(proc.stdout)
+    assert {r["engine"] for r in rows} == {"mjx", "mujoco-c"}
+    for r in rows:
+        assert {"engine", "device", "robots", "worlds", "steps", "robot_steps_per_s"} <= set(r)
+        assert r["robots"] == 2 and r["worlds"] == 3 and r["robot_steps_per_s"] > 0
+    assert_user_error(run_cli("bench", "--engines", "warp"), "unknown engine")
