@@ -54,7 +54,7 @@ def int_list(text: str) -> tuple[int, ...]:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    from swarm_sim.config import DroneConfig, PolicyConfig, TrainConfig
+    from swarm_sim.config import GraphConfig, PolicyConfig, TrainConfig
 
     p = _Parser(prog="swarm-sim", description="MuJoCo/MJX drone swarms with graph policy gradients.")
     sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser, metavar="COMMAND")
@@ -103,6 +103,12 @@ def build_parser() -> argparse.ArgumentParser:
         default=pc.hidden,
         help=f"hidden layer widths, comma-separated (default {','.join(map(str, pc.hidden))})",
     )
+    t.add_argument(
+        "--init-log-std",
+        type=float,
+        default=pc.init_log_std,
+        help=f"initial log std of the Gaussian head (default {pc.init_log_std}; -1.5 trains 5+ robots)",
+    )
     t.add_argument("--worlds", type=positive_int, default=tc.worlds, help=f"MJX worlds per update (default {tc.worlds})")
     t.add_argument("--updates", type=positive_int, default=tc.updates, help=f"total policy updates (default {tc.updates})")
     t.add_argument("--horizon", type=positive_int, default=tc.horizon, help=f"control steps per episode (default {tc.horizon})")
@@ -127,6 +133,21 @@ def build_parser() -> argparse.ArgumentParser:
         "--dynamic-graph",
         action="store_true",
         help="rebuild the graph every step while training (default: static, the paper's choice)",
+    )
+    gc = GraphConfig()
+    t.add_argument("--graph", choices=("knn", "radius"), default=gc.kind, help=f"graph rule (default {gc.kind})")
+    t.add_argument("--k", type=positive_int, default=gc.k, help=f"neighbours per robot for --graph knn (default {gc.k})")
+    t.add_argument(
+        "--radius",
+        type=positive_float,
+        default=gc.radius,
+        help=f"connection radius in m for --graph radius (default {gc.radius})",
+    )
+    t.add_argument(
+        "--shift",
+        choices=("laplacian", "adjacency", "random_walk"),
+        default=gc.shift,
+        help=f"graph shift operator S (default {gc.shift}: I - D^-1/2 A D^-1/2)",
     )
     t.add_argument("--out", default=None, help="run folder (default runs/gcn-<robots>robots-k<hops>-seed<seed>)")
     t.add_argument("--resume", default=None, metavar="RUN", help="continue the run in this folder up to --updates")
@@ -153,7 +174,6 @@ def build_parser() -> argparse.ArgumentParser:
     v.add_argument("recording", help="a .rrd file written by fly or train")
     v.add_argument("--web", action="store_true", help="serve the web viewer on 127.0.0.1 and print its URL")
     v.add_argument("--port", type=positive_int, default=9090, help="web viewer port (default 9090)")
-    del DroneConfig
     return p
 
 
@@ -237,8 +257,8 @@ def cmd_train(args) -> int:
         eval_episodes=args.eval_episodes,
         static_graph=not args.dynamic_graph,
     )
-    pc = PolicyConfig(hops=args.hops, hidden=tuple(args.hidden))
-    swarm = SwarmConfig(graph=GraphConfig())
+    pc = PolicyConfig(hops=args.hops, hidden=tuple(args.hidden), init_log_std=args.init_log_std)
+    swarm = SwarmConfig(graph=GraphConfig(kind=args.graph, k=args.k, radius=args.radius, shift=args.shift))
     if args.resume:
         run = Path(args.resume)
         if not (run / train.CHECKPOINT).is_file():

@@ -90,7 +90,10 @@ class PolicyConfig:
     hidden: tuple[int, ...] = (32, 32)
     """Widths of the hidden graph-filter layers."""
     init_log_std: float = -0.7
-    """Initial log standard deviation of the Gaussian head (per action axis)."""
+    """Initial log standard deviation of the Gaussian head (per action axis), std 0.5 x dv_max. Exploration is a random
+    walk of the commanded velocity: with 5 or more robots this one collides so often that the policy learns to stand
+    still; -1.5 (std 0.22) trains there (measured: 5 robots, 3 hops, 50% success after 150 updates against 0%), while
+    at 3 robots -0.7 ended with fewer collisions (held-out 100% / 0 collisions against 95% / 2)."""
 
 
 @dataclass(frozen=True)
