@@ -157,7 +157,7 @@ def build(train_cfg: TrainConfig, policy_cfg: PolicyConfig, swarm: SwarmConfig, 
     train_task = dataclasses.replace(swarm.task, delta=swarm.task.delta + train_cfg.collision_margin)
     train_env = SwarmEnv(
         train_cfg.robots,
-        training_scenario_fn(train_cfg.robots, swarm.drone.dim, swarm.drone.altitude),
+        training_scenario_fn(train_cfg.robots, swarm.drone.dim, swarm.drone.altitude, swap_fraction=train_cfg.swap_fraction),
         dataclasses.replace(swarm, graph=train_graph, task=train_task),
     )
     eval_env = SwarmEnv(
