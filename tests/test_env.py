@@ -47,8 +47,9 @@ def test_action_clipping_and_velocity_limit():
     cfg = SwarmConfig()
     env = SwarmEnv(2, training_scenario_fn(2), cfg)
     state = env.reset(jax.random.PRNGKey(0))
+    step = jax.jit(env.step)
     for _ in range(5):
-        state = env.step(state, jnp.full((2, 2), 50.0))  # huge actions: clipped to dv_max per step, v_max overall
+        state = step(state, jnp.full((2, 2), 50.0))  # huge actions: clipped to dv_max per step, v_max overall
     assert np.allclose(np.asarray(state.cmd), cfg.drone.v_max)
-    state = env.step(state, jnp.full((2, 2), -50.0))
+    state = step(state, jnp.full((2, 2), -50.0))
     assert np.allclose(np.asarray(state.cmd), cfg.drone.v_max - cfg.drone.dv_max)
