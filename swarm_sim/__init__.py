@@ -14,6 +14,9 @@ Layout (each module owns one thing):
   train       GPG: one jitted update, a host loop for logs and checkpoints
   checkpoint  msgpack checkpoints
   fly         flying a formation and summarising it
+  parallel    the world axis sharded over devices (jax.sharding)
+  baselines   VPG, PPO and a reactive collision-avoiding controller, for comparison
+  evaluate    the experiment matrix behind `swarm-sim eval`
   record      Rerun recordings
   bench       throughput benchmark
   cli         the swarm-sim command
