@@ -13,6 +13,7 @@ import json
 import sys
 from pathlib import Path
 
+from swarm_sim import argtypes
 from swarm_sim.errors import UserError
 
 FORMATION_HELP = "line, arrowhead, circle, figure8, grid, swap, or a .csv/.json file of x,y goal points"
@@ -23,34 +24,9 @@ class _Parser(argparse.ArgumentParser):
         self.exit(2, f"swarm-sim: error: {message} (see '{self.prog} --help')\n")
 
 
-def positive_int(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}") from None
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"expected a positive integer, got {value}")
-    return value
-
-
-def positive_float(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a positive number, got {text!r}") from None
-    if not value > 0:
-        raise argparse.ArgumentTypeError(f"expected a positive number, got {text}")
-    return value
-
-
-def int_list(text: str) -> tuple[int, ...]:
-    try:
-        values = tuple(int(v) for v in text.split(",") if v.strip())
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected comma-separated integers, got {text!r}") from None
-    if not values or min(values) < 1:
-        raise argparse.ArgumentTypeError(f"expected comma-separated positive integers, got {text!r}")
-    return values
+positive_int = argtypes.int_at_least(1)
+positive_float = argtypes.positive_float
+int_list = argtypes.int_list(1)
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -35,6 +35,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from swarm_sim import argtypes
 from swarm_sim.errors import UserError
 
 ALGORITHMS = ("gpg", "vpg", "ppo")  # baselines.ALGORITHMS, repeated so the parser needs no JAX
@@ -149,82 +150,56 @@ def _name_list(choices: tuple[str, ...]):
     return parse
 
 
-def _int_list(minimum: int):
-    def parse(text: str) -> tuple[int, ...]:
-        try:
-            values = tuple(int(v) for v in text.split(",") if v.strip())
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"expected comma-separated integers, got {text!r}") from None
-        if not values or min(values) < minimum:
-            raise argparse.ArgumentTypeError(f"expected comma-separated integers >= {minimum}, got {text!r}")
-        return tuple(dict.fromkeys(values))
-
-    return parse
-
-
-def _int_at_least(minimum: int):
-    def parse(text: str) -> int:
-        try:
-            value = int(text)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"expected an integer >= {minimum}, got {text!r}") from None
-        if value < minimum:
-            raise argparse.ArgumentTypeError(f"expected an integer >= {minimum}, got {value}")
-        return value
-
-    return parse
-
-
-def _positive_float(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a positive number, got {text!r}") from None
-    if not value > 0:
-        raise argparse.ArgumentTypeError(f"expected a positive number, got {text}")
-    return value
-
-
 # (flag, field, type, help) for every matrix setting; the default comes from the preset
 _FLAGS = (
-    ("--seeds", "seeds", _int_list(0), "training seeds (full 0,1,2; quick 0,1)"),
+    ("--seeds", "seeds", argtypes.int_list(0), "training seeds (full 0,1,2; quick 0,1)"),
     ("--algorithms", "algorithms", _name_list(ALGORITHMS), "training-curve algorithms (default gpg,vpg,ppo)"),
-    ("--robots-train", "robots_train", _int_list(2), "robots per world for the training curves (full 3,5,10; quick 3,10)"),
-    ("--updates", "updates", _int_at_least(1), "updates per training run (full 400; quick 40)"),
-    ("--worlds", "worlds", _int_at_least(1), "worlds per update (full 256; quick 32)"),
-    ("--horizon", "horizon", _int_at_least(1), "control steps per training episode (default 100)"),
-    ("--eval-every", "eval_every", _int_at_least(1), "updates between evaluations during training (full 25; quick 20)"),
-    ("--eval-episodes", "eval_episodes", _int_at_least(1), "episodes per evaluation and held-out test (full 100; quick 32)"),
-    ("--hops", "hops", _int_list(1), "K values (graph-filter taps) for the hops study (default 1,2,3)"),
-    ("--hops-robots", "hops_robots", _int_at_least(2), "robots of the hops study's training runs (default 3)"),
-    ("--graph-robots", "graph_robots", _int_at_least(2), "robots of the static-vs-dynamic graph study (default 10)"),
-    ("--fig8-robots", "fig8_robots", _int_at_least(2), "robots of the figure-of-eight policy (default 5)"),
-    ("--fig8-hops", "fig8_hops", _int_at_least(1), "K of the figure-of-eight policy (default 3)"),
-    ("--transfer-robots", "transfer_robots", _int_list(2), "swarm sizes for transfer (default 11,51,101,1001)"),
+    (
+        "--robots-train",
+        "robots_train",
+        argtypes.int_list(2),
+        "robots per world for the training curves (full 3,5,10; quick 3,10)",
+    ),
+    ("--updates", "updates", argtypes.int_at_least(1), "updates per training run (full 400; quick 40)"),
+    ("--worlds", "worlds", argtypes.int_at_least(1), "worlds per update (full 256; quick 32)"),
+    ("--horizon", "horizon", argtypes.int_at_least(1), "control steps per training episode (default 100)"),
+    ("--eval-every", "eval_every", argtypes.int_at_least(1), "updates between evaluations during training (full 25; quick 20)"),
+    (
+        "--eval-episodes",
+        "eval_episodes",
+        argtypes.int_at_least(1),
+        "episodes per evaluation and held-out test (full 100; quick 32)",
+    ),
+    ("--hops", "hops", argtypes.int_list(1), "K values (graph-filter taps) for the hops study (default 1,2,3)"),
+    ("--hops-robots", "hops_robots", argtypes.int_at_least(2), "robots of the hops study's training runs (default 3)"),
+    ("--graph-robots", "graph_robots", argtypes.int_at_least(2), "robots of the static-vs-dynamic graph study (default 10)"),
+    ("--fig8-robots", "fig8_robots", argtypes.int_at_least(2), "robots of the figure-of-eight policy (default 5)"),
+    ("--fig8-hops", "fig8_hops", argtypes.int_at_least(1), "K of the figure-of-eight policy (default 3)"),
+    ("--transfer-robots", "transfer_robots", argtypes.int_list(2), "swarm sizes for transfer (default 11,51,101,1001)"),
     ("--formations", "formations", _name_list(FORMATIONS), "transfer formations (default arrowhead,circle,figure8,grid,swap)"),
     ("--starts", "starts", _name_list(STARTS), "transfer start layouts (full random,line,circle; quick random,circle)"),
     (
         "--transfer-seeds",
         "transfer_seeds",
-        _int_at_least(1),
+        argtypes.int_at_least(1),
         "seeds per random start (line/circle starts fly once; full 3, quick 1)",
     ),
     (
         "--transfer-policy-seeds",
         "transfer_policy_seeds",
-        _int_at_least(1),
+        argtypes.int_at_least(1),
         "GCN policies of the first this-many training seeds fly in transfer (full 3; quick 1)",
     ),
     (
         "--max-robot-steps",
         "max_robot_steps",
-        _int_at_least(0),
+        argtypes.int_at_least(0),
         "skip (and list) flights longer than this many robots x control steps; 0: no limit (full 0; quick 500000)",
     ),
-    ("--ppo-lr", "ppo_lr", _positive_float, "PPO's Adam learning rate (default 3e-4)"),
-    ("--ppo-epochs", "ppo_epochs", _int_at_least(1), "PPO epochs per batch (default 4)"),
-    ("--ppo-minibatches", "ppo_minibatches", _int_at_least(1), "PPO minibatches per epoch (default 4)"),
-    ("--ppo-clip", "ppo_clip", _positive_float, "PPO's clip range epsilon (default 0.2)"),
+    ("--ppo-lr", "ppo_lr", argtypes.positive_float, "PPO's Adam learning rate (default 3e-4)"),
+    ("--ppo-epochs", "ppo_epochs", argtypes.int_at_least(1), "PPO epochs per batch (default 4)"),
+    ("--ppo-minibatches", "ppo_minibatches", argtypes.int_at_least(1), "PPO minibatches per epoch (default 4)"),
+    ("--ppo-clip", "ppo_clip", argtypes.positive_float, "PPO's clip range epsilon (default 0.2)"),
 )
 
 
