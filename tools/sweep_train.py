@@ -1,0 +1,87 @@
+"""Sweep GPG training settings: many (seed, initial log-std) variants trained at once, vmapped in one program.
+
+Used to choose the training defaults for 5 and 10 robots (README, "Training at larger N"). Every variant is a
+full GPG run (same code as `swarm-sim train`, `train.build`), only batched, so one GPU trains eight runs in
+about the time of one. Prints one JSON line per evaluation and writes them all to --out.
+
+    python tools/sweep_train.py --robots 5 --lr 3e-3 --log-stds -0.7,-1.5 --seeds 0,1 --updates 400 --out sweep.jsonl
+"""
+
+from __future__ import annotations
+
+import argparse
+import itertools
+import json
+import time
+
+import jax
+import jax.numpy as jnp
+
+from swarm_sim import train
+from swarm_sim.config import PolicyConfig, SwarmConfig, TrainConfig
+from swarm_sim.policy import init_params
+
+
+def floats(text: str) -> list[float]:
+    return [float(v) for v in text.split(",")]
+
+
+def main() -> None:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--robots", type=int, default=5)
+    p.add_argument("--hops", type=int, default=2)
+    p.add_argument("--lr", type=float, default=3e-3)
+    p.add_argument("--log-stds", type=floats, default=[-0.7, -1.2, -1.6, -2.0])
+    p.add_argument("--seeds", type=lambda t: [int(v) for v in t.split(",")], default=[0, 1])
+    p.add_argument("--updates", type=int, default=400)
+    p.add_argument("--worlds", type=int, default=256)
+    p.add_argument("--swap-fraction", type=float, default=TrainConfig.swap_fraction)
+    p.add_argument("--margin", type=float, default=TrainConfig.collision_margin)
+    p.add_argument("--eval-every", type=int, default=50)
+    p.add_argument("--out", default="sweep.jsonl")
+    a = p.parse_args()
+
+    tc = TrainConfig(
+        robots=a.robots, worlds=a.worlds, updates=a.updates, lr=a.lr, swap_fraction=a.swap_fraction, collision_margin=a.margin
+    )
+    variants = list(itertools.product(a.seeds, a.log_stds))
+    gpg, ev, eval_keys = train.build(tc, PolicyConfig(hops=a.hops), SwarmConfig())
+
+    def init(seed: int, log_std: float):
+        params = init_params(gpg.model, jax.random.PRNGKey(seed), gpg.env.obs_dim, a.robots)
+        params = jax.tree_util.tree_map_with_path(
+            lambda path, x: jnp.full_like(x, log_std) if "log_std" in jax.tree_util.keystr(path) else x, params
+        )
+        return gpg.init(params, jax.random.PRNGKey(seed + 1))
+
+    ts = jax.tree.map(lambda *xs: jnp.stack(xs), *[init(s, ls) for s, ls in variants])
+    update = jax.jit(jax.vmap(gpg.update))
+    evaluate = jax.jit(jax.vmap(ev, in_axes=(0, None)))
+    held_keys = jax.random.split(jax.random.PRNGKey(train.HELD_OUT_SEED), tc.eval_episodes)
+    setting = {"robots": a.robots, "hops": a.hops, "lr": a.lr, "swap": a.swap_fraction, "margin": a.margin, "worlds": a.worlds}
+    t0 = time.perf_counter()
+    with open(a.out, "a") as log:
+        for u in range(a.updates):
+            ts, stats = update(ts)
+            if (u + 1) % a.eval_every and u + 1 != a.updates:
+                continue
+            keys = held_keys if u + 1 == a.updates else eval_keys
+            summ = evaluate(ts.params, keys)
+            for i, (seed, ls) in enumerate(variants):
+                row = {
+                    **setting,
+                    "seed": seed,
+                    "init_log_std": ls,
+                    "update": u + 1,
+                    "held_out": u + 1 == a.updates,
+                    "time_s": round(time.perf_counter() - t0, 1),
+                    "train_reward": round(float(stats["reward"][i]), 3),
+                    "train_collision_rate": round(float(stats["collision_rate"][i]), 4),
+                    **train.eval_stats(jax.tree.map(lambda x: x[i], summ)),
+                }
+                print(json.dumps(row), flush=True)
+                log.write(json.dumps(row) + "\n")
+
+
+if __name__ == "__main__":
+    main()
