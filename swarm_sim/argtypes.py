@@ -44,3 +44,14 @@ def int_list(minimum: int):
         return tuple(dict.fromkeys(values))
 
     return parse
+
+
+def shard(text: str) -> tuple[int, int]:
+    """Parser of 'I/N' with 0 <= I < N: the I-th of N parts."""
+    try:
+        i, n = (int(v) for v in text.split("/"))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected I/N, for example 0/4, got {text!r}") from None
+    if not 0 <= i < n:
+        raise argparse.ArgumentTypeError(f"expected I/N with 0 <= I < N, got {text!r}")
+    return i, n

@@ -214,6 +214,18 @@ def add_eval_arguments(parser: argparse.ArgumentParser) -> None:
         default=str(Path("~/.cache/swarm-sim/jax").expanduser()),
         help="JAX persistent compilation cache folder, or 'none' (default ~/.cache/swarm-sim/jax); results are unaffected",
     )
+    parser.add_argument(
+        "--resume",
+        action="store_true",
+        help="reuse the finished training runs already in --out (same settings), train the rest, then write the report",
+    )
+    parser.add_argument(
+        "--shard",
+        type=argtypes.shard,
+        default=None,
+        metavar="I/N",
+        help="train only every N-th run from the I-th into --out and stop (run N of these at once, then --resume)",
+    )
     parser.add_argument("--no-progress", action="store_true", help="no progress bars")
 
 
@@ -366,13 +378,15 @@ def enable_compile_cache(folder: str) -> str | None:
     return str(path)
 
 
-def prepare_out(out: str) -> Path:
-    """A new or empty results folder; never writes into one that holds results."""
+def prepare_out(out: str, reuse: bool = False) -> Path:
+    """A new or empty results folder; never writes into one that holds results, unless `reuse` (--resume, --shard)."""
     path = Path(out)
     if path.exists() and not path.is_dir():
         raise UserError(f"--out {path} is a file: give a folder for the results")
-    if path.is_dir() and any(path.iterdir()):
-        raise UserError(f"results folder {path} is not empty: choose a new --out or remove the old results")
+    if not reuse and path.is_dir() and any(path.iterdir()):
+        raise UserError(
+            f"results folder {path} is not empty: choose a new --out, remove the old results, or pass --resume to reuse its runs"
+        )
     try:
         (path / "runs").mkdir(parents=True, exist_ok=True)
     except OSError as exc:
@@ -422,7 +436,31 @@ def train_one(spec: RunSpec, m: Matrix, runs_dir: Path, progress: bool, compiled
         "held_out_at_goal": summary["held_out_at_goal"],
         "held_out_episodes": summary["held_out_episodes"],
         "wall_s": round(wall, 2),
+        "settings": run_settings(m),
     }
+
+
+RECORD = "record.json"  # written into a run folder once its training and held-out test are done
+
+
+def run_settings(m: Matrix) -> dict[str, Any]:
+    """The matrix settings a training run depends on (besides its spec): a reused run must match them all."""
+    keys = ("updates", "worlds", "horizon", "eval_every", "eval_episodes", "ppo_lr", "ppo_epochs", "ppo_minibatches", "ppo_clip")
+    return {k: getattr(m, k) for k in keys}
+
+
+def reusable_records(m: Matrix, runs_dir: Path) -> dict[str, dict[str, Any]]:
+    """{run id: record} of the finished runs in runs_dir; a UserError if one was trained with other settings."""
+    found = {}
+    for path in sorted(runs_dir.glob(f"*/{RECORD}")):
+        rec = json.loads(path.read_text())
+        if rec.get("settings") != run_settings(m):
+            raise UserError(
+                f"run {path.parent.name} in {runs_dir.parent} was trained with other settings ({rec.get('settings')}): "
+                "use the same flags as the first run, or a new --out"
+            )
+        found[rec["id"]] = rec
+    return found
 
 
 def final_reward(rewards: list[float]) -> float:
@@ -431,14 +469,34 @@ def final_reward(rewards: list[float]) -> float:
     return float(sum(rewards[-k:]) / k)
 
 
-def train_all(m: Matrix, out: Path, progress: bool) -> list[dict[str, Any]]:
+def train_all(
+    m: Matrix, out: Path, progress: bool, reuse: dict[str, dict] | None = None, shard: tuple[int, int] = (0, 1)
+) -> list[dict[str, Any]]:
+    """Train the matrix's runs (those of `shard` (i, n): every n-th from the i-th), reusing finished ones in `reuse`.
+
+    A run folder without its record.json is what a killed run leaves: it is removed and trained again.
+    """
+    import shutil
+
     from tqdm import tqdm
 
-    specs = training_runs(m)
+    from swarm_sim.io_utils import atomic_write_text
+
+    i, n = shard
+    specs = training_runs(m)[i::n]
+    reuse = reuse or {}
     compiled: dict = {}  # baselines' jitted updates, shared across seeds
     records = []
     for spec in tqdm(specs, desc="training runs", unit="run", disable=not progress, dynamic_ncols=True):
-        records.append(train_one(spec, m, out / "runs", progress, compiled))
+        if spec.id in reuse:
+            records.append(reuse[spec.id])
+            continue
+        run = out / "runs" / spec.id
+        if run.exists():
+            shutil.rmtree(run)
+        rec = train_one(spec, m, out / "runs", progress, compiled)
+        atomic_write_text(run / RECORD, json.dumps(rec))
+        records.append(rec)
     return records
 
 
@@ -987,7 +1045,13 @@ def report_markdown(results: dict) -> str:
         "",
         f"- {results['size']['training_runs']} training runs, {results['size']['env_steps']:,} environment steps in all "
         f"({m['updates']} updates x {m['worlds']} worlds x {m['horizon']} steps each, the same for every algorithm); "
-        f"{results['size']['flights']} transfer flights, {results['size']['skipped']} skipped.",
+        f"{results['size']['flights']} transfer flights, {results['size']['skipped']} skipped."
+        + (
+            f" {results['size']['training_runs_reused']} of the runs were trained earlier into this folder (`--shard` or an "
+            "earlier `--resume`) with the same settings and reused; each run's own wall time is in results.json."
+            if results["size"].get("training_runs_reused")
+            else ""
+        ),
         f"- training seeds {', '.join(map(str, seeds['training']))}: parameters from PRNGKey(seed), the training key "
         f"PRNGKey(seed + 1); evaluations during training on scenarios from seed {seeds['eval']}, held-out tests on "
         f"{m['eval_episodes']} scenarios from seed {seeds['held_out']}.",
@@ -1174,7 +1238,8 @@ def _transfer_lines(ax, m: Matrix, flights: list[dict], controllers: list[str], 
 def run_eval(args) -> int:
     """swarm-sim eval: run the matrix, write the results folder, print where it is."""
     m = matrix_from_args(args)
-    out = prepare_out(args.out)
+    out = prepare_out(args.out, reuse=args.resume or args.shard is not None)
+    reuse = reusable_records(m, out / "runs") if args.resume or args.shard is not None else {}
     cache = enable_compile_cache(args.compile_cache)
     progress = not args.no_progress
     started = time.strftime("%Y-%m-%d %H:%M:%S %Z")
@@ -1182,8 +1247,17 @@ def run_eval(args) -> int:
     t_all = time.perf_counter()
 
     t0 = time.perf_counter()
-    runs = train_all(m, out, progress)
+    if args.shard is not None:
+        runs = train_all(m, out, progress, reuse, args.shard)
+        trained = [r["id"] for r in runs if r["id"] not in reuse]
+        done = f"trained {len(trained)} runs, reused {len(runs) - len(trained)}"
+        print(f"shard {args.shard[0]}/{args.shard[1]}: {done}, in {out / 'runs'}; then the same command without --shard and with --resume")
+        return 0
+    runs = train_all(m, out, progress, reuse)
     timing["training"] = round(time.perf_counter() - t0, 1)
+    if reuse:
+        # runs trained earlier (by --shard processes, maybe in parallel) report their own wall time
+        timing["training, sum of each run's own wall time"] = round(sum(r["wall_s"] for r in runs), 1)
     t0 = time.perf_counter()
     refs = reference_rows(m, progress)
     timing["reference controllers"] = round(time.perf_counter() - t0, 1)
@@ -1210,6 +1284,7 @@ def run_eval(args) -> int:
         "timing_s": timing,
         "size": {
             "training_runs": len(runs),
+            "training_runs_reused": len([r for r in runs if r["id"] in reuse]),
             "env_steps": sum(r["env_steps"] for r in runs),
             "flights": len(flights),
             "skipped": len(skipped),

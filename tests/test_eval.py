@@ -12,7 +12,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from swarm_sim import baselines, evaluate, fly, graph, metrics, train
+from swarm_sim import baselines, cli, evaluate, fly, graph, metrics, train
 from swarm_sim.config import PolicyConfig, SwarmConfig, TrainConfig
 from swarm_sim.env import SwarmEnv
 from swarm_sim.policy import goto_policy_fn, init_params, make_policy
@@ -223,11 +223,27 @@ def cell_matches(text: str, value, fmt: str) -> bool:
 
 @pytest.fixture(scope="module")
 def tiny_results(tmp_path_factory):
+    """The tiny matrix as a split run would make it: `--shard 0/2` trains half the runs, `--resume` the rest."""
     out = tmp_path_factory.mktemp("eval") / "results"
     cache = tmp_path_factory.mktemp("jax-cache")
-    proc = run_cli("eval", *TINY, "--out", str(out), "--compile-cache", str(cache), timeout=900)
+    proc = run_cli("eval", *TINY, "--out", str(out), "--compile-cache", str(cache), "--shard", "0/2", timeout=900)
     assert proc.returncode == 0, proc.stderr[-3000:]
+    ids = [spec.id for spec in evaluate.training_runs(evaluate.matrix_from_args(cli.build_parser().parse_args(["eval", *TINY])))]
+    assert sorted(p.parent.name for p in (out / "runs").glob("*/record.json")) == sorted(ids[0::2])
+    assert not (out / "report.md").exists() and "then the same command without --shard" in proc.stdout
+    first = {i: (out / "runs" / i / "metrics.jsonl").stat().st_mtime_ns for i in ids[0::2]}
+    (out / "runs" / ids[1]).mkdir()  # what a killed run leaves: a folder with no record.json, trained again
+    proc = run_cli("eval", *TINY, "--out", str(out), "--compile-cache", str(cache), "--resume", timeout=900)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    assert first == {i: (out / "runs" / i / "metrics.jsonl").stat().st_mtime_ns for i in ids[0::2]}, "a reused run was retrained"
     return out, json.loads((out / "results.json").read_text()), (out / "report.md").read_text(), proc
+
+
+def test_resume_refuses_runs_trained_with_other_settings(tiny_results):
+    out = tiny_results[0]
+    args = list(TINY)
+    args[args.index("--updates") + 1] = "3"
+    assert_user_error(run_cli("eval", *args, "--out", str(out), "--resume"), "trained with other settings")
 
 
 def test_eval_writes_report_json_and_plots(tiny_results):
@@ -244,6 +260,8 @@ def test_eval_writes_report_json_and_plots(tiny_results):
     assert res["seeds"]["training"] == [0, 1] and res["seeds"]["held_out"] == train.HELD_OUT_SEED
     assert {"training", "reference controllers", "transfer", "total"} <= set(res["timing_s"])
     assert res["command"].startswith("swarm-sim eval --quick") and res["command"] in report
+    assert res["size"]["training_runs_reused"] == (len(res["runs"]) + 1) // 2  # the shard's runs
+    assert "training, sum of each run's own wall time" in res["timing_s"]
     assert "training reward" in proc.stdout and "held-out reward" in proc.stdout
 
 

@@ -77,7 +77,7 @@ def main() -> None:
                     "time_s": round(time.perf_counter() - t0, 1),
                     "train_reward": round(float(stats["reward"][i]), 3),
                     "train_collision_rate": round(float(stats["collision_rate"][i]), 4),
-                    **train.eval_stats(jax.tree.map(lambda x: x[i], summ)),
+                    **train.eval_stats(jax.tree.map(lambda x, i=i: x[i], summ)),
                 }
                 print(json.dumps(row), flush=True)
                 log.write(json.dumps(row) + "\n")
