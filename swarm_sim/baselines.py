@@ -103,7 +103,7 @@ class MLPPolicy(nn.Module):
 
     action_dim: int
     hidden: Sequence[int] = (64, 64)
-    init_log_std: float = -0.7
+    init_log_std: float = PolicyConfig.init_log_std  # the GCN's exploration noise, for a fair comparison
 
     @nn.compact
     def __call__(self, obs: Array, shift: Array) -> tuple[Array, Array]:
@@ -156,7 +156,7 @@ class JointActor(nn.Module):
 
     action_dim: int
     hidden: Sequence[int] = (64, 64)
-    init_log_std: float = -0.7
+    init_log_std: float = PolicyConfig.init_log_std  # the GCN's exploration noise, for a fair comparison
 
     @nn.compact
     def __call__(self, obs: Array, shift: Array) -> tuple[Array, Array]:

@@ -89,11 +89,12 @@ class PolicyConfig:
     """K: taps of every graph filter (S^0 .. S^(K-1))."""
     hidden: tuple[int, ...] = (32, 32)
     """Widths of the hidden graph-filter layers."""
-    init_log_std: float = -0.7
-    """Initial log standard deviation of the Gaussian head (per action axis), std 0.5 x dv_max. Exploration is a random
-    walk of the commanded velocity: with 5 or more robots this one collides so often that the policy learns to stand
-    still; -1.5 (std 0.22) trains there (measured: 5 robots, 3 hops, 50% success after 150 updates against 0%), while
-    at 3 robots -0.7 ended with fewer collisions (held-out 100% / 0 collisions against 95% / 2)."""
+    init_log_std: float = -1.5
+    """Initial log standard deviation of the Gaussian head (per action axis): std 0.22 x dv_max = 0.11 m/s per step.
+    Exploration is a random walk of the commanded velocity, so this sets how often exploring robots collide. Measured
+    with tools/sweep_train.py (5 robots, K=2, 256 worlds, lr 3e-3, 2-core CPU): -0.7 learns to stand still (under 1%
+    success after 300+ updates), -1.5 reaches 60% success after 150 updates, -2.0 explores too little (0%); lr 1e-3
+    with -1.5 gave 32% at 150 updates. README "Training at larger N" has the numbers."""
 
 
 @dataclass(frozen=True)

@@ -1251,7 +1251,8 @@ def run_eval(args) -> int:
         runs = train_all(m, out, progress, reuse, args.shard)
         trained = [r["id"] for r in runs if r["id"] not in reuse]
         done = f"trained {len(trained)} runs, reused {len(runs) - len(trained)}"
-        print(f"shard {args.shard[0]}/{args.shard[1]}: {done}, in {out / 'runs'}; then the same command without --shard and with --resume")
+        then = "then the same command without --shard and with --resume"
+        print(f"shard {args.shard[0]}/{args.shard[1]}: {done}, in {out / 'runs'}; {then}")
         return 0
     runs = train_all(m, out, progress, reuse)
     timing["training"] = round(time.perf_counter() - t0, 1)

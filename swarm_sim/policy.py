@@ -41,7 +41,7 @@ class GCNPolicy(nn.Module):
     action_dim: int
     hidden: Sequence[int] = (32, 32)
     hops: int = 2
-    init_log_std: float = -0.7
+    init_log_std: float = PolicyConfig.init_log_std
 
     @nn.compact
     def __call__(self, obs: Array, shift: Array) -> tuple[Array, Array]:
