@@ -4,6 +4,7 @@
 #   PART=train  : 8 `--shard i/8` processes share the GPU and train the matrix's runs; $OUT/runs.tgz holds them
 #   PART=finish : unpacks .results/runs.tgz (carried), `--resume` trains any run still missing, flies the transfer
 #                 matrix and writes the report; $OUT/results.tgz holds the results folder
+#   PART=all    : both in one call (training limited to LIMIT s, the rest to FINISH_LIMIT s)
 # EXTRA holds extra eval flags (the same in both parts: the runs' settings are checked on --resume).
 set -uo pipefail
 OUT=${OUT:-/tmp/out}
@@ -14,7 +15,7 @@ R=results-gpu
 ARGS="--out $R --no-progress --compile-cache /tmp/jaxcache ${EXTRA:-}"
 LIMIT=${LIMIT:-500}
 command -v nvidia-smi >/dev/null && nvidia-smi --query-gpu=name,memory.total --format=csv,noheader | tee "$OUT/gpu.txt"
-if [ "${PART:-train}" = train ]; then
+if [ "${PART:-train}" != finish ]; then
   export XLA_PYTHON_CLIENT_MEM_FRACTION=0.11
   for i in 0 1 2 3 4 5 6 7; do
     timeout "$LIMIT" python3 -m swarm_sim.cli eval $ARGS --shard $i/8 > "/tmp/shard$i.log" 2>&1 &
@@ -23,8 +24,10 @@ if [ "${PART:-train}" = train ]; then
   for i in 0 1 2 3 4 5 6 7; do echo "== shard $i"; tail -n 5 "/tmp/shard$i.log"; done | tee "$OUT/shards.log"
   tar czf "$OUT/runs.tgz" $R
   ls $R/runs/*/record.json | wc -l
-else
-  tar xzf .results/runs.tgz
-  timeout "$LIMIT" python3 -m swarm_sim.cli eval $ARGS --resume 2>&1 | tee "$OUT/finish.log"
+fi
+if [ "${PART:-train}" != train ]; then
+  [ "${PART}" = finish ] && tar xzf .results/runs.tgz
+  unset XLA_PYTHON_CLIENT_MEM_FRACTION
+  timeout "${FINISH_LIMIT:-$LIMIT}" python3 -m swarm_sim.cli eval $ARGS --resume 2>&1 | tee "$OUT/finish.log"
   tar czf "$OUT/results.tgz" $R
 fi
