@@ -23,11 +23,13 @@ if [ "${PART:-train}" != finish ]; then
   wait
   for i in 0 1 2 3 4 5 6 7; do echo "== shard $i"; tail -n 5 "/tmp/shard$i.log"; done | tee "$OUT/shards.log"
   tar czf "$OUT/runs.tgz" $R
-  ls $R/runs/*/record.json | wc -l
 fi
-if [ "${PART:-train}" != train ]; then
-  [ "${PART}" = finish ] && tar xzf .results/runs.tgz
+[ "${PART:-train}" = finish ] && tar xzf .results/runs.tgz
+want=$(python3 -c "import sys; from swarm_sim import cli, evaluate as e; a = cli.build_parser().parse_args(['eval', *sys.argv[1:]]); print(len(e.training_runs(e.matrix_from_args(a))))" $ARGS)
+have=$(ls $R/runs/*/record.json 2>/dev/null | wc -l)
+echo "runs finished: $have of $want"
+if [ "${PART:-train}" = finish ] || { [ "${PART:-train}" = all ] && [ "$have" = "$want" ]; }; then
   unset XLA_PYTHON_CLIENT_MEM_FRACTION
-  timeout "${FINISH_LIMIT:-$LIMIT}" python3 -m swarm_sim.cli eval $ARGS --resume 2>&1 | tee "$OUT/finish.log"
+  timeout "${FINISH_LIMIT:-$LIMIT}" python3 -m swarm_sim.cli eval ${ARGS/--no-progress/} --resume 2>&1 | tee "$OUT/finish.log"
   tar czf "$OUT/results.tgz" $R
 fi
