@@ -20,13 +20,15 @@ from swarm_sim.policy import goto_policy_fn, init_params, make_policy
 from tests.conftest import ROOT, assert_user_error, run_cli
 
 # A 3-robot GCN trained for 60 updates of 64 worlds must beat go-to-goal's mean per-step reward on the
-# training distribution (half of it antipodal swaps, where go-to-goal collides) by this much.
+# training distribution (half of it antipodal swaps, where go-to-goal collides) by this much. It trains with the
+# shipped policy's exploration noise (-0.7): at 3 robots that learns fastest (the -1.5 default is for 5+ robots).
 REWARD_MARGIN = 1.0
+SHIPPED_LOG_STD = -0.7
 
 
 def test_short_training_beats_goto_by_margin():
     tc = TrainConfig(robots=3, worlds=64, updates=60, eval_episodes=64)
-    gpg, ev, keys = train.build(tc, PolicyConfig(), SwarmConfig())
+    gpg, ev, keys = train.build(tc, PolicyConfig(init_log_std=SHIPPED_LOG_STD), SwarmConfig())
     params = init_params(gpg.model, jax.random.PRNGKey(0), gpg.env.obs_dim)
     ts = gpg.init(params, jax.random.PRNGKey(1))
     before = train.eval_stats(ev(ts.params, keys))
