@@ -582,20 +582,10 @@ def fly_batch(run, params: list, starts: list, goals: list, limits: list[int], s
 
 
 def flight_record(summ: dict, j: int) -> dict[str, Any]:
-    def finite(x):
-        x = float(x)
-        return x if math.isfinite(x) else None
+    from swarm_sim.fly import episode_numbers
 
     extra = {"mean_training_reward": float(summ["mean_training_reward"][j])} if "mean_training_reward" in summ else {}
-    return {
-        **extra,
-        "robots_at_goal": int(summ["robots_at_goal"][j]),
-        "success": bool(summ["success"][j]),
-        "collisions": int(summ["collisions"][j]),
-        "min_separation_m": finite(summ["min_separation_m"][j]),
-        "time_to_formation_s": finite(summ["time_to_formation_s"][j]),
-        "mean_reward": float(summ["mean_reward"][j]),
-    }
+    return {**extra, **episode_numbers(summ, j), "mean_reward": float(summ["mean_reward"][j])}
 
 
 def pad_taps(params, hops: int, to_hops: int):

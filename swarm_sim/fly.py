@@ -174,11 +174,7 @@ def fly_many(
     summaries = [
         {
             "robots": robots,
-            "robots_at_goal": int(summ["robots_at_goal"][i]),
-            "success": bool(summ["success"][i]),
-            "collisions": int(summ["collisions"][i]),
-            "min_separation_m": _finite_or_none(summ["min_separation_m"][i]),
-            "time_to_formation_s": _finite_or_none(summ["time_to_formation_s"][i]),
+            **episode_numbers(summ, i, ndigits=4),
             "mean_dist_m": float(summ["mean_dist_m"][i]),
             "seed": s.seed,
             "policy": label,
@@ -237,9 +233,23 @@ def _max_degree(g: GraphConfig, robots: int) -> int:
     return min(robots - 1, 2 * g.k if g.kind == "knn" else 12) if robots > 1 else 1
 
 
-def _finite_or_none(x) -> float | None:
-    x = float(x)
-    return round(x, 4) if math.isfinite(x) else None
+def episode_numbers(summ: dict, i: int, ndigits: int | None = None) -> dict[str, Any]:
+    """Episode i of batched env.episode_summary output as Python numbers; inf/nan (never formed, no pair) -> None.
+
+    `ndigits` rounds the distances and times (what `fly` prints); None keeps full precision (eval's raw numbers).
+    """
+
+    def finite(x) -> float | None:
+        x = float(x)
+        return (x if ndigits is None else round(x, ndigits)) if math.isfinite(x) else None
+
+    return {
+        "robots_at_goal": int(summ["robots_at_goal"][i]),
+        "success": bool(summ["success"][i]),
+        "collisions": int(summ["collisions"][i]),
+        "min_separation_m": finite(summ["min_separation_m"][i]),
+        "time_to_formation_s": finite(summ["time_to_formation_s"][i]),
+    }
 
 
 __all__ = ["Scenario", "build_scenario", "fly", "load_controller", "episode_steps", "DEFAULT_POLICY"]
