@@ -71,6 +71,8 @@ def load(path: str | Path) -> dict[str, Any]:
     if blob.get("version") != VERSION:
         raise UserError(f"checkpoint {path} has version {blob.get('version')}, this swarm-sim reads version {VERSION}")
     try:
+        if isinstance(blob.get("policy"), dict):
+            blob["policy"].setdefault("activation", "tanh")  # written before PolicyConfig.activation existed: tanh
         blob["policy"] = from_dict(PolicyConfig, blob["policy"])
         blob["swarm"] = from_dict(SwarmConfig, blob["swarm"])
         blob["train"] = from_dict(TrainConfig, blob["train"]) if blob.get("train") else None

@@ -89,6 +89,9 @@ class PolicyConfig:
     """K: taps of every graph filter (S^0 .. S^(K-1))."""
     hidden: tuple[int, ...] = (32, 32)
     """Widths of the hidden graph-filter layers."""
+    activation: str = "tanh"
+    """Nonlinearity after each hidden graph filter: 'tanh' or 'relu'. Checkpoints written before this field existed
+    used tanh and load as tanh."""
     init_log_std: float = -1.5
     """Initial log standard deviation of the Gaussian head (per action axis): std 0.22 x dv_max = 0.11 m/s per step.
     Exploration is a random walk of the commanded velocity, so this sets how often exploring robots collide. Measured

@@ -35,6 +35,9 @@ class GraphFilter(nn.Module):
         return nn.Dense(self.features, kernel_init=self.kernel_init)(jnp.concatenate(taps, axis=-1))
 
 
+ACTIVATIONS = {"tanh": jnp.tanh, "relu": nn.relu}
+
+
 class GCNPolicy(nn.Module):
     """Layers of graph filters with tanh, then a per-robot Gaussian over the change of commanded velocity."""
 
@@ -42,19 +45,23 @@ class GCNPolicy(nn.Module):
     hidden: Sequence[int] = (32, 32)
     hops: int = 2
     init_log_std: float = PolicyConfig.init_log_std
+    activation: str = PolicyConfig.activation
 
     @nn.compact
     def __call__(self, obs: Array, shift: Array) -> tuple[Array, Array]:
+        act = ACTIVATIONS[self.activation]
         z = obs
         for width in self.hidden:
-            z = jnp.tanh(GraphFilter(width, self.hops)(z, shift))
+            z = act(GraphFilter(width, self.hops)(z, shift))
         mean = GraphFilter(self.action_dim, self.hops, kernel_init=nn.initializers.normal(0.01))(z, shift)
         log_std = self.param("log_std", nn.initializers.constant(self.init_log_std), (self.action_dim,))
         return mean, jnp.broadcast_to(log_std, mean.shape)
 
 
 def make_policy(cfg: PolicyConfig, action_dim: int) -> GCNPolicy:
-    return GCNPolicy(action_dim=action_dim, hidden=tuple(cfg.hidden), hops=cfg.hops, init_log_std=cfg.init_log_std)
+    return GCNPolicy(
+        action_dim=action_dim, hidden=tuple(cfg.hidden), hops=cfg.hops, init_log_std=cfg.init_log_std, activation=cfg.activation
+    )
 
 
 def init_params(model: GCNPolicy, key: Array, obs_dim: int, robots: int = 3):

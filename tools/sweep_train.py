@@ -31,6 +31,8 @@ def main() -> None:
     p.add_argument("--robots", type=int, default=5)
     p.add_argument("--hops", type=int, default=2)
     p.add_argument("--lr", type=float, default=3e-3)
+    p.add_argument("--hidden", type=lambda t: tuple(int(v) for v in t.split(",")), default=PolicyConfig.hidden)
+    p.add_argument("--activation", default=PolicyConfig.activation)
     p.add_argument("--log-stds", type=floats, default=[-0.7, -1.2, -1.6, -2.0])
     p.add_argument("--seeds", type=lambda t: [int(v) for v in t.split(",")], default=[0, 1])
     p.add_argument("--updates", type=int, default=400)
@@ -45,7 +47,7 @@ def main() -> None:
         robots=a.robots, worlds=a.worlds, updates=a.updates, lr=a.lr, swap_fraction=a.swap_fraction, collision_margin=a.margin
     )
     variants = list(itertools.product(a.seeds, a.log_stds))
-    gpg, ev, eval_keys = train.build(tc, PolicyConfig(hops=a.hops), SwarmConfig())
+    gpg, ev, eval_keys = train.build(tc, PolicyConfig(hops=a.hops, hidden=a.hidden, activation=a.activation), SwarmConfig())
 
     def init(seed: int, log_std: float):
         params = init_params(gpg.model, jax.random.PRNGKey(seed), gpg.env.obs_dim, a.robots)
@@ -58,7 +60,16 @@ def main() -> None:
     update = jax.jit(jax.vmap(gpg.update))
     evaluate = jax.jit(jax.vmap(ev, in_axes=(0, None)))
     held_keys = jax.random.split(jax.random.PRNGKey(train.HELD_OUT_SEED), tc.eval_episodes)
-    setting = {"robots": a.robots, "hops": a.hops, "lr": a.lr, "swap": a.swap_fraction, "margin": a.margin, "worlds": a.worlds}
+    setting = {
+        "robots": a.robots,
+        "hops": a.hops,
+        "hidden": a.hidden,
+        "activation": a.activation,
+        "lr": a.lr,
+        "swap": a.swap_fraction,
+        "margin": a.margin,
+        "worlds": a.worlds,
+    }
     t0 = time.perf_counter()
     with open(a.out, "a") as log:
         for u in range(a.updates):
