@@ -106,9 +106,9 @@ def build_parser() -> argparse.ArgumentParser:
         help=f"share of training worlds that are antipodal swaps (default {tc.swap_fraction})",
     )
     t.add_argument(
-        "--dynamic-graph",
+        "--static-graph",
         action="store_true",
-        help="rebuild the graph every step while training (default: static, the paper's choice)",
+        help="keep each world's first graph while training (the paper's choice; default: rebuilt every step)",
     )
     gc = GraphConfig()
     t.add_argument("--graph", choices=("knn", "radius"), default=gc.kind, help=f"graph rule (default {gc.kind})")
@@ -231,7 +231,7 @@ def cmd_train(args) -> int:
         swap_fraction=args.swap_fraction,
         eval_every=args.eval_every,
         eval_episodes=args.eval_episodes,
-        static_graph=not args.dynamic_graph,
+        static_graph=args.static_graph,
     )
     pc = PolicyConfig(hops=args.hops, hidden=tuple(args.hidden), init_log_std=args.init_log_std)
     swarm = SwarmConfig(graph=GraphConfig(kind=args.graph, k=args.k, radius=args.radius, shift=args.shift))

@@ -122,8 +122,12 @@ class TrainConfig:
     """Updates between evaluations (mean action, fresh seeded scenarios)."""
     eval_episodes: int = 100
     """Episodes in each evaluation."""
-    static_graph: bool = True
-    """Keep each world's first graph through the episode while training (the paper's choice)."""
+    static_graph: bool = False
+    """Keep each world's first graph through the episode while training (True, the paper's choice) or rebuild it every
+    step (False), as every evaluation and flight does. Measured (tools/sweep_train.py, 5 robots, K=2, 128 worlds, 150
+    updates, 2-core CPU): static 0% held-out success, dynamic 45% with 1 collision; with a static graph the neighbour
+    channel and the shift operator go stale as robots move, so training sees other inputs than flying. At 3 robots
+    with k=2 the graph is complete and both are the same."""
     swap_fraction: float = 0.5
     """Share of training worlds that are antipodal swaps (the rest fly to a permuted line of goals)."""
     collision_margin: float = 0.2

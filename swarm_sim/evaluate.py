@@ -36,12 +36,14 @@ from pathlib import Path
 from typing import Any
 
 from swarm_sim import argtypes
+from swarm_sim.config import TrainConfig  # dataclasses only: keeps `swarm-sim --help` instant
 from swarm_sim.errors import UserError
 
 ALGORITHMS = ("gpg", "vpg", "ppo")  # baselines.ALGORITHMS, repeated so the parser needs no JAX
 FORMATIONS = ("line", "arrowhead", "circle", "figure8", "grid", "swap")  # formations.FORMATIONS
 STARTS = ("random", "line", "circle")
 MAIN_HOPS = 2  # K of the training-curve GPG runs: PolicyConfig's default
+MAIN_DYNAMIC = not TrainConfig.static_graph  # graph during training of every run but the static-vs-dynamic study's
 FLIGHT_MEMORY_ENTRIES = 1 << 24  # worlds x N^2 per flight batch: bounds the dense distance matrices' memory
 MAX_FLIGHT_WORLDS = 64
 
@@ -258,12 +260,12 @@ def training_runs(m: Matrix) -> list[RunSpec]:
     specs: list[RunSpec] = []
     for algo in m.algorithms:
         for n in m.robots_train:
-            specs += [RunSpec(algo, n, MAIN_HOPS if algo == "gpg" else 0, False, s) for s in m.seeds]
+            specs += [RunSpec(algo, n, MAIN_HOPS if algo == "gpg" else 0, MAIN_DYNAMIC, s) for s in m.seeds]
     for dynamic in (False, True):
         specs += [RunSpec("gpg", m.graph_robots, MAIN_HOPS, dynamic, s) for s in m.seeds]
     for k in m.hops:
-        specs += [RunSpec("gpg", m.hops_robots, k, False, s) for s in m.seeds]
-    specs += [RunSpec("gpg", m.fig8_robots, m.fig8_hops, False, s) for s in m.seeds]
+        specs += [RunSpec("gpg", m.hops_robots, k, MAIN_DYNAMIC, s) for s in m.seeds]
+    specs += [RunSpec("gpg", m.fig8_robots, m.fig8_hops, MAIN_DYNAMIC, s) for s in m.seeds]
     return list(dict.fromkeys(specs))
 
 
@@ -690,7 +692,7 @@ def load_transfer_policies(m: Matrix, runs: list[dict], out: Path, swarm) -> tup
     loaded = {}
     for robots, hops in families:
         for seed in transfer_policy_seeds(m):
-            rec = next(r for r in runs if r["id"] == RunSpec("gpg", robots, hops, False, seed).id)
+            rec = next(r for r in runs if r["id"] == RunSpec("gpg", robots, hops, MAIN_DYNAMIC, seed).id)
             loaded[(robots, hops, seed)] = (rec["dir"], *load_gcn(out / rec["dir"]))
     policy_cfgs = {cfg for _, _, cfg, _ in loaded.values()}
     if len({(c.hidden, c.init_log_std) for c in policy_cfgs}) != 1 or {s for *_, s in loaded.values()} != {swarm}:
@@ -852,7 +854,7 @@ def build_tables(
     rows = []
     for n in m.robots_train:
         for algo in m.algorithms:
-            spec = RunSpec(algo, n, MAIN_HOPS if algo == "gpg" else 0, False, 0)
+            spec = RunSpec(algo, n, MAIN_HOPS if algo == "gpg" else 0, MAIN_DYNAMIC, 0)
             recs = family_rows(runs, spec.family)
             rows.append([algo, n, len(recs), *run_columns(recs)])
         for c in ("goto", "reactive"):
@@ -921,7 +923,7 @@ def hops_table(m: Matrix, runs: list[dict], ref_of: dict, flights: list[dict]) -
 
     rows = []
     for k in m.hops:
-        recs = family_rows(runs, RunSpec("gpg", m.hops_robots, k, False, 0).family)
+        recs = family_rows(runs, RunSpec("gpg", m.hops_robots, k, MAIN_DYNAMIC, 0).family)
         fr, _, succ = run_columns(recs)[:3]
         rows.append(["gpg", k, fr, succ, *transfer_cols(gcn_label(m.hops_robots, k))])
     for c in ("goto", "reactive"):
@@ -1054,8 +1056,10 @@ def report_markdown(results: dict) -> str:
         "",
         "## Training curves (Fig. 3 of the paper)",
         "",
-        "GPG: the GCN policy (K = 2 taps, static graph during training) trained by train.train. VPG: GPG's estimator and "
-        "hyperparameters with a per-robot MLP (64-64, ReLU; no graph). PPO: one MLP on the concatenated observations of all "
+        "GPG: the GCN policy (K = 2 taps, graph rebuilt every step during training) trained by train.train. "
+        "VPG: GPG's estimator and hyperparameters with a per-robot MLP (64-64, ReLU; no graph, but the same "
+        "observation, so it senses neighbours within 1.5 m through the neighbour-offset channel). "
+        "PPO: one MLP on the concatenated observations of all "
         f"robots (64-64 tanh actor, separate critic), clipped surrogate (eps {m['ppo_clip']}), GAE (lambda 0.95), "
         f"{m['ppo_epochs']} epochs x {m['ppo_minibatches']} minibatches per batch, Adam lr {m['ppo_lr']}. "
         "Final training reward: the curve's y-axis (mean reward per step of the stochastic policy in the training env, "
@@ -1171,7 +1175,7 @@ def write_plots(m: Matrix, out: Path, runs: list[dict], refs: list[dict], flight
     fig, axes = plt.subplots(1, len(m.robots_train), figsize=(4.2 * len(m.robots_train), 3.6), squeeze=False)
     for ax, n in zip(axes[0], m.robots_train, strict=True):
         for algo in m.algorithms:
-            _plot_curve(ax, curves.get(RunSpec(algo, n, MAIN_HOPS if algo == "gpg" else 0, False, 0).family), algo.upper())
+            _plot_curve(ax, curves.get(RunSpec(algo, n, MAIN_HOPS if algo == "gpg" else 0, MAIN_DYNAMIC, 0).family), algo.upper())
         _reference_lines(ax, refs, n)
         ax.set(title=f"{n} robots", xlabel="update", ylabel="mean reward per step")
         ax.legend(fontsize=7)
@@ -1190,7 +1194,7 @@ def write_plots(m: Matrix, out: Path, runs: list[dict], refs: list[dict], flight
 
     fig, axes = plt.subplots(1, 2, figsize=(10, 3.6))
     for k in m.hops:
-        _plot_curve(axes[0], curves.get(RunSpec("gpg", m.hops_robots, k, False, 0).family), f"K = {k}")
+        _plot_curve(axes[0], curves.get(RunSpec("gpg", m.hops_robots, k, MAIN_DYNAMIC, 0).family), f"K = {k}")
     _reference_lines(axes[0], refs, m.hops_robots)
     axes[0].set(title=f"GPG training, {m.hops_robots} robots", xlabel="update", ylabel="mean reward per step")
     axes[0].legend(fontsize=7)

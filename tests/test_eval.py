@@ -155,7 +155,7 @@ def test_matrix_dedupes_runs_and_lists_cells():
     specs = evaluate.training_runs(m)
     assert len(specs) == len(set(specs))
     families = {s.family for s in specs}
-    assert "gpg-3robots-k2-static" in families and "gpg-10robots-k2-dynamic" in families and "gpg-5robots-k3-static" in families
+    assert "gpg-3robots-k2-dynamic" in families and "gpg-10robots-k2-static" in families and "gpg-5robots-k3-dynamic" in families
     assert len(specs) == len(m.seeds) * 10  # 3 algorithms x {3, 10} robots + dynamic at 10 + K=1, K=3 at 3 + K=3 at 5
     cells = evaluate.transfer_cells(m)
     assert all(c.start == "circle" for c in cells if c.formation == "swap")
@@ -284,7 +284,7 @@ def test_json_tables_follow_from_the_raw_numbers(tiny_results):
     # training table: final reward from each run's metrics.jsonl, equal env-step budgets across algorithms
     training = {(r[0], r[1]): r for r in next(t for t in res["tables"] if t["id"] == "training")["rows"]}
     for algo in ("gpg", "vpg", "ppo"):
-        runs = [r for r in res["runs"] if r["algo"] == algo and r["robots"] == 3 and not r["dynamic"] and r["hops"] in (0, 2)]
+        runs = [r for r in res["runs"] if r["algo"] == algo and r["robots"] == 3 and r["dynamic"] and r["hops"] in (0, 2)]
         assert sorted(r["seed"] for r in runs) == [0, 1]
         finals, held_out = [], []
         for r in runs:
@@ -322,7 +322,7 @@ def test_eval_flight_matches_swarm_sim_fly(tiny_results):
     """A transfer row is what `swarm-sim fly` reports for the same scenario and policy."""
     out, res, _, _ = tiny_results
     flight = next(f for f in res["flights"] if f["controller"] == "gpg-3r-k2" and f["formation"] == "arrowhead")
-    run = next(r for r in res["runs"] if r["id"] == f"gpg-3robots-k2-static-seed{flight['policy_seed']}")
+    run = next(r for r in res["runs"] if r["id"] == f"gpg-3robots-k2-dynamic-seed{flight['policy_seed']}")
     scn = fly.build_scenario(11, flight["formation"], flight["start"], flight["seed"])
     summary, _ = fly.fly(scn, "gcn", out / run["dir"])
     for key in ("robots_at_goal", "success", "collisions"):

@@ -133,7 +133,7 @@ def test_ctrl_c_saves_a_checkpoint(tmp_path):
 
 
 def test_static_graph_is_kept_during_training():
-    tc = dataclasses.replace(TrainConfig(), robots=4, worlds=2, horizon=5)
+    tc = dataclasses.replace(TrainConfig(), robots=4, worlds=2, horizon=5, static_graph=True)
     gpg, _, _ = train.build(tc, PolicyConfig(), SwarmConfig())
     params = init_params(gpg.model, jax.random.PRNGKey(0), gpg.env.obs_dim)
     batch = gpg.collect(params, jax.random.PRNGKey(0))

@@ -39,12 +39,19 @@ def main() -> None:
     p.add_argument("--worlds", type=int, default=256)
     p.add_argument("--swap-fraction", type=float, default=TrainConfig.swap_fraction)
     p.add_argument("--margin", type=float, default=TrainConfig.collision_margin)
+    p.add_argument("--static", action="store_true", help="keep each world's first graph while training")
     p.add_argument("--eval-every", type=int, default=50)
     p.add_argument("--out", default="sweep.jsonl")
     a = p.parse_args()
 
     tc = TrainConfig(
-        robots=a.robots, worlds=a.worlds, updates=a.updates, lr=a.lr, swap_fraction=a.swap_fraction, collision_margin=a.margin
+        robots=a.robots,
+        worlds=a.worlds,
+        updates=a.updates,
+        lr=a.lr,
+        swap_fraction=a.swap_fraction,
+        collision_margin=a.margin,
+        static_graph=a.static,
     )
     variants = list(itertools.product(a.seeds, a.log_stds))
     gpg, ev, eval_keys = train.build(tc, PolicyConfig(hops=a.hops, hidden=a.hidden, activation=a.activation), SwarmConfig())
@@ -68,6 +75,7 @@ def main() -> None:
         "lr": a.lr,
         "swap": a.swap_fraction,
         "margin": a.margin,
+        "dynamic": not a.static,
         "worlds": a.worlds,
     }
     t0 = time.perf_counter()
