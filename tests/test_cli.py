@@ -80,3 +80,17 @@ def test_bench_json_rows():
         assert {"engine", "device", "robots", "worlds", "steps", "robot_steps_per_s"} <= set(r)
         assert r["robots"] == 2 and r["worlds"] == 3 and r["robot_steps_per_s"] > 0
     assert_user_error(run_cli("bench", "--engines", "warp"), "unknown engine")
+
+
+def test_atomic_writes_get_the_mode_a_plain_open_gives(tmp_path):
+    import os
+    import stat
+
+    from swarm_sim.io_utils import atomic_write_text
+
+    old = os.umask(0o022)
+    try:
+        atomic_write_text(tmp_path / "a.txt", "x")
+    finally:
+        os.umask(old)
+    assert stat.S_IMODE((tmp_path / "a.txt").stat().st_mode) == 0o644  # not mkstemp's 0600

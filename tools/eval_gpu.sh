@@ -2,7 +2,7 @@
 # The full `swarm-sim eval` matrix on one GPU, in two device calls of under 10 minutes each (device tool; needs the
 # .whl wheels, as tools/gpu_bench.sh). The README's results come from this script.
 #   PART=train  : 8 `--shard i/8` processes share the GPU and train the matrix's runs; $OUT/runs.tgz holds them
-#   PART=finish : unpacks .results/runs.tgz (carried), `--resume` trains any run still missing, flies the transfer
+#   PART=finish : (every part first unpacks .results/runs.tgz if carried) `--resume` trains any run still missing, flies the transfer
 #                 matrix and writes the report; $OUT/results.tgz holds the results folder
 #   PART=all    : both in one call (training limited to LIMIT s, the rest to FINISH_LIMIT s)
 # EXTRA holds extra eval flags (the same in both parts: the runs' settings are checked on --resume).
@@ -15,6 +15,7 @@ R=results-gpu
 ARGS="--out $R --no-progress --compile-cache /tmp/jaxcache ${EXTRA:-}"
 LIMIT=${LIMIT:-500}
 command -v nvidia-smi >/dev/null && nvidia-smi --query-gpu=name,memory.total --format=csv,noheader | tee "$OUT/gpu.txt"
+[ -f .results/runs.tgz ] && tar xzf .results/runs.tgz  # runs trained by an earlier call: reused
 if [ "${PART:-train}" != finish ]; then
   export XLA_PYTHON_CLIENT_MEM_FRACTION=0.11
   for i in 0 1 2 3 4 5 6 7; do
@@ -24,7 +25,6 @@ if [ "${PART:-train}" != finish ]; then
   for i in 0 1 2 3 4 5 6 7; do echo "== shard $i"; tail -n 5 "/tmp/shard$i.log"; done | tee "$OUT/shards.log"
   tar czf "$OUT/runs.tgz" $R
 fi
-[ "${PART:-train}" = finish ] && tar xzf .results/runs.tgz
 want=$(python3 -c "import sys; from swarm_sim import cli, evaluate as e; a = cli.build_parser().parse_args(['eval', *sys.argv[1:]]); print(len(e.training_runs(e.matrix_from_args(a))))" $ARGS)
 have=$(ls $R/runs/*/record.json 2>/dev/null | wc -l)
 echo "runs finished: $have of $want"
