@@ -439,8 +439,25 @@ def train_one(spec: RunSpec, m: Matrix, runs_dir: Path, progress: bool, compiled
         "held_out_at_goal": summary["held_out_at_goal"],
         "held_out_episodes": summary["held_out_episodes"],
         "wall_s": round(wall, 2),
+        "machine": training_machine(),
         "settings": run_settings(m),
     }
+
+
+def training_machine() -> str:
+    """Where a run trained (runs reused by --resume may come from another machine): host CPUs and JAX devices."""
+    import jax
+
+    devices = jax.devices()
+    return f"{os.cpu_count()} CPUs, {len(devices)} x {devices[0].platform}:{getattr(devices[0], 'device_kind', '')}"
+
+
+def training_machines(runs: list[dict]) -> str:
+    """'<machine> (n runs); ...' over the runs, 'not recorded' for runs written before records held it."""
+    counts: dict[str, int] = {}
+    for r in runs:
+        counts[r.get("machine", "not recorded")] = counts.get(r.get("machine", "not recorded"), 0) + 1
+    return "; ".join(f"{k} ({v} runs)" for k, v in counts.items())
 
 
 RECORD = "record.json"  # written into a run folder once its training and held-out test are done
@@ -1033,6 +1050,7 @@ def report_markdown(results: dict) -> str:
         f"- jax {machine['jax']}, devices: {', '.join(machine['jax_devices'])}",
         f"- mujoco {machine['mujoco']}, python {machine['python']}",
         f"- compile cache: {results['compile_cache'] or 'off'} (compiled programs only; it changes wall times, never numbers)",
+        f"- training runs trained on: {training_machines(results['runs'])}",
         "",
         "## Matrix and seeds",
         "",

@@ -262,6 +262,9 @@ def test_eval_writes_report_json_and_plots(tiny_results):
     assert res["command"].startswith("swarm-sim eval --quick") and res["command"] in report
     assert res["size"]["training_runs_reused"] == (len(res["runs"]) + 1) // 2  # the shard's runs
     assert "training, sum of each run's own wall time" in res["timing_s"]
+    machine = f"{res['machine']['cpu_count']} CPUs, 1 x cpu:"
+    assert all(r["machine"].startswith(machine) for r in res["runs"])
+    assert f"- training runs trained on: {res['runs'][0]['machine']} ({len(res['runs'])} runs)" in report
     assert "training reward" in proc.stdout and "held-out reward" in proc.stdout
 
 
