@@ -445,18 +445,18 @@ def train_one(spec: RunSpec, m: Matrix, runs_dir: Path, progress: bool, compiled
 
 
 def training_machine() -> str:
-    """Where a run trained (runs reused by --resume may come from another machine): host CPUs and JAX devices."""
-    import jax
-
-    devices = jax.devices()
-    return f"{os.cpu_count()} CPUs, {len(devices)} x {devices[0].platform}:{getattr(devices[0], 'device_kind', '')}"
+    """Where a run trained (runs reused by --resume may come from another machine), from machine_info:
+    host CPUs and the JAX devices' platform:kind."""
+    info = machine_info()
+    kinds = ", ".join(dict.fromkeys(d.rsplit(":", 1)[0] for d in info["jax_devices"]))
+    return f"{info['cpu_count']} CPUs, {len(info['jax_devices'])} x {kinds}"
 
 
 def training_machines(runs: list[dict]) -> str:
     """'<machine> (n runs); ...' over the runs, 'not recorded' for runs written before records held it."""
-    counts: dict[str, int] = {}
-    for r in runs:
-        counts[r.get("machine", "not recorded")] = counts.get(r.get("machine", "not recorded"), 0) + 1
+    from collections import Counter
+
+    counts = Counter(r.get("machine", "not recorded") for r in runs)
     return "; ".join(f"{k} ({v} runs)" for k, v in counts.items())
 
 

@@ -1,9 +1,10 @@
 #!/usr/bin/env bash
-# The full `swarm-sim eval` matrix on one GPU, in two device calls of under 10 minutes each (device tool; needs the
-# .whl wheels, as tools/gpu_bench.sh). The README's results come from this script.
+# The full `swarm-sim eval` matrix on one GPU, over device calls of under 10 minutes each (device tool; needs the
+# .whl wheels, as tools/gpu_bench.sh). The README's training runs came from three PART=train/all calls of this script.
+# Every part first unpacks .results/runs.tgz if it was carried: runs trained by an earlier call are reused.
 #   PART=train  : 8 `--shard i/8` processes share the GPU and train the matrix's runs; $OUT/runs.tgz holds them
-#   PART=finish : (every part first unpacks .results/runs.tgz if carried) `--resume` trains any run still missing, flies the transfer
-#                 matrix and writes the report; $OUT/results.tgz holds the results folder
+#   PART=finish : `--resume` trains any run still missing, flies the transfer matrix and writes the report;
+#                 $OUT/results.tgz holds the results folder
 #   PART=all    : both in one call (training limited to LIMIT s, the rest to FINISH_LIMIT s)
 # EXTRA holds extra eval flags (the same in both parts: the runs' settings are checked on --resume).
 set -uo pipefail

@@ -1,10 +1,10 @@
 """Sweep GPG training settings: many (seed, initial log-std) variants trained at once, vmapped in one program.
 
-Used to choose the training defaults for 5 and 10 robots (README, "Training at larger N"). Every variant is a
-full GPG run (same code as `swarm-sim train`, `train.build`), only batched, so one GPU trains eight runs in
-about the time of one. Prints one JSON line per evaluation and writes them all to --out.
+Used to choose the training defaults for 5 and 10 robots (README, "Training at larger N"; rows measured on the
+2-core CPU). Every variant is a full GPG run (same code as `swarm-sim train`, `train.build`), only batched into
+one program. Prints one JSON line per evaluation and writes them all to --out.
 
-    python tools/sweep_train.py --robots 5 --lr 3e-3 --log-stds -0.7,-1.5 --seeds 0,1 --updates 400 --out sweep.jsonl
+    python tools/sweep_train.py --robots 5 --lr 3e-3 --log-stds=-0.7,-1.5 --seeds 0,1 --updates 400 --out sweep.jsonl
 """
 
 from __future__ import annotations
