@@ -1,12 +1,14 @@
 """Every default of swarm-sim, in one place: frozen, typed config dataclasses.
 
-Physical defaults are Crazyflie-class (27 g, 92 mm motor-to-motor). Change a
-default here and every command, test and recording follows.
+Physical defaults are Crazyflie-class (27 g, 92 mm motor-to-motor); the rigid-body quadrotor's airframe numbers
+(QuadrotorConfig) are the Crazyflie 2.x's, with their sources. Change a default here and every command, test and
+recording follows.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import math
 from dataclasses import dataclass, field
 
 
@@ -47,6 +49,109 @@ class DroneConfig:
     def dim(self) -> int:
         """Number of actuated translational axes (2 planar, 3 in 3-D)."""
         return 2 if self.planar else 3
+
+
+DYNAMICS = ("velocity", "quadrotor")
+"""The physics under the policy: 'velocity' (a body on slide joints whose velocity an actuator tracks with time
+constant tau) or 'quadrotor' (a free rigid body lifted by four rotors, flown by an onboard velocity controller)."""
+
+
+@dataclass(frozen=True)
+class QuadrotorConfig:
+    """The rigid-body quadrotor of `--dynamics quadrotor` and its onboard controller (DroneConfig gives the mass,
+    arm length, clock, altitude and velocity limits of both modes).
+
+    Airframe sources: mass 27 g (Bitcraze's Crazyflie 2.1 specification, with battery); inertia from Förster,
+    "System Identification of the Crazyflie 2.0 Nano Quadrocopter", BSc thesis, ETH Zurich 2015 (the values
+    gym-pybullet-drones' cf2x.urdf rounds to 1.4e-5, 1.4e-5, 2.17e-5); arm length, thrust curve and torque-to-thrust
+    ratio from the Crazyflie firmware (bitcraze/crazyflie-firmware, power_distribution_quadrotor.c: armLength 0.046,
+    thrust = 0.091492681 pwm^2 + 0.067673604 pwm per rotor, thrustToTorque 0.005964552, after Förster). The motor
+    time constant is an assumption (see `motor_tau`).
+
+    The controller runs every physics step (DroneConfig.physics_dt: 50 Hz by default, 5x the policy's rate): a
+    cascade velocity -> thrust vector (tilt and collective thrust) -> attitude error -> body rates -> torques ->
+    four rotor thrusts (the inverse of the rotor geometry). Its gains were tuned for 50 Hz with motor lags up to
+    2 x motor_tau; docs/quadrotor.md has the step response and tilt they give.
+    """
+
+    inertia: tuple[float, float, float] = (1.395e-5, 1.436e-5, 2.173e-5)
+    """Principal moments of inertia (kg m^2) about body x, y, z (Förster 2015)."""
+    rotor_thrust_max: float = 0.159
+    """Largest thrust of one rotor (N): the firmware's thrust curve at full PWM, 0.0915 + 0.0677. Four give
+    2.4 x the weight of 27 g."""
+    torque_per_thrust: float = 0.005964552
+    """Yaw (drag) torque of a rotor per newton of its thrust (m), alternating in sign around the frame (firmware)."""
+    motor_tau: float = 0.03
+    """Time constant (s) of each rotor's first-order thrust lag (MuJoCo `filterexact` actuator dynamics). Assumed: no
+    identified value for the Crazyflie 2.1 was at hand; RLtools' multirotor randomisation (Eschmann et al., "Learning
+    to Fly in Seconds", 2024) spans 0.03-0.10 s. The controller stays stable to 2 x this value (tested)."""
+    velocity_gain: float = 3.0
+    """Horizontal velocity loop (1/s): desired acceleration = velocity_gain x velocity error, plus the feedforward of
+    the reference model (`reference_tau`)."""
+    reference_tau: float = 0.135
+    """The onboard controller tracks a first-order reference model of the command with this time constant (s), and
+    feeds its acceleration forward: the airframe then follows the velocity mode's response (its tau) as closely as
+    tilt and thrust limits allow. 0 tracks the raw command without feedforward."""
+    feedback_lag: float = 0.08
+    """The velocity feedback compares with the reference lagged by this time constant (s), about the inner loops'
+    response time, so feedforward and feedback don't add up to an overshoot. 0 compares with the reference itself."""
+    max_tilt_deg: float = 30.0
+    """Largest commanded tilt (deg): horizontal acceleration is capped at g tan(max_tilt)."""
+    vertical_gain: float = 5.0
+    """Vertical velocity loop (1/s)."""
+    vertical_integral_gain: float = 4.0
+    """Integral gain (1/s^2) of the vertical velocity loop: holds altitude when the true mass differs from the
+    controller's (domain randomisation)."""
+    altitude_gain: float = 3.0
+    """Planar mode: vertical velocity reference = altitude_gain x altitude error (1/s), clipped to v_max."""
+    attitude_gain: float = 8.0
+    """Attitude loop (1/s): commanded roll/pitch rate = -attitude_gain x attitude error."""
+    yaw_gain: float = 3.0
+    """Yaw loop (1/s): commanded yaw rate = -yaw_gain x yaw error (the commanded yaw is 0)."""
+    rate_gain: float = 24.0
+    """Body-rate loop (1/s): torque = inertia x rate_gain x rate error - lag_feedback x modelled rotor torque."""
+    lag_feedback: float = 0.75
+    """Share of the torque the rotors are producing (by the controller's model of their lag) subtracted from the
+    torque command: a lead that lets the 50 Hz rate loop run twice as fast with the same margin. 0 turns it off."""
+
+
+@dataclass(frozen=True)
+class RandomisationConfig:
+    """Domain randomisation of a training env (off by default; evaluations and flights never randomise).
+
+    Drawn per world at every reset, from the world's reset key: the true mass (the onboard controller keeps the
+    nominal one) and the actuator time constant, a command latency, and noise on what the policy observes.
+    """
+
+    mass: float = 0.0
+    """Relative half-range: the mass (and inertia) is nominal x U(1 - mass, 1 + mass). Below 1."""
+    time_constant: float = 0.0
+    """Relative half-range of the actuator time constant: tau of the velocity mode, motor_tau of the quadrotor.
+    Below 1."""
+    latency: int = 0
+    """Largest command latency in control steps (0-2): a world applies the command issued L steps earlier, L drawn
+    uniformly from 0..latency."""
+    position_noise: float = 0.0
+    """Standard deviation (m) of Gaussian noise on every position the policy observes (fresh every step)."""
+    velocity_noise: float = 0.0
+    """Standard deviation (m/s) of Gaussian noise on every velocity the policy observes."""
+
+    def __post_init__(self):
+        if not (0.0 <= self.mass < 1.0 and 0.0 <= self.time_constant < 1.0):
+            raise ValueError(f"randomised mass and time constant take half-ranges in [0, 1): {self.mass}, {self.time_constant}")
+        if self.latency not in (0, 1, 2):
+            raise ValueError(f"command latency must be 0, 1 or 2 control steps, got {self.latency}")
+        if not all(math.isfinite(v) and v >= 0.0 for v in (self.position_noise, self.velocity_noise)):
+            raise ValueError("observation noise must be a finite non-negative number")
+
+    @property
+    def physical(self) -> bool:
+        """Are the physics randomised (mass or time constant)?"""
+        return self.mass > 0 or self.time_constant > 0
+
+    @property
+    def enabled(self) -> bool:
+        return self.physical or self.latency > 0 or self.position_noise > 0 or self.velocity_noise > 0
 
 
 @dataclass(frozen=True)
@@ -129,6 +234,9 @@ class TrainConfig:
     collision_margin: float = 0.2
     """While training, robots closer than delta + margin count as colliding (reward -beta), so the policy keeps a buffer;
     evaluations and every reported metric use delta itself."""
+    randomise: RandomisationConfig = field(default_factory=RandomisationConfig)
+    """Domain randomisation of the training worlds (none by default; evaluations never randomise). Checkpoints written
+    before this field existed trained without it and load so."""
 
 
 @dataclass(frozen=True)
@@ -166,6 +274,14 @@ class SwarmConfig:
     drone: DroneConfig = field(default_factory=DroneConfig)
     task: TaskConfig = field(default_factory=TaskConfig)
     graph: GraphConfig = field(default_factory=GraphConfig)
+    dynamics: str = "velocity"
+    """The physics under the policy (DYNAMICS). Checkpoints written before this field existed flew 'velocity' and load so."""
+    quadrotor: QuadrotorConfig = field(default_factory=QuadrotorConfig)
+    """The airframe and onboard controller of dynamics='quadrotor' (unused by 'velocity')."""
+
+    def with_dynamics(self, dynamics: str | None) -> SwarmConfig:
+        """This swarm flown with another physics mode (None keeps its own)."""
+        return self if dynamics is None or dynamics == self.dynamics else dataclasses.replace(self, dynamics=dynamics)
 
     def at_test_time(self) -> SwarmConfig:
         """The swarm every evaluation and flight uses: the graph rebuilt every step, whatever training kept."""
@@ -195,5 +311,9 @@ def from_dict(cls, data: dict):
 
 
 _DATACLASSES = {
-    c.__name__: c for c in (DroneConfig, TaskConfig, GraphConfig, PolicyConfig, TrainConfig, VPGConfig, PPOConfig, SwarmConfig)
-}
+    c.__name__: c
+    for c in (
+        DroneConfig, TaskConfig, GraphConfig, PolicyConfig, TrainConfig, VPGConfig, PPOConfig, SwarmConfig,
+        QuadrotorConfig, RandomisationConfig,
+    )
+}  # fmt: skip

@@ -29,9 +29,10 @@ def fly(
     cfg: SwarmConfig = SwarmConfig(),
     duration: float | None = None,
     keep_trajectory: bool = False,
+    dynamics: str | None = None,
 ) -> tuple[dict[str, Any], dict[str, np.ndarray] | None]:
     """Fly one episode; returns the summary and, if asked, the per-step trajectory as NumPy arrays."""
-    summaries, trajectory = fly_many([scn], controller, policy_path, cfg, duration, keep_trajectory)
+    summaries, trajectory = fly_many([scn], controller, policy_path, cfg, duration, keep_trajectory, dynamics)
     return summaries[0], trajectory
 
 
@@ -42,13 +43,15 @@ def fly_many(
     cfg: SwarmConfig = SwarmConfig(),
     duration: float | None = None,
     keep_trajectory: bool = False,
+    dynamics: str | None = None,
 ) -> tuple[list[dict[str, Any]], dict[str, np.ndarray] | None]:
     """Fly scenarios of one swarm size as parallel worlds in one program, each for the longest one's steps.
 
-    With keep_trajectory, the first scenario's per-step trajectory comes back as NumPy arrays.
+    With keep_trajectory, the first scenario's per-step trajectory comes back as NumPy arrays. `dynamics` flies the
+    controller on that physics mode (default: a learned policy's own, `cfg`'s for goto and reactive).
     """
     robots = len(scns[0].starts)
-    policy_of, params, swarm, label = load_controller(controller, policy_path, cfg, robots)
+    policy_of, params, swarm, label = load_controller(controller, policy_path, cfg, robots, dynamics)
     steps = max(episode_steps(s, swarm, duration) for s in scns)
     t0 = time.perf_counter()
     numbers, traj = fly_scenarios(policy_of, params, scns, swarm, steps, keep_trajectory)
@@ -60,6 +63,7 @@ def fly_many(
             "seed": s.seed,
             "policy": label,
             "controller": controller,
+            "dynamics": swarm.dynamics,
             "formation": s.formation,
             "start": s.start,
             "steps": steps,

@@ -44,6 +44,21 @@ def add_scene(sub) -> None:
     s.add_argument("--robots", type=positive_int, default=11, help="number of drones (default 11)")
     s.add_argument("-o", "--output", default="scene.xml", help="output .xml path (default scene.xml)")
     s.add_argument("--3d", dest="three_d", action="store_true", help="3-D mode: actuate x, y and z (default planar)")
+    add_dynamics_flag(s, "physics of the scene", default="velocity")
+
+
+def add_dynamics_flag(parser, what: str, default: str | None) -> None:
+    """--dynamics velocity|quadrotor (config.DYNAMICS)."""
+    from swarm_sim.config import DYNAMICS
+
+    tail = f"default {default}" if default else "default: the policy's own, velocity for goto and reactive"
+    parser.add_argument(
+        "--dynamics",
+        choices=DYNAMICS,
+        default=default,
+        help=f"{what}: velocity (velocity actuators, tau 0.135 s) or quadrotor (rigid body, rotor thrusts, onboard "
+        f"controller) ({tail})",
+    )
 
 
 def add_fly(sub) -> None:
@@ -73,6 +88,7 @@ def add_fly(sub) -> None:
     f.add_argument(
         "--duration", type=positive_float, default=None, help="seconds to fly (default: 1.5 x longest path / v_max + 15 s)"
     )
+    add_dynamics_flag(f, "physics to fly on", default=None)
     f.add_argument("--json", action="store_true", help="print one JSON object on stdout instead of the summary")
     f.add_argument(
         "--record",
@@ -170,6 +186,7 @@ def add_bench(sub) -> None:
     b.add_argument(
         "--engines", default="mjx,mujoco-c", help="comma-separated: mjx (per-drone blocks), mjx-swarm (whole MJCF), mujoco-c"
     )
+    add_dynamics_flag(b, "physics to measure", default="velocity")
     b.add_argument("--json", action="store_true", help="print a JSON list of rows instead of a table")
 
 
@@ -207,8 +224,8 @@ def cmd_scene(args) -> int:
     out = ensure_writable(args.output)
     if out.suffix.lower() != ".xml":
         raise UserError(f"scene output {out} must end in .xml")
-    write_scene(out, args.robots, DroneConfig(planar=not args.three_d))
-    print(f"wrote {out} ({args.robots} quadrotors) and {out.parent / 'quadrotor.stl'}")
+    write_scene(out, args.robots, DroneConfig(planar=not args.three_d), dynamics=args.dynamics)
+    print(f"wrote {out} ({args.robots} quadrotors, {args.dynamics} dynamics) and {out.parent / 'quadrotor.stl'}")
     return 0
 
 
@@ -221,7 +238,9 @@ def cmd_fly(args) -> int:
         record = Path(args.record or f"flight-{Path(args.formation).stem}-{args.robots}-seed{args.seed}.rrd")
         ensure_writable(record)
     scn = build_scenario(args.robots, args.formation, args.start, args.seed, args.spacing, args.distance, args.assign)
-    summary, traj = fly(scn, args.controller, args.policy, duration=args.duration, keep_trajectory=record is not None)
+    summary, traj = fly(
+        scn, args.controller, args.policy, duration=args.duration, keep_trajectory=record is not None, dynamics=args.dynamics
+    )
     if record is not None:
         from swarm_sim.apps.record import write_flight
 
@@ -340,10 +359,10 @@ def _arch_flags_given() -> bool:
 
 def cmd_bench(args) -> int:
     from swarm_sim.apps.bench import format_table, run_bench
+    from swarm_sim.config import SwarmConfig
 
-    rows = run_bench(
-        args.robots, args.worlds, args.steps, tuple(e.strip() for e in args.engines.split(",")), progress=not args.json
-    )
+    engines = tuple(e.strip() for e in args.engines.split(","))
+    rows = run_bench(args.robots, args.worlds, args.steps, engines, SwarmConfig(dynamics=args.dynamics), progress=not args.json)
     print(json.dumps(rows) if args.json else format_table(rows))
     return 0
 

@@ -19,21 +19,24 @@ POLICY_DIR = Path(__file__).resolve().parents[2] / "policies"
 DEFAULT_POLICY = POLICY_DIR / "gcn_3robots.msgpack"
 
 
-def load_controller(controller: str, policy_path: str | Path | None, cfg: SwarmConfig, robots: int = 3):
+def load_controller(
+    controller: str, policy_path: str | Path | None, cfg: SwarmConfig, robots: int = 3, dynamics: str | None = None
+):
     """(policy builder, its parameters, swarm config to fly with, label) for a controller name of the registry.
 
     A learned controller (`gcn`) flies its checkpoint's policy, whatever algorithm trained it, with its physics and
     graph rule and the graph rebuilt every step (test time). A run folder resolves to its best checkpoint.
+    `dynamics` (a config.DYNAMICS name) flies any controller on that physics instead of its own.
     """
     registry.check_controller(controller)
     if controller == "goto":
-        return (lambda params: goto_policy_fn(cfg.drone)), None, cfg, "goto"
+        return (lambda params: goto_policy_fn(cfg.drone)), None, cfg.with_dynamics(dynamics), "goto"
     if controller == "reactive":
-        return reactive_policy_of(cfg.drone, cfg.task.delta), REACTIVE, cfg, "reactive"
+        return reactive_policy_of(cfg.drone, cfg.task.delta), REACTIVE, cfg.with_dynamics(dynamics), "reactive"
     path = policy_file(policy_path)
     blob = checkpoint.load(path)
     policy_of, params = registry.algorithm(blob["algorithm"]).flight_policy(blob, robots)
-    return policy_of, params, blob["swarm"].at_test_time(), str(path)
+    return policy_of, params, blob["swarm"].at_test_time().with_dynamics(dynamics), str(path)
 
 
 def policy_file(policy_path: str | Path | None) -> Path:

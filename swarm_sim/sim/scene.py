@@ -1,10 +1,14 @@
-"""Procedural MJCF scenes: one quadrotor body per robot, driven by velocity actuators.
+"""Procedural MJCF scenes: one quadrotor body per robot, in either physics mode.
 
-Each drone is its own kinematic tree (two or three slide joints), so the mass
-matrix is block-diagonal; the scene asks for a sparse Jacobian and the Euler
-integrator, which keep MJX's cost per robot flat as N grows (see
-docs/benchmarks.md). Drone-drone collisions are scored from positions
-(`metrics.py`), not simulated as impacts: contacts are disabled, which also
+  velocity   two or three slide joints, gravcomp, one MuJoCo <velocity> actuator per axis (kv = mass / tau)
+  quadrotor  a free joint (a rigid body in 3-D), Crazyflie 2.x inertia, gravity uncompensated, and four rotor
+             actuators on sites at the rotor hubs: <general> with gear (0 0 1 0 0 +-c) gives each rotor's thrust
+             along the body z axis and its yaw (drag) torque, ctrlrange the motor limit, and `filterexact`
+             dynamics a first-order motor lag (the rotor's thrust is the actuator's activation)
+
+Each drone is its own kinematic tree, so the mass matrix is block-diagonal; the scene asks for a sparse Jacobian
+and the Euler integrator, which keep MJX's cost per robot flat as N grows (see docs/benchmarks.md). Drone-drone
+collisions are scored from positions (`metrics.py`), not simulated as impacts: contacts are disabled, which also
 spares MJX an all-pairs collision pass.
 """
 
@@ -17,7 +21,7 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
-from swarm_sim.config import DroneConfig
+from swarm_sim.config import DroneConfig, QuadrotorConfig
 from swarm_sim.io_utils import atomic_write_bytes
 from swarm_sim.sim.mesh import ASSET_DIR, MESH_FILE, mesh_bytes
 
@@ -32,14 +36,41 @@ def default_home(robots: int, spacing: float = 0.5) -> np.ndarray:
     return grid - grid.mean(axis=0)
 
 
-def scene_xml(robots: int, drone: DroneConfig = DroneConfig(), home: np.ndarray | None = None) -> str:
-    """MJCF text for a swarm of `robots` quadrotors; the mesh file is referenced by name."""
+def rotor_layout(arm_length: float) -> tuple[np.ndarray, np.ndarray]:
+    """(hub positions (4, 2) in the body frame, spin signs (4,)): an X frame with rotors on the mesh's arms at
+    45 + 90 k degrees, alternate rotors spinning the other way (sign +1: yaw torque +c x thrust about body z)."""
+    yaw = np.pi / 4 + np.arange(4) * np.pi / 2
+    return arm_length * np.stack([np.cos(yaw), np.sin(yaw)], axis=1), np.array([1.0, -1.0, 1.0, -1.0])
+
+
+def scene_xml(
+    robots: int,
+    drone: DroneConfig = DroneConfig(),
+    home: np.ndarray | None = None,
+    dynamics: str = "velocity",
+    quad: QuadrotorConfig = QuadrotorConfig(),
+) -> str:
+    """MJCF text for a swarm of `robots` quadrotors in physics mode `dynamics`; the mesh file is referenced by name."""
     if robots < 1:
         raise ValueError("robots must be at least 1")
+    if dynamics not in ("velocity", "quadrotor"):
+        raise ValueError(f"unknown dynamics {dynamics!r}")
     home = default_home(robots) if home is None else np.asarray(home, float)
-    axes = AXES[: drone.dim]
-    inertia = drone.mass * (2 * drone.arm_length) ** 2 / 12
-    lines = [
+    lines = _header(drone)
+    bodies, actuators = [], []
+    for i in range(robots):
+        if dynamics == "velocity":
+            body, acts = _velocity_drone(i, home[i], drone)
+        else:
+            body, acts = _quadrotor_drone(i, home[i], drone, quad)
+        bodies += body
+        actuators += acts
+    lines += bodies + ["  </worldbody>", "  <actuator>", *actuators, "  </actuator>", "</mujoco>", ""]
+    return "\n".join(lines)
+
+
+def _header(drone: DroneConfig) -> list[str]:
+    return [
         '<mujoco model="swarm">',
         '  <compiler angle="radian" autolimits="true"/>',
         f'  <option timestep="{drone.physics_dt}" integrator="Euler" jacobian="sparse">',
@@ -56,45 +87,80 @@ def scene_xml(robots: int, drone: DroneConfig = DroneConfig(), home: np.ndarray 
         '    <light pos="0 0 30" dir="0 0 -1" directional="true"/>',
         '    <geom name="floor" type="plane" size="0 0 0.1" material="grid" contype="0" conaffinity="0"/>',
     ]
-    for i in range(robots):
-        x, y = home[i, 0], home[i, 1]
-        lines.append(f'    <body name="drone{i}" pos="{x:.6g} {y:.6g} {drone.altitude:.6g}" gravcomp="1">')
-        lines.append(
-            f'      <inertial pos="0 0 0" mass="{drone.mass}" diaginertia="{inertia:.6g} {inertia:.6g} {2 * inertia:.6g}"/>'
-        )
-        for axis in axes:
-            vec = " ".join("1" if a == axis else "0" for a in AXES)
-            lines.append(f'      <joint name="drone{i}_{axis}" type="slide" axis="{vec}"/>')
-        lines.append(
-            f'      <geom name="drone{i}_visual" type="mesh" mesh="quadrotor" material="hull" '
-            'contype="0" conaffinity="0" group="2" mass="0"/>'
-        )
-        lines.append(
-            f'      <geom name="drone{i}_collision" type="sphere" size="{drone.collision_radius}" '
-            'rgba=".9 .5 .1 .15" group="3" mass="0"/>'
-        )
-        lines.append("    </body>")
-    lines += ["  </worldbody>", "  <actuator>"]
-    for i in range(robots):
-        for axis in axes:
-            lines.append(
-                f'    <velocity name="drone{i}_v{axis}" joint="drone{i}_{axis}" kv="{drone.kv:.6g}" '
-                f'ctrlrange="{-drone.v_max} {drone.v_max}"/>'
-            )
-    lines += ["  </actuator>", "</mujoco>", ""]
-    return "\n".join(lines)
 
 
-def compile_model(robots: int, drone: DroneConfig = DroneConfig(), home: np.ndarray | None = None) -> mujoco.MjModel:
+def _geoms(i: int, drone: DroneConfig) -> list[str]:
+    return [
+        f'      <geom name="drone{i}_visual" type="mesh" mesh="quadrotor" material="hull" '
+        'contype="0" conaffinity="0" group="2" mass="0"/>',
+        f'      <geom name="drone{i}_collision" type="sphere" size="{drone.collision_radius}" '
+        'rgba=".9 .5 .1 .15" group="3" mass="0"/>',
+    ]
+
+
+def _velocity_drone(i: int, home: np.ndarray, drone: DroneConfig) -> tuple[list[str], list[str]]:
+    """The velocity-mode body (slide joints, gravcomp) and its velocity actuators."""
+    axes = AXES[: drone.dim]
+    inertia = drone.mass * (2 * drone.arm_length) ** 2 / 12
+    body = [
+        f'    <body name="drone{i}" pos="{home[0]:.6g} {home[1]:.6g} {drone.altitude:.6g}" gravcomp="1">',
+        f'      <inertial pos="0 0 0" mass="{drone.mass}" diaginertia="{inertia:.6g} {inertia:.6g} {2 * inertia:.6g}"/>',
+    ]
+    for axis in axes:
+        vec = " ".join("1" if a == axis else "0" for a in AXES)
+        body.append(f'      <joint name="drone{i}_{axis}" type="slide" axis="{vec}"/>')
+    body += _geoms(i, drone) + ["    </body>"]
+    acts = [
+        f'    <velocity name="drone{i}_v{axis}" joint="drone{i}_{axis}" kv="{drone.kv:.6g}" '
+        f'ctrlrange="{-drone.v_max} {drone.v_max}"/>'
+        for axis in axes
+    ]
+    return body, acts
+
+
+def _quadrotor_drone(i: int, home: np.ndarray, drone: DroneConfig, quad: QuadrotorConfig) -> tuple[list[str], list[str]]:
+    """The quadrotor-mode body (free joint, rotor sites) and its four rotor actuators."""
+    hubs, spin = rotor_layout(drone.arm_length)
+    ixx, iyy, izz = quad.inertia
+    body = [
+        f'    <body name="drone{i}" pos="{home[0]:.6g} {home[1]:.6g} {drone.altitude:.6g}">',
+        f'      <freejoint name="drone{i}_free"/>',
+        f'      <inertial pos="0 0 0" mass="{drone.mass}" diaginertia="{ixx:.6g} {iyy:.6g} {izz:.6g}"/>',
+        *_geoms(i, drone),
+        *(f'      <site name="drone{i}_rotor{k}" pos="{x:.6g} {y:.6g} 0" size="0.004"/>' for k, (x, y) in enumerate(hubs)),
+        "    </body>",
+    ]
+    acts = [
+        f'    <general name="drone{i}_rotor{k}" site="drone{i}_rotor{k}" gear="0 0 1 0 0 {s * quad.torque_per_thrust:.9g}" '
+        f'ctrlrange="0 {quad.rotor_thrust_max:.6g}" dyntype="filterexact" dynprm="{quad.motor_tau:.6g}" '
+        'gaintype="fixed" gainprm="1" biastype="none"/>'
+        for k, s in enumerate(spin)
+    ]
+    return body, acts
+
+
+def compile_model(
+    robots: int,
+    drone: DroneConfig = DroneConfig(),
+    home: np.ndarray | None = None,
+    dynamics: str = "velocity",
+    quad: QuadrotorConfig = QuadrotorConfig(),
+) -> mujoco.MjModel:
     """Compile the swarm scene in memory (the mesh comes from assets/)."""
-    xml = scene_xml(robots, drone, home)
+    xml = scene_xml(robots, drone, home, dynamics, quad)
     return mujoco.MjModel.from_xml_string(xml, assets={MESH_FILE: mesh_bytes()})
 
 
-def write_scene(path: str | os.PathLike, robots: int, drone: DroneConfig = DroneConfig()) -> Path:
+def write_scene(
+    path: str | os.PathLike,
+    robots: int,
+    drone: DroneConfig = DroneConfig(),
+    dynamics: str = "velocity",
+    quad: QuadrotorConfig = QuadrotorConfig(),
+) -> Path:
     """Write scene XML and the mesh beside it, atomically (temp file + rename)."""
     path = Path(path)
-    xml = scene_xml(robots, drone)
+    xml = scene_xml(robots, drone, dynamics=dynamics, quad=quad)
     atomic_write_bytes(path, xml.encode())
     mesh_target = path.parent / MESH_FILE
     if mesh_target.resolve() != (ASSET_DIR / MESH_FILE).resolve():

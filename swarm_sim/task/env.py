@@ -1,34 +1,41 @@
 """The swarm environment: pure `reset(key) -> state` and `step(state, action) -> state`.
 
 In the style of MuJoCo Playground: `SwarmEnv` is a frozen description (config,
-MJX model, scenario sampler) whose methods are pure functions over a small
-`EnvState` pytree for ONE world; vmap them over worlds. Everything chosen
-when the env is built (dynamic or static graph, planar or 3-D) is a Python
-value, not a traced branch.
+dynamics, scenario sampler, domain randomisation) whose methods are pure
+functions over a small `EnvState` pytree for ONE world; vmap them over worlds.
+Everything chosen when the env is built (dynamic or static graph, planar or
+3-D, velocity or quadrotor physics, what is randomised) is a Python value, not
+a traced branch.
 
 An action is a change of commanded velocity in units of `dv_max`, clipped to
-[-1, 1] per axis; the commanded velocity is clipped to [-v_max, v_max] and
-tracked by MuJoCo velocity actuators with time constant tau.
+[-1, 1] per axis; the commanded velocity is clipped to [-v_max, v_max]. The
+physics (sim/dynamics.py) flies it: MuJoCo velocity actuators with time
+constant tau, or a rigid-body quadrotor whose onboard controller tracks it.
+Either way the env sees positions and velocities of dimension `dim`.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import Any
 
+import jax
 import jax.numpy as jnp
 from flax import struct
 
-from swarm_sim.config import SwarmConfig
-from swarm_sim.sim import physics as sim
+from swarm_sim.config import RandomisationConfig, SwarmConfig
 from swarm_sim.sim._mjx import mjx
-from swarm_sim.task import graph, metrics
+from swarm_sim.sim.dynamics import Dynamics, dynamics_for
+from swarm_sim.task import graph, metrics, randomise
 from swarm_sim.types import Array, ScenarioFn
 
 
 @struct.dataclass
 class EnvState:
     data: mjx.Data  # per-drone MJX blocks, batch axis (robots,)
-    cmd: Array  # (robots, dim) commanded velocity, m/s
+    onboard: Any  # the dynamics' onboard controller state: () for velocity, quadrotor.Onboard for quadrotor
+    randomised: Any  # randomise.Randomised of a domain-randomised env, () otherwise
+    cmd: Array  # (robots, dim) commanded velocity, m/s (as issued; latency may delay what the airframe receives)
     goals: Array  # (robots, dim) goal positions, m
     pos: Array  # (robots, dim) positions, m
     vel: Array  # (robots, dim) velocities, m/s
@@ -44,16 +51,26 @@ class EnvState:
 
 @dataclass(frozen=True, eq=False)
 class SwarmEnv:
-    """A swarm task: N robots, a scenario sampler, the physics and the graph rule."""
+    """A swarm task: N robots, a scenario sampler, the physics (cfg.dynamics), the graph rule and, for training,
+    domain randomisation."""
 
     robots: int
     scenario_fn: ScenarioFn
     cfg: SwarmConfig = field(default_factory=SwarmConfig)
-    mx: mjx.Model = field(default=None)
+    dynamics: Dynamics = field(default=None)
+    """Built from cfg when not given; pass another env's to share its compiled block model."""
+    randomise: RandomisationConfig = field(default_factory=RandomisationConfig)
 
     def __post_init__(self):
-        if self.mx is None:
-            object.__setattr__(self, "mx", sim.drone_block_model(self.cfg.drone)[1])
+        if self.dynamics is None:
+            object.__setattr__(self, "dynamics", dynamics_for(self.cfg))
+        if self.dynamics.name != self.cfg.dynamics:
+            raise ValueError(f"dynamics {self.dynamics.name!r} given for a {self.cfg.dynamics!r} swarm")
+
+    @property
+    def mx(self) -> mjx.Model:
+        """The one-drone block model the dynamics step."""
+        return self.dynamics.mx
 
     @property
     def dim(self) -> int:
@@ -64,23 +81,33 @@ class SwarmEnv:
         return 3 * self.dim
 
     def reset(self, key: Array) -> EnvState:
-        starts, goals = self.scenario_fn(key)
-        return self.reset_to(starts, goals)
+        if not self.randomise.enabled:
+            return self.reset_to(*self.scenario_fn(key))
+        k_scenario, k_randomise = jax.random.split(key)
+        return self.reset_to(*self.scenario_fn(k_scenario), k_randomise)
 
-    def reset_to(self, starts: Array, goals: Array) -> EnvState:
+    def reset_to(self, starts: Array, goals: Array, key: Array | None = None) -> EnvState:
+        """The world at `starts`, at rest, flying to `goals`. `key` draws the domain randomisation (an env without
+        it ignores the key; one with it and no key draws from PRNGKey(0))."""
         zeros = jnp.zeros_like(starts)
-        data = sim.init_blocks(self.mx, self.cfg.drone, starts, zeros)
+        data, onboard = self.dynamics.init(starts, zeros)
+        rand = ()
+        if self.randomise.enabled:
+            rand = randomise.draw(self.randomise, jax.random.PRNGKey(0) if key is None else key, self.robots, self.dim)
         dist = metrics.pairwise_distances(starts)
+        seen_pos, seen_vel, seen_dist, rand = self._seen(rand, starts, zeros, dist)
         adjacency = graph.adjacency_fn(self.cfg.graph)(dist)
         m = metrics.step_metrics(starts, goals, dist, self.cfg.task.delta, self.cfg.task.epsilon)
         state = EnvState(
             data=data,
+            onboard=onboard,
+            randomised=rand,
             cmd=zeros,
             goals=goals,
             pos=starts,
             vel=zeros,
             adjacency=adjacency,
-            obs=self.observe(starts, zeros, goals, dist, adjacency),
+            obs=self.observe(seen_pos, seen_vel, goals, seen_dist, adjacency),
             reward=metrics.reward(m, self.cfg.task.beta),
             metrics=m,
             ever_collided=dist < self.cfg.task.delta,
@@ -93,20 +120,23 @@ class SwarmEnv:
     def step(self, state: EnvState, action: Array) -> EnvState:
         d, task = self.cfg.drone, self.cfg.task
         cmd = jnp.clip(state.cmd + jnp.clip(action, -1.0, 1.0) * d.dv_max, -d.v_max, d.v_max)
-        data = sim.step_blocks(self.mx, state.data, cmd, d.substeps)
-        pos, vel = sim.positions(data, d), sim.velocities(data)
+        data, onboard, rand = self._advance(state, cmd)
+        pos, vel = self.dynamics.positions(data), self.dynamics.velocities(data)
         dist = metrics.pairwise_distances(pos)
+        seen_pos, seen_vel, seen_dist, rand = self._seen(rand, pos, vel, dist)
         adjacency = graph.adjacency_fn(self.cfg.graph)(dist) if self.cfg.graph.dynamic else state.adjacency
         m = metrics.step_metrics(pos, state.goals, dist, task.delta, task.epsilon)
         t = state.t + 1
         formed = (state.formation_step < 0) & (m["at_goal"] == self.robots)
         return state.replace(
             data=data,
+            onboard=onboard,
+            randomised=rand,
             cmd=cmd,
             pos=pos,
             vel=vel,
             adjacency=adjacency,
-            obs=self.observe(pos, vel, state.goals, dist, adjacency),
+            obs=self.observe(seen_pos, seen_vel, state.goals, seen_dist, adjacency),
             reward=metrics.reward(m, task.beta),
             metrics=m,
             ever_collided=state.ever_collided | (dist < task.delta),
@@ -114,6 +144,24 @@ class SwarmEnv:
             formation_step=jnp.where(formed, t, state.formation_step),
             t=t,
         )
+
+    def _advance(self, state: EnvState, cmd: Array):
+        """(data, onboard, randomised) after one control step of the physics under command `cmd`."""
+        if not self.randomise.enabled:
+            data, onboard = self.dynamics.advance(state.data, state.onboard, cmd, self.cfg.drone.substeps)
+            return data, onboard, state.randomised
+        applied, rand = randomise.delay(self.randomise, state.randomised, cmd)
+        data, onboard = self.dynamics.advance(state.data, state.onboard, applied, self.cfg.drone.substeps, rand.physical)
+        return data, onboard, rand
+
+    def _seen(self, rand, pos: Array, vel: Array, dist: Array):
+        """(positions, velocities, distances the policy observes, randomised): the true ones, or noisy ones under domain
+        randomisation (the graph and every metric keep the true ones)."""
+        if not self.randomise.enabled:
+            return pos, vel, dist, rand
+        seen_pos, seen_vel, rand = randomise.observe(self.randomise, rand, pos, vel)
+        seen_dist = metrics.pairwise_distances(seen_pos) if self.randomise.position_noise > 0 else dist
+        return seen_pos, seen_vel, seen_dist, rand
 
     def observe(self, pos: Array, vel: Array, goals: Array, dist: Array, adjacency: Array) -> Array:
         """Per-robot features: [goal offset saturated at goal_clip / goal_clip, velocity / v_max, neighbour offsets].

@@ -65,13 +65,15 @@ class Agent:
 
 
 def training_envs(tc: TrainConfig, swarm: SwarmConfig) -> tuple[SwarmEnv, SwarmEnv]:
-    """(training env, test-time env): the training scenarios in both; training counts collisions at delta + margin
-    and keeps each world's first graph if static_graph; the test-time env is `swarm` as given, graph rebuilt."""
+    """(training env, test-time env): the training scenarios in both; training counts collisions at delta + margin,
+    keeps each world's first graph if static_graph and randomises what tc.randomise asks; the test-time env is `swarm`
+    as given, graph rebuilt, nothing randomised."""
     train_graph = dataclasses.replace(swarm.graph, dynamic=not tc.static_graph)
     train_task = dataclasses.replace(swarm.task, delta=swarm.task.delta + tc.collision_margin)
     scenario = training_scenario_fn(tc.robots, swarm.drone.dim, swarm.drone.altitude, swap_fraction=tc.swap_fraction)
-    train_env = SwarmEnv(tc.robots, scenario, dataclasses.replace(swarm, graph=train_graph, task=train_task))
-    return train_env, SwarmEnv(tc.robots, scenario, swarm.at_test_time(), train_env.mx)
+    train_swarm = dataclasses.replace(swarm, graph=train_graph, task=train_task)
+    train_env = SwarmEnv(tc.robots, scenario, train_swarm, randomise=tc.randomise)
+    return train_env, SwarmEnv(tc.robots, scenario, swarm.at_test_time(), train_env.dynamics)
 
 
 def adam(lr: float, steps: int) -> optax.GradientTransformation:
