@@ -45,10 +45,32 @@ def positive_float(text: str) -> float:
 
 def fraction(text: str) -> float:
     """A number in [0, 1]."""
-    value = finite_float(text)
-    if not 0.0 <= value <= 1.0:
-        raise argparse.ArgumentTypeError(f"expected a number from 0 to 1, got {text}")
-    return value
+    return float_in(0.0, 1.0)(text)
+
+
+def float_in(low: float, high: float, include_high: bool = True):
+    """Parser of a finite number from low to high (high itself excluded unless include_high)."""
+    upto = "to" if include_high else "up to but not"
+
+    def parse(text: str) -> float:
+        value = finite_float(text)
+        if not (low <= value <= high) or (value == high and not include_high):
+            raise argparse.ArgumentTypeError(f"expected a number from {low:g} {upto} {high:g}, got {text}")
+        return value
+
+    return parse
+
+
+def int_in(low: int, high: int):
+    """Parser of an integer from low to high."""
+
+    def parse(text: str) -> int:
+        value = int_at_least(low)(text)
+        if value > high:
+            raise argparse.ArgumentTypeError(f"expected an integer from {low} to {high}, got {value}")
+        return value
+
+    return parse
 
 
 MAX_SEED = 2**31 - 1  # training also uses seed + 1; jax.random.PRNGKey wraps values past 2**32 - 1 silently

@@ -150,6 +150,8 @@ def add_train(sub) -> None:
         help="keep each world's first graph while training (the paper's choice; default: rebuilt every step)",
     )
     add_graph_flags(t)
+    add_dynamics_flag(t, "physics to train on", default="velocity")
+    add_randomisation_flags(t)
     t.add_argument("--out", default=None, help="run folder (default runs/gcn-<robots>robots-k<hops>-seed<seed>)")
     t.add_argument("--resume", default=None, metavar="RUN", help="continue the run in this folder up to --updates")
     t.add_argument("--no-record", action="store_true", help="do not write Rerun recordings of evaluation rollouts")
@@ -173,6 +175,29 @@ def add_graph_flags(t) -> None:
         choices=("laplacian", "adjacency", "random_walk"),
         default=gc.shift,
         help=f"graph shift operator S (default {gc.shift}: I - D^-1/2 A D^-1/2)",
+    )
+
+
+def add_randomisation_flags(t) -> None:
+    """Domain randomisation of the training worlds (config.RandomisationConfig; evaluations never randomise)."""
+    below_one = argtypes.float_in(0.0, 1.0, include_high=False)
+    g = t.add_argument_group("domain randomisation (training worlds only; default: none)")
+    g.add_argument("--randomise-mass", type=below_one, default=0.0, metavar="F", help="true mass x U(1-F, 1+F) per world")
+    g.add_argument(
+        "--randomise-tau",
+        type=below_one,
+        default=0.0,
+        metavar="F",
+        help="actuator time constant (velocity: tau; quadrotor: motor lag) x U(1-F, 1+F) per world",
+    )
+    g.add_argument(
+        "--latency", type=argtypes.int_in(0, 2), default=0, metavar="L", help="command latency of 0..L control steps (L <= 2)"
+    )
+    g.add_argument(
+        "--pos-noise", type=argtypes.fraction, default=0.0, metavar="M", help="observed position noise, std in m (<= 1)"
+    )
+    g.add_argument(
+        "--vel-noise", type=argtypes.fraction, default=0.0, metavar="M", help="observed velocity noise, std in m/s (<= 1)"
     )
 
 
@@ -300,9 +325,16 @@ def cmd_train(args) -> int:
 def train_settings(args):
     """(algorithm, TrainConfig, PolicyConfig, SwarmConfig, agent config, run folder) from the flags, or from the
     checkpoint of the run given to --resume (whose algorithm and architecture the flags may not contradict)."""
-    from swarm_sim.config import GraphConfig, PolicyConfig, SwarmConfig, TrainConfig
+    from swarm_sim.config import GraphConfig, PolicyConfig, RandomisationConfig, SwarmConfig, TrainConfig
 
     registry.algorithm(args.algo)  # an unknown name is a one-line error before anything is built
+    randomise = RandomisationConfig(
+        mass=args.randomise_mass,
+        time_constant=args.randomise_tau,
+        latency=args.latency,
+        position_noise=args.pos_noise,
+        velocity_noise=args.vel_noise,
+    )
     tc = TrainConfig(
         robots=args.robots,
         worlds=args.worlds,
@@ -314,9 +346,11 @@ def train_settings(args):
         eval_every=args.eval_every,
         eval_episodes=args.eval_episodes,
         static_graph=args.static_graph,
+        randomise=randomise,
     )
     pc = PolicyConfig(hops=args.hops, hidden=tuple(args.hidden), init_log_std=args.init_log_std)
-    swarm = SwarmConfig(graph=GraphConfig(kind=args.graph, k=args.k, radius=args.radius, shift=args.shift))
+    graph = GraphConfig(kind=args.graph, k=args.k, radius=args.radius, shift=args.shift)
+    swarm = SwarmConfig(graph=graph, dynamics=args.dynamics)
     agent_cls = registry.ALGORITHMS[args.algo].config
     if args.resume:
         return resumed_settings(args, pc)
@@ -345,6 +379,8 @@ def resumed_settings(args, pc):
         checkpoint.check_algorithm(blob, args.algo, run / trainer.CHECKPOINT)
     if blob["policy"] != pc and _arch_flags_given():
         raise UserError(f"checkpoint architecture in {run} does not match the flags: drop --hops/--hidden to resume it")
+    if _flag_given("--dynamics") and blob["swarm"].dynamics != args.dynamics:
+        raise UserError(f"{run} trains on {blob['swarm'].dynamics} dynamics, not {args.dynamics}: drop --dynamics to resume it")
     tc = dataclasses.replace(blob["train"], updates=args.updates if _flag_given("--updates") else blob["train"].updates)
     return blob["algorithm"], tc, blob["policy"], blob["swarm"], blob["agent"], run
 

@@ -81,7 +81,7 @@ def reference_rows(m: Matrix, progress: bool) -> list[dict[str, Any]]:
     from swarm_sim.config import SwarmConfig
     from swarm_sim.learn.trainer import HELD_OUT_SEED
 
-    swarm = SwarmConfig()
+    swarm = SwarmConfig(dynamics=m.dynamics)
     sizes = sorted(set(m.robots_train) | {m.graph_robots, m.hops_robots})  # the sizes of the training tables
     rows = []
     for n in tqdm(sizes, desc="reference controllers", unit="size", disable=not progress, dynamic_ncols=True):
@@ -200,7 +200,7 @@ def transfer_all(m: Matrix, runs: list[dict], out: Path, progress: bool) -> tupl
     from swarm_sim.task.env import SwarmEnv
     from swarm_sim.task.scenarios import fixed_scenario_fn
 
-    swarm = SwarmConfig()
+    swarm = SwarmConfig(dynamics=m.dynamics)
     families = controller_families(m, runs, out, swarm)
     scenarios, steps, flown, skipped = plan_flights(m, swarm)
     per_cell = sum(len(controllers) for _, controllers in families)

@@ -11,7 +11,7 @@ import argparse
 from dataclasses import dataclass
 
 from swarm_sim import argtypes, registry
-from swarm_sim.config import TrainConfig  # dataclasses only: keeps `swarm-sim --help` instant
+from swarm_sim.config import DYNAMICS, TrainConfig  # dataclasses only: keeps `swarm-sim --help` instant
 from swarm_sim.errors import UserError
 
 ALGORITHMS = tuple(registry.ALGORITHMS)  # every trainable algorithm, by name (the registry needs no JAX)
@@ -46,6 +46,7 @@ FULL = {
     "ppo_epochs": 4,
     "ppo_minibatches": 4,
     "ppo_clip": 0.2,
+    "dynamics": "velocity",
 }
 QUICK = {
     **FULL,
@@ -90,6 +91,7 @@ class Matrix:
     ppo_epochs: int
     ppo_minibatches: int
     ppo_clip: float
+    dynamics: str
 
 
 @dataclass(frozen=True)
@@ -132,6 +134,15 @@ def _name_list(choices: tuple[str, ...]):
         if not names or bad:
             raise argparse.ArgumentTypeError(f"expected comma-separated names from {', '.join(choices)}, got {text!r}")
         return tuple(dict.fromkeys(names))
+
+    return parse
+
+
+def _one_of(choices: tuple[str, ...]):
+    def parse(text: str) -> str:
+        if text not in choices:
+            raise argparse.ArgumentTypeError(f"expected one of {', '.join(choices)}, got {text!r}")
+        return text
 
     return parse
 
@@ -186,6 +197,7 @@ _FLAGS = (
     ("--ppo-epochs", "ppo_epochs", argtypes.int_at_least(1), "PPO epochs per batch (default 4)"),
     ("--ppo-minibatches", "ppo_minibatches", argtypes.int_at_least(1), "PPO minibatches per epoch (default 4)"),
     ("--ppo-clip", "ppo_clip", argtypes.positive_float, "PPO's clip range epsilon (default 0.2)"),
+    ("--dynamics", "dynamics", _one_of(DYNAMICS), "physics every run trains on and every flight flies: velocity or quadrotor"),
 )
 
 

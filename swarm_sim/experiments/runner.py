@@ -23,7 +23,7 @@ RECORD = "record.json"  # written into a run folder once its training and held-o
 def run_settings(m: Matrix) -> dict[str, Any]:
     """The matrix settings a training run depends on (besides its spec): a reused run must match them all."""
     keys = ("updates", "worlds", "horizon", "eval_every", "eval_episodes", "ppo_lr", "ppo_epochs", "ppo_minibatches", "ppo_clip")
-    return {k: getattr(m, k) for k in keys}
+    return {k: getattr(m, k) for k in keys} | {"dynamics": m.dynamics}
 
 
 def reusable_records(m: Matrix, runs_dir: Path) -> dict[str, dict[str, Any]]:
@@ -31,7 +31,7 @@ def reusable_records(m: Matrix, runs_dir: Path) -> dict[str, dict[str, Any]]:
     found = {}
     for path in sorted(runs_dir.glob(f"*/{RECORD}")):
         rec = json.loads(path.read_text())
-        if rec.get("settings") != run_settings(m):
+        if {"dynamics": "velocity", **rec.get("settings", {})} != run_settings(m):  # records before --dynamics: velocity
             raise UserError(
                 f"run {path.parent.name} in {runs_dir.parent} was trained with other settings ({rec.get('settings')}): "
                 "use the same flags as the first run, or a new --out"
@@ -102,7 +102,7 @@ def build_agent(spec: RunSpec, m: Matrix, compiled: dict):
     from swarm_sim.config import PolicyConfig, SwarmConfig
     from swarm_sim.learn import parallel
 
-    tc, swarm, agent_cfg = train_config(spec, m), SwarmConfig(), agent_config(spec.algo, m)
+    tc, swarm, agent_cfg = train_config(spec, m), SwarmConfig(dynamics=m.dynamics), agent_config(spec.algo, m)
     policy_cfg = PolicyConfig(hops=spec.hops) if spec.algo == "gpg" else PolicyConfig()
     # every visible device, as `swarm-sim train` does (on one device the mesh changes nothing)
     agent = registry.algorithm(spec.algo).build(tc, policy_cfg, swarm, agent_cfg, mesh=parallel.world_mesh())

@@ -11,6 +11,10 @@ dynamics at a flat cost per robot. `tests/test_sim.py` checks it against
 MuJoCo C stepping the full N-drone MJCF. The `swarm` engine (the whole MJCF in
 MJX) is kept for that comparison and for the benchmark.
 
+These functions step the velocity-mode blocks; sim/dynamics.py wraps them (and the
+quadrotor's free-joint blocks) behind one interface. `mujoco_c_closed_loop` is the
+quadrotor's MuJoCo C reference, with the onboard controller in the loop.
+
 Every function here is pure: `f(model, data, ...) -> data`.
 """
 
@@ -95,6 +99,27 @@ def mujoco_c_trajectory(m: mujoco.MjModel, qpos0: np.ndarray, cmds: np.ndarray, 
     for t, c in enumerate(cmds):
         d.ctrl[:] = c
         for _ in range(substeps):
+            mujoco.mj_step(m, d)
+        out[t] = d.qpos
+    return out
+
+
+def mujoco_c_closed_loop(
+    m: mujoco.MjModel, act0: np.ndarray, cmds: np.ndarray, substeps: int, control: Callable, state
+) -> np.ndarray:
+    """Reference for the quadrotor scene: MuJoCo C (float64) steps the full N-drone scene from its home pose with
+    rotor activations `act0`, calling `control(qpos (N, 7), qvel (N, 6), cmd (N, dim), state) -> (thrusts (N, 4),
+    state)` (the onboard controller) before every physics step. cmds (T, N, dim); returns qpos (T, nq) after each
+    control step."""
+    d = mujoco.MjData(m)
+    d.act[:] = act0
+    mujoco.mj_forward(m, d)
+    robots = m.nu // 4
+    out = np.empty((len(cmds), m.nq))
+    for t, c in enumerate(cmds):
+        for _ in range(substeps):
+            thrusts, state = control(d.qpos.reshape(robots, 7), d.qvel.reshape(robots, 6), c, state)
+            d.ctrl[:] = np.asarray(thrusts, np.float64).reshape(-1)
             mujoco.mj_step(m, d)
         out[t] = d.qpos
     return out
