@@ -14,6 +14,7 @@ import sys
 from pathlib import Path
 
 from swarm_sim import argtypes, registry
+from swarm_sim.cli.flags import add_dynamics_flag, add_graph_flags, add_randomisation_flags
 from swarm_sim.errors import UserError
 
 FORMATION_HELP = "line, arrowhead, circle, figure8, grid, swap, or a .csv/.json file of x,y goal points"
@@ -45,20 +46,6 @@ def add_scene(sub) -> None:
     s.add_argument("-o", "--output", default="scene.xml", help="output .xml path (default scene.xml)")
     s.add_argument("--3d", dest="three_d", action="store_true", help="3-D mode: actuate x, y and z (default planar)")
     add_dynamics_flag(s, "physics of the scene", default="velocity")
-
-
-def add_dynamics_flag(parser, what: str, default: str | None) -> None:
-    """--dynamics velocity|quadrotor (config.DYNAMICS)."""
-    from swarm_sim.config import DYNAMICS
-
-    tail = f"default {default}" if default else "default: the policy's own, velocity for goto and reactive"
-    parser.add_argument(
-        "--dynamics",
-        choices=DYNAMICS,
-        default=default,
-        help=f"{what}: velocity (velocity actuators, tau 0.135 s) or quadrotor (rigid body, rotor thrusts, onboard "
-        f"controller) ({tail})",
-    )
 
 
 def add_fly(sub) -> None:
@@ -156,49 +143,6 @@ def add_train(sub) -> None:
     t.add_argument("--resume", default=None, metavar="RUN", help="continue the run in this folder up to --updates")
     t.add_argument("--no-record", action="store_true", help="do not write Rerun recordings of evaluation rollouts")
     t.add_argument("--devices", type=positive_int, default=None, help="devices to split the worlds over (default: all visible)")
-
-
-def add_graph_flags(t) -> None:
-    from swarm_sim.config import GraphConfig
-
-    gc = GraphConfig()
-    t.add_argument("--graph", choices=("knn", "radius"), default=gc.kind, help=f"graph rule (default {gc.kind})")
-    t.add_argument("--k", type=positive_int, default=gc.k, help=f"neighbours per robot for --graph knn (default {gc.k})")
-    t.add_argument(
-        "--radius",
-        type=positive_float,
-        default=gc.radius,
-        help=f"connection radius in m for --graph radius (default {gc.radius})",
-    )
-    t.add_argument(
-        "--shift",
-        choices=("laplacian", "adjacency", "random_walk"),
-        default=gc.shift,
-        help=f"graph shift operator S (default {gc.shift}: I - D^-1/2 A D^-1/2)",
-    )
-
-
-def add_randomisation_flags(t) -> None:
-    """Domain randomisation of the training worlds (config.RandomisationConfig; evaluations never randomise)."""
-    below_one = argtypes.float_in(0.0, 1.0, include_high=False)
-    g = t.add_argument_group("domain randomisation (training worlds only; default: none)")
-    g.add_argument("--randomise-mass", type=below_one, default=0.0, metavar="F", help="true mass x U(1-F, 1+F) per world")
-    g.add_argument(
-        "--randomise-tau",
-        type=below_one,
-        default=0.0,
-        metavar="F",
-        help="actuator time constant (velocity: tau; quadrotor: motor lag) x U(1-F, 1+F) per world",
-    )
-    g.add_argument(
-        "--latency", type=argtypes.int_in(0, 2), default=0, metavar="L", help="command latency of 0..L control steps (L <= 2)"
-    )
-    g.add_argument(
-        "--pos-noise", type=argtypes.fraction, default=0.0, metavar="M", help="observed position noise, std in m (<= 1)"
-    )
-    g.add_argument(
-        "--vel-noise", type=argtypes.fraction, default=0.0, metavar="M", help="observed velocity noise, std in m/s (<= 1)"
-    )
 
 
 def add_bench(sub) -> None:
