@@ -279,6 +279,10 @@ class SwarmConfig:
     quadrotor: QuadrotorConfig = field(default_factory=QuadrotorConfig)
     """The airframe and onboard controller of dynamics='quadrotor' (unused by 'velocity')."""
 
+    def __post_init__(self):
+        if self.dynamics not in DYNAMICS:
+            raise ValueError(f"unknown dynamics {self.dynamics!r}: choose one of {', '.join(DYNAMICS)}")
+
     def with_dynamics(self, dynamics: str | None) -> SwarmConfig:
         """This swarm flown with another physics mode (None keeps its own)."""
         return self if dynamics is None or dynamics == self.dynamics else dataclasses.replace(self, dynamics=dynamics)
