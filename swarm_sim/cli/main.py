@@ -226,7 +226,8 @@ def format_summary(s: dict) -> str:
     ttf = "never" if s["time_to_formation_s"] is None else f"{s['time_to_formation_s']:.1f} s"
     sep = "n/a" if s["min_separation_m"] is None else f"{s['min_separation_m']:.2f} m"
     lines = [
-        f"{s['robots']} robots, {s['formation']} from {s['start']} start, controller {s['controller']} (seed {s['seed']})",
+        f"{s['robots']} robots, {s['formation']} from {s['start']} start, controller {s['controller']} on {s['dynamics']} "
+        f"dynamics (seed {s['seed']})",
         f"  success:            {'yes' if s['success'] else 'no'}",
         f"  robots at goal:     {s['robots_at_goal']} / {s['robots']}",
         f"  collisions:         {s['collisions']} pairs",
