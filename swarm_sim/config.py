@@ -86,12 +86,13 @@ class QuadrotorConfig:
     identified value for the Crazyflie 2.1 was at hand; RLtools' multirotor randomisation (Eschmann et al., "Learning
     to Fly in Seconds", 2024) spans 0.03-0.10 s. The controller stays stable to 2 x this value (tested)."""
     velocity_gain: float = 3.0
-    """Horizontal velocity loop (1/s): desired acceleration = velocity_gain x velocity error, plus the feedforward of
-    the reference model (`reference_tau`)."""
-    reference_tau: float = 0.135
+    """Horizontal velocity loop (1/s): desired acceleration = velocity_gain x (lagged reference - velocity), plus the
+    feedforward of the reference model (`reference_tau`, `feedback_lag`)."""
+    reference_tau: float | None = None
     """The onboard controller tracks a first-order reference model of the command with this time constant (s), and
-    feeds its acceleration forward: the airframe then follows the velocity mode's response (its tau) as closely as
-    tilt and thrust limits allow. 0 tracks the raw command without feedforward."""
+    feeds its acceleration forward: the airframe then follows the velocity mode's response as closely as tilt and
+    thrust limits allow. None: the velocity mode's DroneConfig.tau (0.135 s); 0 tracks the raw command without
+    feedforward."""
     feedback_lag: float = 0.08
     """The velocity feedback compares with the reference lagged by this time constant (s), about the inner loops'
     response time, so feedforward and feedback don't add up to an overshoot. 0 compares with the reference itself."""

@@ -100,7 +100,8 @@ def controller_fn(drone: DroneConfig, quad: QuadrotorConfig) -> Callable[[Array,
 
     qpos/qvel are a free joint's: world position and quaternion, world linear velocity and body angular velocity.
     """
-    dt, tau_ref = drone.physics_dt, quad.reference_tau
+    dt = drone.physics_dt
+    tau_ref = drone.tau if quad.reference_tau is None else quad.reference_tau
     follow = 1.0 - math.exp(-dt / tau_ref) if tau_ref > 0 else 1.0  # exact step of the first-order reference model
     motor_follow = 1.0 - math.exp(-dt / quad.motor_tau)  # MuJoCo's filterexact step of the nominal motor lag
     lag_follow = 1.0 - math.exp(-dt / quad.feedback_lag) if quad.feedback_lag > 0 else 1.0
