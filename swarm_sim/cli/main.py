@@ -14,6 +14,7 @@ import sys
 from pathlib import Path
 
 from swarm_sim import argtypes, interrupts, limits, registry
+from swarm_sim.cli.flags import add_dynamics_flag
 from swarm_sim.cli.train import add_train, cmd_train
 from swarm_sim.errors import UserError
 
@@ -44,6 +45,7 @@ def add_scene(sub) -> None:
     s.add_argument("--robots", type=robots_type, default=11, help="number of drones (default 11)")
     s.add_argument("-o", "--output", default="scene.xml", help="output .xml path (default scene.xml)")
     s.add_argument("--3d", dest="three_d", action="store_true", help="3-D mode: actuate x, y and z (default planar)")
+    add_dynamics_flag(s, "physics of the scene", default="velocity")
 
 
 def add_fly(sub) -> None:
@@ -78,6 +80,7 @@ def add_fly(sub) -> None:
     f.add_argument(
         "--duration", type=positive_float, default=None, help="seconds to fly (default: 1.5 x longest path / v_max + 15 s)"
     )
+    add_dynamics_flag(f, "physics to fly on", default=None)
     f.add_argument("--json", action="store_true", help="print one JSON object on stdout instead of the summary")
     f.add_argument(
         "--record",
@@ -102,6 +105,7 @@ def add_bench(sub) -> None:
     b.add_argument(
         "--engines", default="mjx,mujoco-c", help="comma-separated: mjx (per-drone blocks), mjx-swarm (whole MJCF), mujoco-c"
     )
+    add_dynamics_flag(b, "physics to measure", default="velocity")
     b.add_argument("--json", action="store_true", help="print a JSON list of rows instead of a table")
 
 
@@ -156,8 +160,8 @@ def cmd_scene(args) -> int:
     out = ensure_writable(args.output)
     if out.suffix.lower() != ".xml":
         raise UserError(f"scene output {out} must end in .xml")
-    write_scene(out, args.robots, DroneConfig(planar=not args.three_d))
-    print(f"wrote {out} ({args.robots} quadrotors) and {out.parent / 'quadrotor.stl'}")
+    write_scene(out, args.robots, DroneConfig(planar=not args.three_d), dynamics=args.dynamics)
+    print(f"wrote {out} ({args.robots} quadrotors, {args.dynamics} dynamics) and {out.parent / 'quadrotor.stl'}")
     return 0
 
 
@@ -173,7 +177,9 @@ def cmd_fly(args) -> int:
     scn = build_scenario(args.robots, args.formation, args.start, args.seed, args.spacing, args.distance, args.assign)
     from swarm_sim.apps.fly import fly
 
-    summary, traj = fly(scn, args.controller, args.policy, duration=args.duration, keep_trajectory=record is not None)
+    summary, traj = fly(
+        scn, args.controller, args.policy, duration=args.duration, keep_trajectory=record is not None, dynamics=args.dynamics
+    )
     if record is not None:
         from swarm_sim.apps.record import write_flight
 
@@ -199,7 +205,8 @@ def format_summary(s: dict) -> str:
     ttf = "never" if s["time_to_formation_s"] is None else f"{s['time_to_formation_s']:.1f} s"
     sep = "n/a" if s["min_separation_m"] is None else f"{s['min_separation_m']:.2f} m"
     lines = [
-        f"{s['robots']} robots, {s['formation']} from {s['start']} start, controller {s['controller']} (seed {s['seed']})",
+        f"{s['robots']} robots, {s['formation']} from {s['start']} start, controller {s['controller']} on {s['dynamics']} "
+        f"dynamics (seed {s['seed']})",
         f"  success:            {'yes' if s['success'] else 'no'}",
         f"  robots at goal:     {s['robots_at_goal']} / {s['robots']}",
         f"  collisions:         {s['collisions']} pairs",
@@ -218,10 +225,10 @@ def cmd_bench(args) -> int:
             if problem := limits.bench_size_problem(robots, worlds, args.steps):
                 raise UserError(f"benchmark too large: {problem}; lower --worlds, --robots or --steps")
     from swarm_sim.apps.bench import format_table, run_bench
+    from swarm_sim.config import SwarmConfig
 
-    rows = run_bench(
-        args.robots, args.worlds, args.steps, tuple(e.strip() for e in args.engines.split(",")), progress=not args.json
-    )
+    engines = tuple(e.strip() for e in args.engines.split(","))
+    rows = run_bench(args.robots, args.worlds, args.steps, engines, SwarmConfig(dynamics=args.dynamics), progress=not args.json)
     print(json.dumps(json_safe(rows), allow_nan=False) if args.json else format_table(rows))
     return 0
 
