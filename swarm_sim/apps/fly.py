@@ -100,7 +100,7 @@ def fly_scenarios(
 def fly_numbers(numbers: dict[str, Any]) -> dict[str, Any]:
     """A flight's numbers as `fly` prints them: distances and times rounded to 4 decimals."""
     out = dict(numbers)
-    for key in ("min_separation_m", "time_to_formation_s", "mean_dist_m"):
+    for key in ("min_separation_m", "time_to_formation_s", "mean_dist_m", "path_ratio"):
         out[key] = None if out[key] is None else round(out[key], 4)
     return out
 

@@ -15,6 +15,9 @@ from pathlib import Path
 from typing import Any
 
 from swarm_sim.argtypes import shard
+from swarm_sim.errors import UserError
+from swarm_sim.experiments.density import add_density_arguments, density_flags_given
+from swarm_sim.experiments.density_report import run_density_eval
 from swarm_sim.experiments.matrix import _FLAGS, command_of, matrix_from_args, matrix_size_help
 from swarm_sim.experiments.provenance import code_version, enable_compile_cache, machine_info
 from swarm_sim.experiments.report import headline, seeds_of, write_results
@@ -46,10 +49,22 @@ def add_eval_arguments(parser: argparse.ArgumentParser) -> None:
         help="train only every N-th run from the I-th into --out and stop (run N of these at once, then --resume)",
     )
     parser.add_argument("--no-progress", action="store_true", help="no progress bars")
+    parser.add_argument(
+        "--suite",
+        choices=("matrix", "density"),
+        default="matrix",
+        help="matrix: the paper's experiment matrix (default); density: the constant-density benchmark of learned "
+        "and classical controllers (docs/learning.md)",
+    )
+    add_density_arguments(parser)
 
 
 def run_eval(args) -> int:
-    """swarm-sim eval: run the matrix, write the results folder, print where it is."""
+    """swarm-sim eval: run the matrix (or, with --suite density, the density suite), write the results folder, print
+    where it is."""
+    check_suite_flags(args)
+    if args.suite == "density":
+        return run_density_eval(args)
     m = matrix_from_args(args)
     reusing = args.resume or args.shard is not None
     cache = enable_compile_cache(args.compile_cache)  # before the results folder: a bad cache leaves nothing behind
@@ -65,6 +80,17 @@ def run_eval(args) -> int:
     write_results(out, results)
     print(headline(results, out))
     return 0
+
+
+def check_suite_flags(args) -> None:
+    """Each suite's own flags only with that suite: a flag the suite ignores is a mistake worth a line."""
+    if args.suite == "density":
+        other = [flag for flag, dest, _, _ in _FLAGS if getattr(args, dest) is not None]
+        other += [f for f, given in (("--resume", args.resume), ("--shard", args.shard is not None)) if given]
+    else:
+        other = density_flags_given(args)
+    if other:
+        raise UserError(f"{', '.join(other)} {'is' if len(other) == 1 else 'are'} not a flag of --suite {args.suite}: drop it")
 
 
 def train_shard(m, out: Path, progress: bool, reuse: dict, part: tuple[int, int]) -> int:

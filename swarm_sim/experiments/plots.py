@@ -26,7 +26,7 @@ def write_plots(m: Matrix, out: Path, runs: list[dict], refs: list[dict], flight
         "transfer.png": lambda: transfer_figure(m, flights),
     }
     for name, figure in figures.items():
-        _savefig(figure(), out / name)
+        savefig(figure(), out / name)
     return list(figures)
 
 
@@ -81,7 +81,7 @@ def transfer_figure(m: Matrix, flights: list[dict]):
     return fig
 
 
-def _savefig(fig, path: Path) -> None:
+def savefig(fig, path: Path) -> None:
     import matplotlib.pyplot as plt
 
     from swarm_sim.io_utils import atomic_write_bytes

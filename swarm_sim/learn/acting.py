@@ -169,18 +169,23 @@ def flights_fn(
     task = env.cfg.task
 
     def rewards(state: EnvState, action: Array, nxt: EnvState, limit: Array):
+        """(reward, training reward or (), metres flown by all robots) of one step; zeros past the flight's limit."""
         active = state.t < limit
         kept = jnp.where(active, nxt.reward, 0.0)
+        flown = jnp.where(active, jnp.sum(jnp.linalg.norm(nxt.pos - state.pos, axis=-1)), 0.0)
         if training_delta is None:
-            return kept, ()
+            return kept, (), flown
         m = metrics.step_metrics(nxt.pos, nxt.goals, metrics.pairwise_distances(nxt.pos), training_delta, task.epsilon)
-        return kept, jnp.where(active, metrics.reward(m, task.beta), 0.0)
+        return kept, jnp.where(active, metrics.reward(m, task.beta), 0.0), flown
 
     def one(params, starts, goals, limit, key, steps):
         first = env.reset_to(starts, goals)
         observe = lambda s, a, n: (rewards(s, a, n, limit), observer(s, a, n) if observer else ())  # noqa: E731
-        final, ((kept, kept_training), traj) = unroll(env, policy_of(params), first, key, steps, observe, limit)
+        final, ((kept, kept_training, flown), traj) = unroll(env, policy_of(params), first, key, steps, observe, limit)
         summary = {**episode_summary(final, env.robots, env.cfg.drone.control_dt), "mean_reward": running_sum(kept) / limit}
+        # total metres flown over total straight-line metres: 1 is every robot flying straight to its goal
+        straight = jnp.sum(jnp.linalg.norm(first.goals - first.pos, axis=-1))
+        summary["path_ratio"] = jnp.where(straight > 0, jnp.sum(flown) / straight, jnp.nan)
         if training_delta is not None:
             summary["mean_training_reward"] = running_sum(kept_training) / limit
         return summary, traj, first
@@ -290,4 +295,5 @@ def flight_numbers(summ: dict, j: int, ndigits: int | None = None) -> dict[str, 
         "time_to_formation_s": finite(summ["time_to_formation_s"][j]),
         "mean_dist_m": float(summ["mean_dist_m"][j]),
         "mean_reward": float(summ["mean_reward"][j]),
+        "path_ratio": finite(summ["path_ratio"][j]),
     }

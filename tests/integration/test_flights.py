@@ -33,6 +33,9 @@ def test_reactive_avoids_a_head_on_collision_that_goto_has():
     assert res["reactive"]["collisions"] == 0
     assert res["reactive"]["min_separation_m"] > CFG.task.delta
     assert res["reactive"]["robots_at_goal"] == 2 and res["reactive"]["success"]
+    # go-to-goal flies straight (through the other robot); the reactive rule's detour is longer than 8 m each
+    assert res["goto"]["path_ratio"] == pytest.approx(1.0, abs=0.02)
+    assert 1.02 < res["reactive"]["path_ratio"] < 2.0
 
 
 def test_flights_of_different_lengths_share_a_program_and_stop_at_their_limit():

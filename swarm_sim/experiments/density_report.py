@@ -1,0 +1,199 @@
+"""The density suite's command and results folder: `run_density_eval` flies the suite (density.run_suite), then the
+summary per (flyer, scenario, size), the verdict against the classical controllers, two figures and report.md."""
+
+from __future__ import annotations
+
+import json
+import statistics
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+from swarm_sim.experiments import density
+from swarm_sim.experiments.density import DensitySuite
+from swarm_sim.experiments.plots import savefig
+from swarm_sim.experiments.report import markdown_table
+from swarm_sim.experiments.tables import table
+from swarm_sim.io_utils import atomic_write_text
+
+BASELINES = ("reactive", "orca")  # what a learned policy must match or beat
+
+
+def _mean(values: list) -> float | None:
+    kept = [v for v in values if v is not None]
+    return statistics.fmean(kept) if kept else None
+
+
+def summarise(rows: list[dict[str, Any]]) -> dict[str, Any]:
+    """One group's flights as the suite's numbers (shares of robots, means over flights)."""
+    n = rows[0]["robots"]
+    return {
+        "flights": len(rows),
+        "successes": sum(r["success"] for r in rows),
+        "success_rate": sum(r["success"] for r in rows) / len(rows),
+        "share_at_goal": _mean([r["robots_at_goal"] / n for r in rows]),
+        "share_safe": _mean([r["safe_robots"] / n for r in rows]),
+        "colliding_pairs": _mean([r["collisions"] for r in rows]),
+        "min_separation_m": min((r["min_separation_m"] for r in rows if r["min_separation_m"] is not None), default=None),
+        "makespan_s": _mean([r["time_to_formation_s"] for r in rows]),  # over the flights that formed
+        "path_ratio": _mean([r["path_ratio"] for r in rows]),
+    }
+
+
+def groups(rows: list[dict[str, Any]]) -> dict[tuple[str, str, int], dict[str, Any]]:
+    """{(flyer, scenario, robots): summary}, in the order the rows came."""
+    keyed: dict[tuple[str, str, int], list] = {}
+    for r in rows:
+        keyed.setdefault((r["flyer"], r["scenario"], r["robots"]), []).append(r)
+    return {k: summarise(v) for k, v in keyed.items()}
+
+
+def verdict(suite: DensitySuite, learned: list[str], summary: dict) -> list[dict[str, Any]]:
+    """Per scenario and size: the best learned policy's success rate against each baseline's, and whether it matches
+    or beats all of them (equal success with a shorter makespan counts as beating)."""
+    out = []
+    for name in suite.scenarios:
+        for n in suite.robots:
+            base = {b: summary.get((b, name, n)) for b in BASELINES if (b, name, n) in summary}
+            cands = [(summary[(p, name, n)], p) for p in learned if (p, name, n) in summary]
+            if not cands or not base:
+                continue
+            best, label = max(cands, key=lambda c: (c[0]["success_rate"], c[0]["share_safe"] or 0))
+            rates = {b: s["success_rate"] for b, s in base.items()}
+            beats = all(_beats(best, s) for s in base.values())
+            matches = all(best["success_rate"] >= s["success_rate"] for s in base.values())
+            out.append({"scenario": name, "robots": n, "learned": label, "success": best["success_rate"], **rates,
+                        "matches_all": matches, "beats_all": beats})  # fmt: skip
+    return out
+
+
+def _beats(a: dict, b: dict) -> bool:
+    if a["success_rate"] != b["success_rate"]:
+        return a["success_rate"] > b["success_rate"]
+    return a["makespan_s"] is not None and (b["makespan_s"] is None or a["makespan_s"] < b["makespan_s"])
+
+
+def tables_of(suite: DensitySuite, summary: dict, verdicts: list[dict]) -> list[dict]:
+    cols = [("robots", "int"), ("flyer", "text"), ("success", "f2"), ("at goal", "f3"), ("safe robots", "f3"),
+            ("colliding pairs", "f1"), ("min sep m", "f2"), ("makespan s", "f1"), ("path ratio", "f3")]  # fmt: skip
+    out = []
+    for name in suite.scenarios:
+        rows = [
+            [
+                n,
+                flyer,
+                s["success_rate"],
+                s["share_at_goal"],
+                s["share_safe"],
+                s["colliding_pairs"],
+                s["min_separation_m"],
+                s["makespan_s"],
+                s["path_ratio"],
+            ]  # fmt: skip
+            for (flyer, scn, n), s in sorted(summary.items(), key=lambda kv: kv[0][2])
+            if scn == name
+        ]
+        out.append(table(f"density-{name}", f"{name}: {suite.seeds} seeds per size", cols, rows))
+    vcols = [("scenario", "text"), ("robots", "int"), ("best learned", "text"), ("its success", "f2")]
+    vcols += [(f"{b} success", "f2") for b in BASELINES] + [("matches both", "text"), ("beats both", "text")]
+    vrows = [
+        [
+            v["scenario"],
+            v["robots"],
+            v["learned"],
+            v["success"],
+            *[v.get(b) for b in BASELINES],
+            "yes" if v["matches_all"] else "no",
+            "yes" if v["beats_all"] else "no",
+        ]  # fmt: skip
+        for v in verdicts
+    ]
+    out.append(table("density-verdict", "The best learned policy against the reactive rule and ORCA", vcols, vrows))
+    return out
+
+
+def write_figures(suite: DensitySuite, summary: dict, out: Path) -> list[str]:
+    """success_rate and share_safe against N, one panel per scenario, one line per flyer."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    flyers = list(dict.fromkeys(k[0] for k in summary))
+    names = []
+    for key, label in (("success_rate", "success rate"), ("share_safe", "share of robots never in collision")):
+        fig, axes = plt.subplots(1, len(suite.scenarios), figsize=(3.2 * len(suite.scenarios), 3.2), squeeze=False)
+        for ax, name in zip(axes[0], suite.scenarios, strict=True):
+            for flyer in flyers:
+                pts = [(n, summary[(flyer, name, n)][key]) for n in suite.robots if (flyer, name, n) in summary]
+                ax.plot([p[0] for p in pts], [p[1] for p in pts], marker="o", lw=1.2, label=flyer)
+            ax.set_xscale("log", base=2)
+            ax.set_ylim(-0.03, 1.03)
+            ax.set_title(name, fontsize=9)
+            ax.set_xlabel("robots")
+        axes[0][0].set_ylabel(label)
+        axes[0][-1].legend(fontsize=7)
+        names.append(f"density_{key}.png")
+        savefig(fig, out / names[-1])
+    return names
+
+
+def write_report(out: Path, results: dict) -> None:
+    """results.json (every flight's row) and report.md (the tables, the figures, how it was made)."""
+    atomic_write_text(out / "results.json", json.dumps(results, indent=1))
+    lines = [
+        "# Constant-density benchmark (`swarm-sim eval --suite density`)",
+        "",
+        f"Command: `{results['command']}`. Started {results['started']}, finished {results['finished']}.",
+        f"Machine: {results['machine'].get('device', '?')} ({results['machine'].get('platform', '?')}).",
+        f"Wall time per flyer (s): {results['wall_s']}.",
+        "",
+        "Success: every robot at its goal at the end and no pair ever closer than delta. Safe robots: never closer",
+        "than delta to another. Makespan: time until every robot was at its goal (flights that got there). Path",
+        "ratio: metres flown by all robots over their straight-line metres. Every flight is zero-shot.",
+        "",
+    ]
+    for t in results["tables"]:
+        lines += [markdown_table(t), ""]
+    lines += [f"![{f}]({f})" for f in results["figures"]]
+    atomic_write_text(out / "report.md", "\n".join(lines) + "\n")
+
+
+def run_density_eval(args) -> int:
+    """`swarm-sim eval --suite density`: fly the suite, write results.json, report.md and the figures into --out."""
+    from swarm_sim.experiments.provenance import code_version, enable_compile_cache, machine_info
+    from swarm_sim.experiments.runner import prepare_out
+
+    suite = density.suite_from_args(args)
+    cache = enable_compile_cache(args.compile_cache)  # before the results folder: a bad cache leaves nothing behind
+    out = prepare_out(args.out)
+    started = time.strftime("%Y-%m-%d %H:%M:%S %Z")
+    rows, wall = density.run_suite(suite, progress=not args.no_progress)
+    summary = groups(rows)
+    learned = [label for label, controller, _ in density.flyers_of(suite) if controller == "gcn"]
+    verdicts = verdict(suite, learned, summary)
+    machine = machine_info()
+    machine["device"] = ", ".join(machine["jax_devices"])
+    results = {
+        "format": "swarm-sim-density",
+        "version": 1,
+        "command": "swarm-sim " + " ".join(sys.argv[1:]),
+        "started": started,
+        "finished": time.strftime("%Y-%m-%d %H:%M:%S %Z"),
+        "suite": {k: list(v) if isinstance(v, tuple) else v for k, v in vars(suite).items()},
+        "machine": machine,
+        "code": code_version(),
+        "compile_cache": cache,
+        "wall_s": wall,
+        "summary": [{"flyer": f, "scenario": s, "robots": n, **v} for (f, s, n), v in summary.items()],
+        "verdict": verdicts,
+        "tables": tables_of(suite, summary, verdicts),
+        "figures": write_figures(suite, summary, out),
+        "flights": rows,
+    }
+    write_report(out, results)
+    won = sum(v["matches_all"] for v in verdicts)
+    print(f"density suite: {len(rows)} flights in {sum(wall.values()):.0f} s; the best learned policy matches or beats "
+          f"reactive and ORCA in {won} of {len(verdicts)} (scenario, size) cells; report in {out / 'report.md'}")  # fmt: skip
+    return 0
