@@ -55,7 +55,7 @@ def fly_many(
     if keep_trajectory and steps * robots > MAX_RECORDED_ROBOT_STEPS:
         raise UserError(
             f"a recording of {robots:,} robots x {steps:,} steps is over the {MAX_RECORDED_ROBOT_STEPS:,} robot-steps "
-            "one recording holds: lower --duration or --robots, or fly without --record"
+            "one recording holds: lower --duration or --robots, or fly without --record, --video and --plot"
         )
     t0 = time.perf_counter()
     numbers, traj = fly_scenarios(policy_of, params, scns, swarm, steps, keep_trajectory)

@@ -87,6 +87,14 @@ def add_fly(sub) -> None:
         metavar="RRD",
         help="write a Rerun recording (default path: flight-<formation>-<robots>-seed<seed>.rrd)",
     )
+    f.add_argument("--video", default=None, metavar="MP4|GIF", help="write a top-down animation of the flight (.mp4 or .gif)")
+    f.add_argument(
+        "--video-speed",
+        type=argtypes.positive_float_at_most(1000.0),
+        default=None,
+        help="simulated seconds per second of --video (default 2)",
+    )
+    f.add_argument("--plot", default=None, metavar="PNG", help="write one figure of every path (.png, .svg or .pdf)")
 
 
 def add_bench(sub) -> None:
@@ -170,20 +178,47 @@ def cmd_fly(args) -> int:
     if args.record is not None:
         record = Path(args.record or f"flight-{Path(args.formation).stem}-{args.robots}-seed{args.seed}.rrd")
         ensure_writable(record)
+    pictures = picture_outputs(args)
     scn = build_scenario(args.robots, args.formation, args.start, args.seed, args.spacing, args.distance, args.assign)
     from swarm_sim.apps.fly import fly
 
-    summary, traj = fly(scn, args.controller, args.policy, duration=args.duration, keep_trajectory=record is not None)
+    keep = record is not None or bool(pictures)
+    summary, traj = fly(scn, args.controller, args.policy, duration=args.duration, keep_trajectory=keep)
     if record is not None:
         from swarm_sim.apps.record import write_flight
 
         write_flight(record, traj, summary)
         summary["recording"] = str(record)
+    for key, write in pictures.items():
+        summary[key] = str(write(traj, summary))
     if args.json:
         print(json.dumps(json_safe(summary), allow_nan=False))
     else:
         print(format_summary(summary))
     return 0
+
+
+def picture_outputs(args) -> dict:
+    """{"video" | "plot": write(traj, summary) -> path} for the pictures asked for, each path checked (format, and a
+    real write beside it) before anything flies."""
+    import dataclasses
+
+    from swarm_sim.apps.paths_plot import check_plot_path, write_paths_plot
+    from swarm_sim.apps.video import check_video_path, write_video
+    from swarm_sim.config import VideoConfig
+    from swarm_sim.io_utils import ensure_writable
+
+    out = {}
+    if args.video is not None:
+        video = ensure_writable(check_video_path(args.video))
+        cfg = VideoConfig() if args.video_speed is None else dataclasses.replace(VideoConfig(), speed=args.video_speed)
+        out["video"] = lambda traj, summary: write_video(video, traj, summary, cfg, progress=not args.json)
+    elif args.video_speed is not None:
+        raise UserError("--video-speed sets the speed of --video: add --video flight.mp4")
+    if args.plot is not None:
+        plot = ensure_writable(check_plot_path(args.plot))
+        out["plot"] = lambda traj, summary: write_paths_plot(plot, traj, summary)
+    return out
 
 
 def json_safe(obj):
@@ -209,6 +244,7 @@ def format_summary(s: dict) -> str:
     ]
     if "recording" in s:
         lines.append(f"  recording:          {s['recording']}  (open with: swarm-sim view {s['recording']})")
+    lines += [f"  {key + ':':<20}{s[key]}" for key in ("video", "plot") if key in s]
     return "\n".join(lines)
 
 
