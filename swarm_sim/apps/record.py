@@ -5,14 +5,20 @@ A flight recording's entities (timelines `step` and `sim_time` on every temporal
     world                  view coordinates, z up (static)
     world/drones           the quadrotor mesh (static Mesh3D) drawn once per InstancePoses3D translation: N per step
     world/drone_status     Points3D just above each drone, class id = status (0 flying, 1 at goal, 2 in collision)
+    world/drone_spheres    Ellipsoids3D wireframe spheres of the collision radius (delta / 2: two touch exactly when
+                           their drones collide), class id = status: what shows at swarm scale, where the 92 mm
+                           mesh is under a pixel, without hiding the mesh when zoomed in
     world/trails           LineStrips3D, one strip per drone: its last ~TRAIL_STEPS steps, a vertex every TRAIL_STRIDE
     world/graph            LineStrips3D, one 2-point strip per undirected communication edge
-    world/goals            Points3D at the goals (static)
+    world/goals            Points3D at the goals (static), purple: an arrived (green) drone doesn't hide its goal
     world/goal_zones       LineStrips3D circles of radius TaskConfig.epsilon around the goals (static)
     metrics/<name>         Scalars: reward, mean_dist, max_dist, min_separation, collisions, robots_at_goal
     summary                TextDocument (markdown) of the flight summary (static)
 
-Every temporal entity holds exactly one row per control step, so scrubbing to any step shows the whole state.
+Every temporal entity holds exactly one row per control step, so scrubbing to any step shows the whole state. The
+blueprint plots the metrics by unit (METRIC_PLOTS: distances in m, counts, reward), each on its own y-axis, and
+starts playback from the first step (TimePanel play_state "playing": Rerun 0.41's viewer then starts a timeline at
+its beginning instead of following to the last frame; there is no blueprint field for the time cursor itself).
 """
 
 from __future__ import annotations
@@ -30,6 +36,7 @@ import rerun as rr
 import rerun.blueprint as rrb
 from rerun.error_utils import catch_and_log_exceptions
 
+from swarm_sim.apps import palette
 from swarm_sim.apps.viewer import RRD_MAGIC, check_recording, rerun_executable, view  # noqa: F401  (re-exported)
 from swarm_sim.config import TaskConfig
 from swarm_sim.io_utils import atomic_output
@@ -46,6 +53,11 @@ STATUS_LIGHT_HEIGHT = 0.02
 LINE_STRIP_TYPE = rr.components.LineStrip3DBatch(np.zeros((1, 2, 3), np.float32)).as_arrow_array().type
 """Arrow type of a LineStrip3D column, taken from Rerun itself so it always matches."""
 
+METRIC_PLOTS = {  # plot title -> entities under metrics/: one y-axis per unit, so the reward doesn't flatten the rest
+    "distances (m)": ["mean_dist", "max_dist", "min_separation"],
+    "robots and pairs": ["robots_at_goal", "collisions"],
+    "reward": ["reward"],
+}
 FLIGHT_METRICS = {  # entity name under metrics/ -> key of traj["metrics"]
     "mean_dist": "mean_dist",
     "max_dist": "max_dist",
@@ -74,14 +86,18 @@ def write_training(path: str | os.PathLike, rows: list[dict[str, Any]]) -> Path:
 
 
 def flight_blueprint() -> rrb.Blueprint:
-    """3-D world beside the metric plots (summary below them), played back in simulated time."""
+    """3-D world beside the metric plots, one per unit (summary below them), played from the start in simulated time."""
+    plots = [
+        rrb.TimeSeriesView(origin="metrics", name=title, contents=[f"$origin/{name}" for name in names])
+        for title, names in METRIC_PLOTS.items()
+    ]
     return rrb.Blueprint(
         rrb.Horizontal(
             rrb.Spatial3DView(origin="world", name="swarm"),
-            rrb.Vertical(rrb.TimeSeriesView(origin="metrics"), rrb.TextDocumentView(origin="summary"), row_shares=[3, 1]),
+            rrb.Vertical(*plots, rrb.TextDocumentView(origin="summary"), row_shares=[2, 2, 2, 1]),
             column_shares=[2, 1],
         ),
-        rrb.TimePanel(timeline="sim_time"),
+        rrb.TimePanel(timeline="sim_time", play_state="playing"),
     )
 
 
@@ -116,29 +132,47 @@ def _log_flight(rec: rr.RecordingStream, traj: dict[str, Any], summary: dict[str
     rec.log("world/drones", quadrotor_mesh(), static=True)
     rec.send_columns("world/drones", indexes, rr.InstancePoses3D.columns(translations=pos.reshape(-1, 3)).partition(per_step))
 
-    rec.log("world/drone_status", status_annotations(), static=True)
+    rec.log("world", status_annotations(), static=True)  # applies to every entity below: status dots and spheres
     rec.log("world/drone_status", rr.Points3D.from_fields(radii=rr.Radius.ui_points(5.0), show_labels=False), static=True)
     lights = pos + np.array([0.0, 0.0, STATUS_LIGHT_HEIGHT], np.float32)
-    status_columns = rr.Points3D.columns(positions=lights.reshape(-1, 3), class_ids=traj["status"].reshape(-1).astype(np.uint16))
+    class_ids = traj["status"].reshape(-1).astype(np.uint16)
+    status_columns = rr.Points3D.columns(positions=lights.reshape(-1, 3), class_ids=class_ids)
     rec.send_columns("world/drone_status", indexes, status_columns.partition(per_step))
+    _log_spheres(rec, indexes, pos, class_ids, task.delta / 2)
 
-    rec.log("world/trails", rr.LineStrips3D.from_fields(radii=rr.Radius.ui_points(1.0), colors=(150, 150, 150)), static=True)
+    rec.log("world/trails", rr.LineStrips3D.from_fields(radii=rr.Radius.ui_points(1.0), colors=palette.TRAIL), static=True)
     trails = trail_strips(np.concatenate([start[None], pos]))  # (T, N, P, 3)
     trail_columns = rr.LineStrips3D.columns(strips=line_strips(trails.reshape(steps * robots, *trails.shape[2:])))
     rec.send_columns("world/trails", indexes, trail_columns.partition(per_step))
 
-    rec.log("world/graph", rr.LineStrips3D.from_fields(radii=rr.Radius.ui_points(1.0), colors=(255, 170, 0)), static=True)
+    rec.log("world/graph", rr.LineStrips3D.from_fields(radii=rr.Radius.ui_points(1.0), colors=palette.GRAPH), static=True)
     segments, edges_per_step = graph_segments(pos, traj["edges"], traj["edge_valid"])  # (E, 2, 3), (T,)
     rec.send_columns("world/graph", indexes, rr.LineStrips3D.columns(strips=line_strips(segments)).partition(edges_per_step))
 
-    rec.log("world/goals", rr.Points3D(goals, radii=rr.Radius.ui_points(3.0), colors=(40, 200, 80)), static=True)
-    zones = rr.LineStrips3D(circles(goals, task.epsilon), radii=rr.Radius.ui_points(1.0), colors=(40, 200, 80))
+    rec.log("world/goals", rr.Points3D(goals, radii=rr.Radius.ui_points(3.0), colors=palette.GOAL), static=True)
+    zones = rr.LineStrips3D(circles(goals, task.epsilon), radii=rr.Radius.ui_points(1.0), colors=palette.GOAL)
     rec.log("world/goal_zones", zones, static=True)
 
     rec.send_columns("metrics/reward", indexes, rr.Scalars.columns(scalars=finite_or_nan(traj["reward"])))
     for name, key in FLIGHT_METRICS.items():
         rec.send_columns(f"metrics/{name}", indexes, rr.Scalars.columns(scalars=finite_or_nan(traj["metrics"][key])))
     rec.log("summary", rr.TextDocument(summary_markdown(summary), media_type=rr.MediaType.MARKDOWN), static=True)
+
+
+def _log_spheres(rec: rr.RecordingStream, indexes: list, pos: np.ndarray, class_ids: np.ndarray, radius: float) -> None:
+    """Wireframe spheres of `radius` around every drone, coloured by status: the sizes are static (one per drone, which
+    also sets how many spheres each step draws); centres and class ids change every step."""
+    steps, robots = pos.shape[:2]
+    rec.log(
+        "world/drone_spheres",
+        rr.Ellipsoids3D.from_fields(
+            half_sizes=np.full((robots, 3), radius, np.float32), fill_mode="majorwireframe",
+            line_radii=rr.Radius.ui_points(1.0), show_labels=False,
+        ),
+        static=True,
+    )  # fmt: skip
+    columns = rr.Ellipsoids3D.columns(centers=pos.reshape(-1, 3), class_ids=class_ids)
+    rec.send_columns("world/drone_spheres", indexes, columns.partition(np.full(steps, robots)))
 
 
 def recording_name(summary: dict[str, Any], robots: int) -> str:
@@ -189,16 +223,9 @@ def world_positions(pos: np.ndarray, altitude: float) -> np.ndarray:
 
 
 def status_annotations() -> rr.AnnotationContext:
-    """Colour and label of each drone status class."""
-    # Imported here, not at the top: fly imports JAX, which `view` does not need.
-    from swarm_sim.task.metrics import STATUS_AT_GOAL, STATUS_COLLISION, STATUS_FLYING
-
+    """Colour and label of each drone status class (apps/palette.py: the same as videos and plots)."""
     return rr.AnnotationContext(
-        [
-            rr.AnnotationInfo(id=STATUS_FLYING, label="flying", color=(80, 150, 255)),
-            rr.AnnotationInfo(id=STATUS_AT_GOAL, label="at goal", color=(40, 200, 80)),
-            rr.AnnotationInfo(id=STATUS_COLLISION, label="in collision", color=(240, 40, 40)),
-        ]
+        [rr.AnnotationInfo(id=code, label=label, color=rgb) for code, (label, rgb) in palette.STATUS_COLOURS.items()]
     )
 
 

@@ -8,15 +8,18 @@ from pathlib import Path
 import numpy as np
 import pyarrow as pa
 import pytest
+import rerun.blueprint as rrb
 from rerun.chunk import RrdReader
 
-from swarm_sim.apps import record, viewer
+from swarm_sim.apps import palette, record, viewer
+from swarm_sim.config import TaskConfig
 from swarm_sim.errors import UserError
 
 ROBOTS, SECONDS = 5, 5.0
 TEMPORAL = [
     "/world/drones",
     "/world/drone_status",
+    "/world/drone_spheres",
     "/world/trails",
     "/world/graph",
     *(f"/metrics/{name}" for name in ["reward", "mean_dist", "max_dist", "min_separation", "collisions", "robots_at_goal"]),
@@ -95,6 +98,62 @@ def test_logged_drone_poses_and_status_equal_the_simulation(flight, flight_rrd):
     np.testing.assert_allclose(lights, pos + [0, 0, record.STATUS_LIGHT_HEIGHT], rtol=0, atol=1e-6)
     class_ids = flat_values(status, "Points3D:class_ids").reshape(pos.shape[:2])
     np.testing.assert_array_equal(class_ids, traj["status"])
+
+
+def test_collision_spheres_follow_the_drones_in_their_status_colours(flight, flight_rrd):
+    _, traj = flight
+    spheres = temporal_table(flight_rrd, "/world/drone_spheres")
+    np.testing.assert_array_equal(points(spheres, "Ellipsoids3D:centers", ROBOTS), world(traj))
+    np.testing.assert_array_equal(flat_values(spheres, "Ellipsoids3D:class_ids").reshape(-1, ROBOTS), traj["status"])
+    sizes = static_row(flight_rrd, "/world/drone_spheres", "Ellipsoids3D:half_sizes")
+    np.testing.assert_allclose(np.reshape(sizes, (-1, 3)), np.full((ROBOTS, 3), TaskConfig().delta / 2))  # one per drone
+
+
+def test_goals_are_not_the_colour_of_arrived_drones(flight_rrd):
+    (goal_rgba,) = set(static_row(flight_rrd, "/world/goals", "Points3D:colors"))
+    (context,) = static_row(flight_rrd, "/world", "AnnotationContext:context")  # for the status dots and spheres below
+    colours = {entry["class_id"]: entry["class_description"]["info"]["color"] for entry in context}
+    assert set(colours) == set(palette.STATUS_COLOURS)
+    assert goal_rgba != colours[palette.AT_GOAL]
+    assert goal_rgba == int.from_bytes(bytes([*palette.GOAL, 255]), "big")
+
+
+def test_blueprint_plots_one_unit_per_view_and_plays_from_the_start(flight_rrd):
+    views = blueprint_entities(flight_rrd)
+    plots = {
+        row["ViewBlueprint:display_name"][0]: views[f"{path}/ViewContents"]["ViewContents:query"]
+        for path, row in views.items()
+        if row.get("ViewBlueprint:class_identifier") == ["TimeSeries"]
+    }
+    assert plots == {title: [f"$origin/{name}" for name in names] for title, names in record.METRIC_PLOTS.items()}
+    metrics = {name for names in record.METRIC_PLOTS.values() for name in names}
+    assert metrics == {"reward", *record.FLIGHT_METRICS}  # every metric in exactly one plot
+    assert sum(len(names) for names in record.METRIC_PLOTS.values()) == len(metrics)
+    panel = views["/time_panel"]
+    assert panel["TimePanelBlueprint:timeline"] == ["sim_time"]
+    assert panel["TimePanelBlueprint:play_state"] == [rrb.components.PlayState.Playing.value]  # not Following (the end)
+
+
+def static_row(path: Path, entity: str, column: str) -> list:
+    """The one static value of `column` on `entity`, as a Python list."""
+    (value,) = [
+        c.to_record_batch().column(column).to_pylist()[-1]
+        for c in RrdReader(path).store().stream()
+        if c.entity_path == entity and c.is_static and column in c.to_record_batch().schema.names
+    ]
+    return value
+
+
+def blueprint_entities(path: Path) -> dict[str, dict[str, list]]:
+    """Every blueprint entity's components (latest value each), by entity path."""
+    reader = RrdReader(path)
+    out: dict[str, dict[str, list]] = {}
+    for chunk in reader.store(store=reader.blueprints()[0]).stream():
+        batch = chunk.to_record_batch()
+        for name in batch.schema.names:
+            if ":" in name:  # components, not row ids or timelines
+                out.setdefault(chunk.entity_path, {})[name] = batch.column(name).to_pylist()[-1]
+    return out
 
 
 def test_trails_end_at_the_drone_and_start_at_take_off(flight, flight_rrd):
