@@ -28,8 +28,9 @@ from swarm_sim.io_utils import atomic_output
 
 VIDEO_SUFFIXES = (".mp4", ".gif")
 DPI = 100
-AXES_BOX = (0.07, 0.04, 0.9, 0.83)
-"""Where the map sits in the frame (left, bottom, width, height as fractions): the header above, tick labels left."""
+AXES_BOX = (0.07, 0.085, 0.9, 0.79)
+"""Where the map sits in the frame (left, bottom, width, height as fractions): title and clock above it, the legend
+below, so neither covers a drone."""
 
 
 def check_video_path(path: str | os.PathLike) -> Path:
@@ -136,7 +137,7 @@ class FlightScene:
             Line2D([], [], ls="", marker="o", color=palette.unit(c), label=lab) for lab, c in palette.STATUS_COLOURS.values()
         ]
         handles.append(Line2D([], [], ls="", marker="x", color=palette.unit(palette.GOAL), label="goal"))
-        ax.legend(handles=handles, loc="lower right", fontsize=7, framealpha=0.8, ncols=4)
+        self.fig.legend(handles=handles, loc="lower center", bbox_to_anchor=(0.5, 0.0), fontsize=7, frameon=False, ncols=4)
 
     def _moving(self) -> None:
         trail = palette.unit(palette.TRAIL)
