@@ -100,7 +100,7 @@ class PolicyConfig:
     init_log_std: float = -1.5
     """Initial log standard deviation of the Gaussian head (per action axis): std 0.22 x dv_max = 0.11 m/s per step.
     Exploration is a random walk of the commanded velocity, so this sets how often exploring robots collide: too much
-    noise learns to stand still, too little explores nothing (measurements: README, "Training at larger N")."""
+    noise learns to stand still, too little explores nothing (measurements: docs/results.md, "Training at larger N")."""
 
 
 @dataclass(frozen=True)
@@ -128,7 +128,7 @@ class TrainConfig:
     static_graph: bool = False
     """Keep each world's first graph through the episode while training (True, the paper's choice) or rebuild it every
     step (False), as every evaluation and flight does. With a static graph the neighbour channel and the shift
-    operator go stale as robots move, so training sees other inputs than flying (measurements: README)."""
+    operator go stale as robots move, so training sees other inputs than flying (measurements: docs/results.md)."""
     swap_fraction: float = 0.5
     """Share of training worlds that are antipodal swaps (the rest fly to a permuted line of goals)."""
     collision_margin: float = 0.2

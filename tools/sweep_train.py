@@ -1,6 +1,6 @@
 """Sweep GPG training settings: many (seed, initial log-std) variants trained at once, vmapped in one program.
 
-Used to choose the training defaults for 5 and 10 robots (README, "Training at larger N"; rows measured on the
+Used to choose the training defaults for 5 and 10 robots (docs/results.md, "Training at larger N"; rows measured on the
 2-core CPU). Every variant is a full GPG run (same code as `swarm-sim train`, `train.build`), only batched into
 one program. Prints one JSON line per evaluation and writes them all to --out.
 
