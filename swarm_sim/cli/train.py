@@ -12,6 +12,7 @@ import sys
 from pathlib import Path
 
 from swarm_sim import argtypes, interrupts, limits, registry
+from swarm_sim.cli.flags import add_dynamics_flag, add_randomisation_flags
 from swarm_sim.errors import UserError
 
 robots_type = argtypes.int_at_least(1, limits.MAX_ROBOTS)
@@ -39,6 +40,12 @@ RUN_SETTINGS = {
     "k": ("graph", "k"),
     "radius": ("graph", "radius"),
     "shift": ("graph", "shift"),
+    "dynamics": ("swarm", "dynamics"),
+    "randomise_mass": ("randomise", "mass"),
+    "randomise_tau": ("randomise", "time_constant"),
+    "latency": ("randomise", "latency"),
+    "pos_noise": ("randomise", "position_noise"),
+    "vel_noise": ("randomise", "velocity_noise"),
 }
 CHANGEABLE_ON_RESUME = ("updates", "devices", "no_record")
 
@@ -94,6 +101,8 @@ def add_train(sub) -> None:
     t.add_argument("--eval-episodes", type=episodes, help=f"episodes per evaluation (default {tc.eval_episodes})")
     add_scenario_flags(t, tc)
     add_graph_flags(t)
+    add_dynamics_flag(t, "physics to train on", default=None, shown_default="default velocity")
+    add_randomisation_flags(t)
     t.add_argument("--out", help="run folder (default runs/gcn-<robots>robots-k<hops>-seed<seed>)")
     t.add_argument("--resume", metavar="RUN", help="continue the run in this folder up to --updates, with its own settings")
     t.add_argument("--no-record", action="store_true", help="do not write Rerun recordings of evaluation rollouts")
@@ -193,7 +202,7 @@ def folder_listing(run: Path) -> str:
 def train_settings(args):
     """(algorithm, TrainConfig, PolicyConfig, SwarmConfig, agent config, run folder) from the flags and the config
     defaults, or from the checkpoint of the run given to --resume."""
-    from swarm_sim.config import GraphConfig, PolicyConfig, SwarmConfig, TrainConfig
+    from swarm_sim.config import GraphConfig, PolicyConfig, RandomisationConfig, SwarmConfig, TrainConfig
     from swarm_sim.io_utils import creatable_folder
 
     flags = given(args)
@@ -203,12 +212,13 @@ def train_settings(args):
     registry.check_algorithm(algo)  # an unknown name is a one-line error before anything is built
     fields = {
         section: {f: flags[d] for d, (s, f) in RUN_SETTINGS.items() if s == section and d in flags}
-        for section in ("train", "policy", "graph")
+        for section in ("train", "policy", "graph", "swarm", "randomise")
     }
-    tc = TrainConfig(**fields["train"], **({"updates": flags["updates"]} if "updates" in flags else {}))
+    updates = {"updates": flags["updates"]} if "updates" in flags else {}
+    tc = TrainConfig(**fields["train"], **updates, randomise=RandomisationConfig(**fields["randomise"]))
     check_sizes(tc)
     pc = PolicyConfig(**fields["policy"])
-    swarm = SwarmConfig(graph=GraphConfig(**fields["graph"]))
+    swarm = SwarmConfig(graph=GraphConfig(**fields["graph"]), **fields["swarm"])
     agent_cls = registry.ALGORITHMS[algo].config
     run = Path(args.out or default_run_folder(algo, tc, pc))
     if run.exists():
@@ -244,6 +254,8 @@ def resumed_settings(args, flags: dict):
         raise UserError(f"cannot resume {run}: its checkpoint holds no training settings; train a new run")
     sections = {"": {"algorithm": blob["algorithm"]}, "train": vars(blob["train"]), "policy": vars(blob["policy"])}
     sections["graph"] = vars(blob["swarm"].graph)
+    sections["swarm"] = {"dynamics": blob["swarm"].dynamics}
+    sections["randomise"] = vars(blob["train"].randomise)
     conflicts = [
         f"--{dest.replace('_', '-')} {_shown(flags[dest])} does not match the run's {_shown(sections[s][f])}"
         for dest, (s, f) in RUN_SETTINGS.items()

@@ -11,7 +11,7 @@ import argparse
 from dataclasses import dataclass
 
 from swarm_sim import argtypes, limits, registry
-from swarm_sim.config import TrainConfig  # dataclasses only: keeps `swarm-sim --help` instant
+from swarm_sim.config import DYNAMICS, TrainConfig  # dataclasses only: keeps `swarm-sim --help` instant
 from swarm_sim.errors import UserError
 
 ALGORITHMS = tuple(registry.ALGORITHMS)  # every trainable algorithm, by name (the registry needs no JAX)
@@ -47,6 +47,7 @@ FULL = {
     "ppo_epochs": 4,
     "ppo_minibatches": 4,
     "ppo_clip": 0.2,
+    "dynamics": "velocity",
 }
 QUICK = {
     **FULL,
@@ -91,6 +92,7 @@ class Matrix:
     ppo_epochs: int
     ppo_minibatches: int
     ppo_clip: float
+    dynamics: str
 
 
 @dataclass(frozen=True)
@@ -133,6 +135,15 @@ def _name_list(choices: tuple[str, ...]):
         if not names or bad:
             raise argparse.ArgumentTypeError(f"expected comma-separated names from {', '.join(choices)}, got {text!r}")
         return tuple(dict.fromkeys(names))
+
+    return parse
+
+
+def _one_of(choices: tuple[str, ...]):
+    def parse(text: str) -> str:
+        if text not in choices:
+            raise argparse.ArgumentTypeError(f"expected one of {', '.join(choices)}, got {text!r}")
+        return text
 
     return parse
 
@@ -217,6 +228,7 @@ _FLAGS = (
         "PPO minibatches per epoch (default 4)",
     ),
     ("--ppo-clip", "ppo_clip", argtypes.positive_float, "PPO's clip range epsilon (default 0.2)"),
+    ("--dynamics", "dynamics", _one_of(DYNAMICS), "physics every run trains on and every flight flies: velocity or quadrotor"),
 )
 
 
