@@ -331,7 +331,7 @@ class SwarmConfig:
 
 @dataclass(frozen=True)
 class VideoConfig:
-    """How `fly --video` draws a flight (apps/video.py) and `fly --plot` its paths (apps/paths_plot.py)."""
+    """How `fly --video` draws a flight (apps/video.py; its layout and trails are constants there)."""
 
     fps: int = 20
     """Frames per second of an .mp4."""
@@ -343,21 +343,8 @@ class VideoConfig:
     """Width and height of a .gif frame in pixels."""
     speed: float = 2.0
     """Simulated seconds per second of video: a 60 s flight plays in 30 s (frames sample the 10 Hz steps)."""
-    trail_s: float = 5.0
-    """A drone's trail shows this many seconds of its past path, fading with age."""
-    trail_stride_s: float = 0.5
-    """Trail vertices sit every this many simulated seconds: ten fading segments per drone keep 1001 drones fast."""
     min_disc_px: float = 2.5
-    """Drones are discs of the collision radius (delta / 2: two discs touch exactly when the drones collide), but at
-    least this many pixels in radius, so a 1001-drone swarm 60 m across still shows every drone."""
-    plot_size_in: float = 8.0
-    """Width and height in inches of the `--plot` figure (at 150 dpi)."""
-
-    def for_format(self, suffix: str) -> VideoConfig:
-        """This config for a file ending in `suffix`: a .gif takes the GIF frame rate and size."""
-        if suffix.lower() == ".gif":
-            return dataclasses.replace(self, fps=self.gif_fps, size_px=self.gif_size_px)
-        return self
+    """Drones are discs of the collision radius (delta / 2) but at least this many pixels wide, so 1001 still show."""
 
 
 def to_dict(cfg) -> dict:

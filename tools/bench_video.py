@@ -17,7 +17,7 @@ import time
 from pathlib import Path
 
 from swarm_sim.apps.fly import build_scenario, fly
-from swarm_sim.apps.video import frame_steps, write_video
+from swarm_sim.apps.video import for_format, frame_steps, write_video
 from swarm_sim.config import VideoConfig
 
 TARGET_S = 60.0
@@ -45,7 +45,7 @@ def main() -> None:
     machine = f"{cpu_model()}, {os.cpu_count()} cores, load average {os.getloadavg()[0]:.1f} before rendering"
     with tempfile.TemporaryDirectory() as folder:
         for suffix in args.formats.split(","):
-            cfg = VideoConfig().for_format(suffix)
+            cfg = for_format(VideoConfig(), suffix)
             out = Path(folder) / f"flight{suffix}"
             t0 = time.perf_counter()
             write_video(out, traj, summary, progress=False)

@@ -17,12 +17,13 @@ from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 
 from swarm_sim.apps import palette
-from swarm_sim.config import VideoConfig
 from swarm_sim.errors import UserError
 from swarm_sim.io_utils import atomic_output
 
 PLOT_FORMATS = {".png": "png", ".svg": "svg", ".pdf": "pdf"}
 PLOT_DPI = 150
+PLOT_SIZE_IN = 8.0
+"""Width and height of the figure in inches (1200 px at PLOT_DPI)."""
 
 
 def check_plot_path(path: str | os.PathLike) -> Path:
@@ -34,11 +35,11 @@ def check_plot_path(path: str | os.PathLike) -> Path:
 
 
 def write_paths_plot(
-    path: str | os.PathLike, traj: dict[str, Any], summary: dict[str, Any], cfg: VideoConfig = VideoConfig()
+    path: str | os.PathLike, traj: dict[str, Any], summary: dict[str, Any], size_in: float = PLOT_SIZE_IN
 ) -> Path:
     """Draw the flight to `path` (.png, .svg or .pdf), atomically; returns `path`."""
     path = check_plot_path(path)
-    fig = paths_figure(traj, summary, cfg)
+    fig = paths_figure(traj, summary, size_in)
     with atomic_output(path) as tmp:
         fig.savefig(tmp, format=PLOT_FORMATS[path.suffix.lower()], dpi=PLOT_DPI)  # the format by name: tmp ends in .tmp
     return path
@@ -50,11 +51,11 @@ def collision_points(pos: np.ndarray, status: np.ndarray) -> np.ndarray:
     return pos[t, i, :2].reshape(-1, 2)
 
 
-def paths_figure(traj: dict[str, Any], summary: dict[str, Any], cfg: VideoConfig) -> Figure:
+def paths_figure(traj: dict[str, Any], summary: dict[str, Any], size_in: float = PLOT_SIZE_IN) -> Figure:
     pos = np.concatenate([traj["pos0"][None], traj["pos"]])[..., :2]  # (T + 1, N, 2)
     starts, goals = pos[0], np.asarray(traj["goals"])[:, :2]
     robots = pos.shape[1]
-    fig = Figure(figsize=(cfg.plot_size_in, cfg.plot_size_in))
+    fig = Figure(figsize=(size_in, size_in))
     FigureCanvasAgg(fig)
     ax = fig.add_subplot()
     width = 0.8 if robots <= 200 else 0.4

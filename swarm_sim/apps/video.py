@@ -9,6 +9,7 @@ stream to ffmpeg (the binary bundled with imageio-ffmpeg) or Pillow, into a temp
 
 from __future__ import annotations
 
+import dataclasses
 import os
 import warnings
 from pathlib import Path
@@ -27,6 +28,10 @@ from swarm_sim.errors import UserError
 from swarm_sim.io_utils import atomic_output
 
 VIDEO_SUFFIXES = (".mp4", ".gif")
+TRAIL_S = 5.0
+"""A drone's trail shows this many seconds of its past path, fading with age."""
+TRAIL_STRIDE_S = 0.5
+"""Trail vertices sit every this many simulated seconds: ten fading segments per drone keep 1001 drones fast."""
 DPI = 100
 AXES_BOX = (0.07, 0.085, 0.9, 0.79)
 """Where the map sits in the frame (left, bottom, width, height as fractions): title and clock above it, the legend
@@ -39,6 +44,13 @@ def check_video_path(path: str | os.PathLike) -> Path:
     if path.suffix.lower() not in VIDEO_SUFFIXES:
         raise UserError(f"video {path} must end in .mp4 or .gif")
     return path
+
+
+def for_format(cfg: VideoConfig, suffix: str) -> VideoConfig:
+    """`cfg` for a file ending in `suffix`: a .gif takes the GIF frame rate and size."""
+    if suffix.lower() == ".gif":
+        return dataclasses.replace(cfg, fps=cfg.gif_fps, size_px=cfg.gif_size_px)
+    return cfg
 
 
 def frame_steps(steps: int, control_dt: float, cfg: VideoConfig) -> np.ndarray:
@@ -60,7 +72,7 @@ def write_video(
 ) -> Path:
     """Render `fly(..., keep_trajectory=True)`'s trajectory to `path` (.mp4 or .gif), atomically; returns `path`."""
     path = check_video_path(path)
-    cfg = cfg.for_format(path.suffix)
+    cfg = for_format(cfg, path.suffix)
     scene = FlightScene(traj, summary, cfg, task)
     frames = frame_steps(len(traj["pos"]), traj["control_dt"], cfg)
     from tqdm import tqdm
@@ -107,8 +119,8 @@ class FlightScene:
         self.pos = np.concatenate([traj["pos0"][None], traj["pos"]])[..., :2].astype(np.float32)  # (T + 1, N, 2)
         self.goals = np.asarray(traj["goals"])[:, :2]
         self.traj, self.summary, self.cfg, self.task = traj, summary, cfg, task
-        self.stride = max(1, round(cfg.trail_stride_s / traj["control_dt"]))
-        self.ages = max(1, round(cfg.trail_s / cfg.trail_stride_s))
+        self.stride = max(1, round(TRAIL_STRIDE_S / traj["control_dt"]))
+        self.ages = max(1, round(TRAIL_S / TRAIL_STRIDE_S))
         self.fig = Figure(figsize=(cfg.size_px / DPI, cfg.size_px / DPI), dpi=DPI)
         self.canvas = FigureCanvasAgg(self.fig)
         self.ax = self.fig.add_axes(AXES_BOX)

@@ -52,7 +52,7 @@ def test_gif_has_its_own_rate_and_size_and_shows_the_drones(flight, tmp_path):
 
 def test_plot_is_a_png_of_the_figure_size(flight, tmp_path):
     summary, traj = flight
-    path = write_paths_plot(tmp_path / "paths.png", traj, summary, VideoConfig(plot_size_in=4.0))
+    path = write_paths_plot(tmp_path / "paths.png", traj, summary, size_in=4.0)
     image = iio.imread(path)
     assert image.shape[:2] == (600, 600)  # 4 in at 150 dpi
     goal = np.array(palette.GOAL)

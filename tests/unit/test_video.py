@@ -32,8 +32,8 @@ def test_frames_sample_every_speed_over_fps_seconds_and_end_on_the_last_step():
 
 def test_gif_takes_its_own_frame_rate_and_size():
     cfg = VideoConfig(fps=20, size_px=720, gif_fps=10, gif_size_px=480)
-    assert (cfg.for_format(".GIF").fps, cfg.for_format(".gif").size_px) == (10, 480)
-    assert cfg.for_format(".mp4") == cfg
+    assert (video.for_format(cfg, ".GIF").fps, video.for_format(cfg, ".gif").size_px) == (10, 480)
+    assert video.for_format(cfg, ".mp4") == cfg
 
 
 def test_trail_segments_join_fixed_stride_vertices_newest_first():
