@@ -206,7 +206,7 @@ class PolicyConfig:
     init_log_std: float = -1.5
     """Initial log standard deviation of the Gaussian head (per action axis): std 0.22 x dv_max = 0.11 m/s per step.
     Exploration is a random walk of the commanded velocity, so this sets how often exploring robots collide: too much
-    noise learns to stand still, too little explores nothing (measurements: README, "Training at larger N")."""
+    noise learns to stand still, too little explores nothing (measurements: docs/results.md, "Training at larger N")."""
 
 
 @dataclass(frozen=True)
@@ -234,7 +234,7 @@ class TrainConfig:
     static_graph: bool = False
     """Keep each world's first graph through the episode while training (True, the paper's choice) or rebuild it every
     step (False), as every evaluation and flight does. With a static graph the neighbour channel and the shift
-    operator go stale as robots move, so training sees other inputs than flying (measurements: README)."""
+    operator go stale as robots move, so training sees other inputs than flying (measurements: docs/results.md)."""
     swap_fraction: float = 0.5
     """Share of training worlds that are antipodal swaps (the rest fly to a permuted line of goals)."""
     collision_margin: float = 0.2
@@ -327,6 +327,24 @@ class SwarmConfig:
     def at_test_time(self) -> SwarmConfig:
         """The swarm every evaluation and flight uses: the graph rebuilt every step, whatever training kept."""
         return dataclasses.replace(self, graph=dataclasses.replace(self.graph, dynamic=True))
+
+
+@dataclass(frozen=True)
+class VideoConfig:
+    """How `fly --video` draws a flight (apps/video.py; its layout and trails are constants there)."""
+
+    fps: int = 20
+    """Frames per second of an .mp4."""
+    size_px: int = 720
+    """Width and height of an .mp4 frame in pixels (a multiple of 16, as H.264 wants)."""
+    gif_fps: int = 10
+    """Frames per second of a .gif: GIF frames are large, so fewer of them."""
+    gif_size_px: int = 480
+    """Width and height of a .gif frame in pixels."""
+    speed: float = 2.0
+    """Simulated seconds per second of video: a 60 s flight plays in 30 s (frames sample the 10 Hz steps)."""
+    min_disc_px: float = 2.5
+    """Drones are discs of the collision radius (delta / 2) but at least this many pixels wide, so 1001 still show."""
 
 
 def to_dict(cfg) -> dict:
