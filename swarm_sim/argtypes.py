@@ -94,3 +94,14 @@ def shard(text: str) -> tuple[int, int]:
     if not 0 <= i < n:
         raise argparse.ArgumentTypeError(f"expected I/N with 0 <= I < N, got {text!r}")
     return i, n
+
+
+def address_or_auto(text: str) -> str:
+    """'HOST:PORT' (a port from 1 to 65535) or 'auto'."""
+    if text == "auto":
+        return text
+    host, sep, port_text = text.rpartition(":")
+    if not sep or not host:
+        raise argparse.ArgumentTypeError(f"expected HOST:PORT (for example 10.0.0.1:12345) or auto, got {text!r}")
+    port(port_text)
+    return text

@@ -15,7 +15,7 @@ import numpy as np
 
 from swarm_sim import registry
 from swarm_sim.config import PolicyConfig, SwarmConfig, TrainConfig
-from swarm_sim.learn import acting, parallel, trainer
+from swarm_sim.learn import acting, distributed, parallel, trainer
 from swarm_sim.learn.agents.common import EVAL_SEED, Agent
 
 
@@ -33,10 +33,22 @@ def train_run(
     resume: bool = False,
     progress: bool = True,
     record: bool = True,
+    writer: bool = True,
 ) -> dict[str, Any]:
-    """Train `agent` into `run` with the trainer; with `record`, Rerun recordings of its evaluations and scalars."""
+    """Train `agent` into `run` with the trainer; with `record`, Rerun recordings of its evaluations and scalars.
+
+    `writer` False (a process other than 0 of several): the same training, no files and no recordings.
+    """
     hooks = recording_hooks(Path(run), agent) if record else trainer.Hooks()
-    return trainer.train(run, agent, resume=resume, progress=progress, hooks=hooks)
+    return trainer.train(run, agent, resume=resume, progress=progress, hooks=hooks, writer=writer)
+
+
+def run_settings(agent: Agent, run: Path, resume: bool) -> dict[str, Any]:
+    """What every process of one run must agree on: the configs, and when resuming the files it starts from."""
+    settings = trainer.run_config(agent)
+    if resume:
+        settings["resume"] = {name: distributed.file_digest(run / name) for name in (trainer.CHECKPOINT, trainer.BEST)}
+    return settings
 
 
 def recording_hooks(run: Path, agent: Agent) -> trainer.Hooks:

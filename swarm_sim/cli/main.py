@@ -15,6 +15,7 @@ from pathlib import Path
 
 from swarm_sim import argtypes, registry
 from swarm_sim.errors import UserError
+from swarm_sim.learn import distributed
 
 FORMATION_HELP = "line, arrowhead, circle, figure8, grid, swap, or a .csv/.json file of x,y goal points"
 
@@ -138,6 +139,7 @@ def add_train(sub) -> None:
     t.add_argument("--resume", default=None, metavar="RUN", help="continue the run in this folder up to --updates")
     t.add_argument("--no-record", action="store_true", help="do not write Rerun recordings of evaluation rollouts")
     t.add_argument("--devices", type=positive_int, default=None, help="devices to split the worlds over (default: all visible)")
+    distributed.add_arguments(t)
 
 
 def add_graph_flags(t) -> None:
@@ -252,17 +254,27 @@ def format_summary(s: dict) -> str:
 
 
 def cmd_train(args) -> int:
-    from swarm_sim.apps.training import build_agent, train_run
+    from swarm_sim.apps.training import build_agent, run_settings, train_run
 
-    algo, tc, pc, swarm, agent_cfg, run = train_settings(args)
-    agent = build_agent(algo, tc, pc, swarm, agent_cfg, args.devices)
+    processes = distributed.start(args)  # one process, or join the others: before anything touches a device
+
+    def prepare():
+        algo, tc, pc, swarm, agent_cfg, run = train_settings(args, processes.writer)
+        return build_agent(algo, tc, pc, swarm, agent_cfg, args.devices), run
+
+    agent, run = distributed.agreed(processes, prepare, lambda built: run_settings(*built, bool(args.resume)))
+    algo, tc = agent.algorithm, agent.train_cfg
     try:
-        result = train_run(run, agent, resume=bool(args.resume), record=not args.no_record)
+        result = train_run(run, agent, resume=bool(args.resume), record=not args.no_record, writer=processes.writer)
     except KeyboardInterrupt:
-        print(
-            f"swarm-sim: interrupted; checkpoint saved in {run}; continue with: swarm-sim train --resume {run}", file=sys.stderr
-        )
+        if processes.writer:
+            print(
+                f"swarm-sim: interrupted; checkpoint saved in {run}; continue with: swarm-sim train --resume {run}",
+                file=sys.stderr,
+            )
         return 130
+    if not processes.writer:
+        return 0  # process 0 reports
     best = result["best"] or {}
     print(f"trained {result['updates']} updates in {result['wall_s']} s; run folder {run}")
     print(
@@ -278,9 +290,10 @@ def cmd_train(args) -> int:
     return 0
 
 
-def train_settings(args):
+def train_settings(args, writer: bool = True):
     """(algorithm, TrainConfig, PolicyConfig, SwarmConfig, agent config, run folder) from the flags, or from the
-    checkpoint of the run given to --resume (whose algorithm and architecture the flags may not contradict)."""
+    checkpoint of the run given to --resume (whose algorithm and architecture the flags may not contradict).
+    Only the `writer` process checks and prepares the new run folder (the others write nothing)."""
     from swarm_sim.config import GraphConfig, PolicyConfig, SwarmConfig, TrainConfig
 
     registry.algorithm(args.algo)  # an unknown name is a one-line error before anything is built
@@ -302,9 +315,9 @@ def train_settings(args):
     if args.resume:
         return resumed_settings(args, pc)
     run = Path(args.out or default_run_folder(args))
-    if run.exists():
+    if writer and run.exists():
         raise UserError(f"run folder {run} already exists: pass --resume {run} to continue it, or --out NEW_FOLDER")
-    if not run.parent.exists():
+    if writer and not run.parent.exists():
         run.parent.mkdir(parents=True)
     return args.algo, tc, pc, swarm, agent_cls() if agent_cls else None, run
 

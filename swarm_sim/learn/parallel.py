@@ -4,8 +4,10 @@ A 1-D mesh named 'worlds' over the first `devices` visible devices. Jitted code
 marks its per-world arrays with `shard_worlds` (a sharding constraint), and
 XLA's SPMD partitioner splits every vmapped world computation across the mesh
 and inserts the all-reduce for the gradient mean. On one device the
-constraint is the identity. Several hosts: call `jax.distributed.initialize()`
-before building the mesh and every process's devices join it.
+constraint is the identity. Several processes (learn/distributed.py starts them
+before any device is touched): jax.devices() lists every process's devices, so
+the mesh and the all-reduce span them all; what leaves jit comes back through
+`to_host`, which also gathers arrays whose pieces live in other processes.
 """
 
 from __future__ import annotations
@@ -13,6 +15,7 @@ from __future__ import annotations
 from collections.abc import Callable
 
 import jax
+import numpy as np
 from jax.sharding import Mesh, NamedSharding
 from jax.sharding import PartitionSpec as P
 
@@ -40,5 +43,28 @@ def shard_worlds_fn(mesh: Mesh | None) -> Callable[[Array], Array]:
 
 
 def check_divisible(worlds: int, mesh: Mesh | None, what: str = "--worlds") -> None:
-    if mesh is not None and worlds % mesh.size:
-        raise UserError(f"{what} {worlds} is not a multiple of the {mesh.size} devices: use a multiple or --devices")
+    if mesh is None or worlds % mesh.size == 0:
+        return
+    processes = len({d.process_index for d in mesh.devices.flat})
+    if processes > 1:
+        where = f"{mesh.size} devices of the {processes} processes"
+        raise UserError(f"{what} {worlds} is not a multiple of the {where}: use a multiple of {mesh.size}")
+    raise UserError(f"{what} {worlds} is not a multiple of the {mesh.size} devices: use a multiple or --devices")
+
+
+def to_host(tree):
+    """A pytree of jit outputs as NumPy arrays on this host, also where an array's pieces live in other processes.
+
+    Replicated arrays are read here; an array split over processes is gathered, a collective: then every process
+    must call this at the same point.
+    """
+    from jax.experimental import multihost_utils
+
+    def fetch(x):
+        if not isinstance(x, jax.Array) or x.is_fully_addressable:
+            return np.asarray(x)
+        if x.is_fully_replicated:
+            return np.asarray(x.addressable_data(0))
+        return multihost_utils.process_allgather(x, tiled=True)  # every process gets the whole array
+
+    return jax.tree_util.tree_map(fetch, tree)

@@ -5,10 +5,13 @@ evaluation updates, eval_success/eval_collisions/eval_at_goal/eval_reward), chec
 --resume), best.msgpack (the best evaluation so far: what `fly --policy RUN` flies), curve.png and summary.json
 (the held-out evaluation of best.msgpack on fresh scenarios). Ctrl-C saves a checkpoint that matches the log.
 What an app adds (recordings) comes in through `Hooks`; this module imports no app.
+With several processes every one runs this loop on the same numbers and `RunFolder` lets only the writer write.
 """
 
 from __future__ import annotations
 
+import contextlib
+import io
 import json
 import time
 from collections.abc import Callable
@@ -22,7 +25,7 @@ from tqdm import tqdm
 
 from swarm_sim.config import to_dict
 from swarm_sim.io_utils import atomic_output, atomic_write_text
-from swarm_sim.learn import checkpoint
+from swarm_sim.learn import checkpoint, parallel
 from swarm_sim.learn.acting import eval_stats
 from swarm_sim.learn.agents.common import EVAL_SEED, HELD_OUT_SEED, Agent, TrainState
 
@@ -53,29 +56,63 @@ def run_config(agent: Agent) -> dict[str, Any]:
     }
 
 
-def save(path: Path, agent: Agent, ts: TrainState, meta: dict) -> None:
-    checkpoint.save(
-        path, ts.params, agent.policy_cfg, agent.swarm, agent.train_cfg, ts.opt_state, int(ts.update), ts.key, meta,
-        algorithm=agent.algorithm, agent=agent.agent_cfg,
-    )  # fmt: skip
+class RunFolder:
+    """The run folder's files, written by the writer process only: on any other, every method here writes nothing.
+
+    With several processes (learn/distributed.py) each one runs the whole loop on the same numbers; who writes is
+    decided here and nowhere else in the trainer.
+    """
+
+    def __init__(self, path: Path, agent: Agent, writer: bool):
+        self.path, self.agent, self.writer = path, agent, writer
+
+    def create(self) -> None:
+        if self.writer:
+            self.path.mkdir(parents=True, exist_ok=False)
+            atomic_write_text(self.path / "config.json", json.dumps(run_config(self.agent), indent=2))
+
+    def metrics_log(self):
+        """The open metrics.jsonl to append rows to (a sink that keeps nothing on other processes)."""
+        return open(self.path / METRICS, "a") if self.writer else contextlib.nullcontext(io.StringIO())
+
+    def save(self, name: str, ts: TrainState, meta: dict) -> None:
+        if self.writer:
+            a = self.agent
+            checkpoint.save(
+                self.path / name, ts.params, a.policy_cfg, a.swarm, a.train_cfg, ts.opt_state, int(ts.update), ts.key, meta,
+                algorithm=a.algorithm, agent=a.agent_cfg,
+            )  # fmt: skip
+
+    def write_summary(self, summary: dict) -> None:
+        if self.writer:
+            atomic_write_text(self.path / "summary.json", json.dumps(summary, indent=2))
+            write_curve(self.path, self.agent.algorithm)
 
 
-def start(run: Path, agent: Agent, resume: bool) -> tuple[TrainState, dict | None]:
-    """(initial or resumed train state, best evaluation so far); a new run writes config.json."""
+def start(folder: RunFolder, agent: Agent, resume: bool) -> tuple[TrainState, dict | None, Any]:
+    """(initial or resumed train state, best evaluation so far, its parameters); a new run writes config.json.
+
+    Resuming, every process reads the checkpoint and best.msgpack (if there is one yet).
+    """
     ts = agent.init(agent.train_cfg.seed)
     if not resume:
-        run.mkdir(parents=True, exist_ok=False)
-        atomic_write_text(run / "config.json", json.dumps(run_config(agent), indent=2))
-        return ts, None
-    blob = checkpoint.load(run / CHECKPOINT)
-    checkpoint.check_algorithm(blob, agent.algorithm, run / CHECKPOINT)
+        folder.create()
+        return ts, None, None
+    blob = checkpoint.load(folder.path / CHECKPOINT)
+    checkpoint.check_algorithm(blob, agent.algorithm, folder.path / CHECKPOINT)
+    best_params = best_of(folder.path, agent) if (folder.path / BEST).is_file() else None
     ts = TrainState(
         params=checkpoint.restore_params(blob, ts.params),
         opt_state=checkpoint.restore_opt_state(blob, ts.opt_state),
         key=jnp.asarray(blob["key"], jnp.uint32),
         update=jnp.array(blob["update"]),
     )
-    return ts, blob["meta"].get("best_eval")
+    return ts, blob["meta"].get("best_eval"), best_params
+
+
+def best_of(run: Path, agent: Agent):
+    """The parameters of the run's best.msgpack."""
+    return checkpoint.restore_params(checkpoint.load(run / BEST), agent.init(0).params)
 
 
 def better(a: dict, b: dict | None) -> bool:
@@ -90,39 +127,43 @@ def train(
     progress: bool = True,
     hooks: Hooks = Hooks(),
     update_fn: Callable | None = None,
+    writer: bool = True,
 ) -> dict[str, Any]:
     """Train (or resume) `agent` in `run_dir` up to train_cfg.updates; returns the summary (summary.json).
 
     `update_fn` is jax.jit(agent.update) when the caller already compiled it (eval reuses one per setting).
+    `writer` False: one of several processes that is not process 0; it computes the same numbers (and returns the
+    same summary) but writes no file, runs no hook (hooks write recordings) and shows no progress bar.
     Ctrl-C saves a checkpoint and re-raises KeyboardInterrupt.
     """
-    run, tc = Path(run_dir), agent.train_cfg
-    ts, best = start(run, agent, resume)
+    folder, tc = RunFolder(Path(run_dir), agent, writer), agent.train_cfg
+    hooks = hooks if writer else Hooks()
+    ts, best, best_params = start(folder, agent, resume)
     update_fn = update_fn or jax.jit(agent.update)
     eval_keys = agent.eval_keys()
-    state = {"ts": ts, "best": best, "last_eval": {}}
+    state = {"ts": ts, "best": best, "best_params": best_params, "last_eval": {}}
     t0 = time.perf_counter()
     bar = tqdm(
         total=tc.updates,
         initial=int(ts.update),
-        disable=not progress,
+        disable=not (progress and writer),
         desc=f"train {agent.algorithm}",
         unit="upd",
         dynamic_ncols=True,
     )
 
-    def checkpoint_now(path: Path) -> None:
-        save(path, agent, state["ts"], {"last_eval": state["last_eval"], "best_eval": state["best"]})
+    def checkpoint_now(name: str) -> None:
+        folder.save(name, state["ts"], {"last_eval": state["last_eval"], "best_eval": state["best"]})
 
     try:
-        with open(run / METRICS, "a") as log:
+        with folder.metrics_log() as log:
             for u in range(int(ts.update), tc.updates):
                 row, new_ts = one_update(agent, update_fn, state, eval_keys, u, t0)
                 log.write(json.dumps(row) + "\n")
                 log.flush()
                 state["ts"] = new_ts  # only once its row is logged: Ctrl-C saves a checkpoint that matches the log
                 if "eval_success" in row:
-                    after_evaluation(state, run, checkpoint_now, hooks, u + 1)
+                    after_evaluation(state, checkpoint_now, hooks, u + 1)
                 bar.update(1)
                 last = state["last_eval"]
                 bar.set_postfix(
@@ -132,13 +173,13 @@ def train(
                 )
     except KeyboardInterrupt:
         bar.close()
-        checkpoint_now(run / CHECKPOINT)
+        checkpoint_now(CHECKPOINT)
         raise
     bar.close()
-    checkpoint_now(run / CHECKPOINT)
-    summary = finish(run, agent, state["best"], time.perf_counter() - t0)
+    checkpoint_now(CHECKPOINT)
+    summary = finish(folder, agent, state, time.perf_counter() - t0)
     if hooks.on_finish is not None:
-        hooks.on_finish(run)
+        hooks.on_finish(folder.path)
     return summary
 
 
@@ -146,41 +187,42 @@ def one_update(agent: Agent, update_fn, state: dict, eval_keys, u: int, t0: floa
     """Update u + 1: (its metrics row, with the evaluation on evaluation updates; the new train state)."""
     tc = agent.train_cfg
     new_ts, stats = update_fn(state["ts"])
+    stats = parallel.to_host(stats)
     row = {"update": u + 1, "time_s": round(time.perf_counter() - t0, 2), **{k: float(v) for k, v in stats.items()}}
     if (u + 1) % tc.eval_every == 0 or u + 1 == tc.updates:
-        state["last_eval"] = {"update": u + 1, **eval_stats(agent.evaluate(new_ts.params, eval_keys))}
+        state["last_eval"] = {"update": u + 1, **eval_stats(parallel.to_host(agent.evaluate(new_ts.params, eval_keys)))}
         row.update(state["last_eval"])
     return row, new_ts
 
 
-def after_evaluation(state: dict, run: Path, checkpoint_now, hooks: Hooks, update: int) -> None:
+def after_evaluation(state: dict, checkpoint_now, hooks: Hooks, update: int) -> None:
     """Once an evaluation's row is in the log: the best and latest checkpoints, then the app's hook.
 
     The row is written first, so Ctrl-C or a kill anywhere leaves a checkpoint no newer than the log.
     """
     if better(state["last_eval"], state["best"]):
-        state["best"] = state["last_eval"]
-        checkpoint_now(run / BEST)
-    checkpoint_now(run / CHECKPOINT)  # a crash or kill loses at most eval_every updates
+        state["best"], state["best_params"] = state["last_eval"], state["ts"].params
+        checkpoint_now(BEST)
+    checkpoint_now(CHECKPOINT)  # a crash or kill loses at most eval_every updates
     if hooks.on_evaluation is not None:
-        hooks.on_evaluation(update, state["ts"].params)
+        hooks.on_evaluation(update, parallel.to_host(state["ts"].params))
 
 
-def finish(run: Path, agent: Agent, best: dict | None, wall: float) -> dict[str, Any]:
-    """Held-out evaluation of the best checkpoint on fresh scenarios, summary.json and the curve."""
+def finish(folder: RunFolder, agent: Agent, state: dict, wall: float) -> dict[str, Any]:
+    """Held-out evaluation of the best parameters (those of best.msgpack) on fresh scenarios, summary.json, the curve."""
     tc = agent.train_cfg
-    params = checkpoint.restore_params(checkpoint.load(run / BEST), agent.init(0).params)
+    params = state["best_params"] if state["best_params"] is not None else best_of(folder.path, agent)
+    held_out = parallel.to_host(agent.evaluate(params, agent.eval_keys(HELD_OUT_SEED)))
     summary = {
         "algorithm": agent.algorithm,
         "updates": tc.updates,
         "wall_s": round(wall, 1),
-        "best": best,
-        **eval_stats(agent.evaluate(params, agent.eval_keys(HELD_OUT_SEED)), prefix="held_out_"),
+        "best": state["best"],
+        **eval_stats(held_out, prefix="held_out_"),
         "held_out_episodes": tc.eval_episodes,
         "held_out_seed": HELD_OUT_SEED,
     }
-    atomic_write_text(run / "summary.json", json.dumps(summary, indent=2))
-    write_curve(run, agent.algorithm)
+    folder.write_summary(summary)
     return summary
 
 

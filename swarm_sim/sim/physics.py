@@ -33,7 +33,8 @@ Array = jax.Array
 def drone_block_model(drone: DroneConfig) -> tuple[mujoco.MjModel, mjx.Model]:
     """The one-drone block of the swarm scene, in MuJoCo C and on the JAX device."""
     m = compile_model(1, drone, home=np.zeros((1, 2)))
-    return m, mjx.put_model(m)
+    # this process's own first device: MJX's default, jax.devices()[0], belongs to process 0 in a multi-process run
+    return m, mjx.put_model(m, device=jax.local_devices()[0])
 
 
 def init_blocks(mx: mjx.Model, drone: DroneConfig, pos: Array, vel: Array) -> mjx.Data:
