@@ -20,6 +20,7 @@ from swarm_sim.experiments.provenance import code_version, enable_compile_cache,
 from swarm_sim.experiments.report import headline, seeds_of, write_results
 from swarm_sim.experiments.runner import prepare_out, reusable_records, train_all
 from swarm_sim.experiments.tables import build_tables, curves_of
+from swarm_sim.learn import distributed
 
 
 def add_eval_arguments(parser: argparse.ArgumentParser) -> None:
@@ -46,34 +47,51 @@ def add_eval_arguments(parser: argparse.ArgumentParser) -> None:
         help="train only every N-th run from the I-th into --out and stop (run N of these at once, then --resume)",
     )
     parser.add_argument("--no-progress", action="store_true", help="no progress bars")
+    distributed.add_arguments(parser)  # its training runs over several processes; process 0 does the rest
 
 
 def run_eval(args) -> int:
-    """swarm-sim eval: run the matrix, write the results folder, print where it is."""
-    m = matrix_from_args(args)
+    """swarm-sim eval: run the matrix, write the results folder, print where it is.
+
+    With several processes (--coordinator) every one trains every run over all their devices; process 0 alone
+    writes, and flies the reference controllers and transfer flights (one device each) and writes the report, while
+    the others wait for it at a barrier.
+    """
+    processes = distributed.start(args)
     reusing = args.resume or args.shard is not None
-    out = prepare_out(args.out, reuse=reusing)
-    reuse = reusable_records(m, out / "runs") if reusing else {}
-    cache = enable_compile_cache(args.compile_cache)
-    progress = not args.no_progress
+
+    def prepare():
+        m = matrix_from_args(args)
+        out = prepare_out(args.out, reuse=reusing, writer=processes.writer)
+        return m, out, reusable_records(m, out / "runs") if reusing else {}
+
+    m, out, reuse = distributed.agreed(processes, prepare, lambda p: {"matrix": dataclasses.asdict(p[0]), "reused": p[2]})
+    cache = enable_compile_cache(args.compile_cache, create=processes.writer)
+    progress = not args.no_progress and processes.writer
     if args.shard is not None:
-        return train_shard(m, out, progress, reuse, args.shard)
+        return train_shard(m, out, progress, reuse, args.shard, processes)
+    if not processes.writer:
+        train_all(m, out, progress, reuse, writer=False)
+        distributed.barrier(processes, "swarm-sim eval: report written")
+        return 0
     started = time.strftime("%Y-%m-%d %H:%M:%S %Z")
     parts = run_parts(m, out, progress, reuse)
     results = results_of(args, m, cache, started, reuse, **parts)
     results["tables"] = build_tables(m, parts["runs"], parts["refs"], parts["flights"], parts["skipped"], parts["timing"])
     write_results(out, results)
     print(headline(results, out))
+    distributed.barrier(processes, "swarm-sim eval: report written")
     return 0
 
 
-def train_shard(m, out: Path, progress: bool, reuse: dict, part: tuple[int, int]) -> int:
+def train_shard(m, out: Path, progress: bool, reuse: dict, part: tuple[int, int], processes) -> int:
     """--shard I/N: train this shard's runs into out/runs and stop."""
-    runs = train_all(m, out, progress, reuse, part)
-    trained = [r["id"] for r in runs if r["id"] not in reuse]
-    done = f"trained {len(trained)} runs, reused {len(runs) - len(trained)}"
-    then = "then the same command without --shard and with --resume"
-    print(f"shard {part[0]}/{part[1]}: {done}, in {out / 'runs'}; {then}")
+    runs = train_all(m, out, progress, reuse, part, writer=processes.writer)
+    if processes.writer:
+        trained = [r["id"] for r in runs if r["id"] not in reuse]
+        done = f"trained {len(trained)} runs, reused {len(runs) - len(trained)}"
+        then = "then the same command without --shard and with --resume"
+        print(f"shard {part[0]}/{part[1]}: {done}, in {out / 'runs'}; {then}")
     return 0
 
 

@@ -69,13 +69,19 @@ def training_machines(runs: list[dict]) -> str:
     return "; ".join(f"{k} ({v} runs)" for k, v in counts.items())
 
 
-def enable_compile_cache(folder: str) -> str | None:
-    """Turn on JAX's persistent compilation cache (compiled programs only; numbers are unaffected)."""
+def enable_compile_cache(folder: str, create: bool = True) -> str | None:
+    """Turn on JAX's persistent compilation cache (compiled programs only; numbers are unaffected).
+
+    Without `create` (a process that writes nothing) only a folder that already exists is used (JAX itself writes
+    cache entries from process 0 only).
+    """
     if folder.lower() == "none":
         return None
     import jax
 
     path = Path(folder).expanduser()
+    if not create and not path.is_dir():
+        return None
     try:
         path.mkdir(parents=True, exist_ok=True)
     except OSError as exc:

@@ -46,9 +46,14 @@ def final_reward(rewards: list[float]) -> float:
     return float(sum(rewards[-k:]) / k)
 
 
-def prepare_out(out: str, reuse: bool = False) -> Path:
-    """A new or empty results folder; never writes into one that holds results, unless `reuse` (--resume, --shard)."""
+def prepare_out(out: str, reuse: bool = False, writer: bool = True) -> Path:
+    """A new or empty results folder; never writes into one that holds results, unless `reuse` (--resume, --shard).
+
+    Not the `writer` (a process other than 0 of several): the path only, nothing checked or created.
+    """
     path = Path(out)
+    if not writer:
+        return path
     if path.exists() and not path.is_dir():
         raise UserError(f"--out {path} is a file: give a folder for the results")
     if not reuse and path.is_dir() and any(path.iterdir()):
@@ -112,14 +117,19 @@ def build_agent(spec: RunSpec, m: Matrix, compiled: dict):
     return agent, compiled[key]
 
 
-def train_one(spec: RunSpec, m: Matrix, runs_dir: Path, progress: bool, compiled: dict) -> dict[str, Any]:
-    """Train one run into runs/<id>/ and return its record (summary numbers and the per-update rewards)."""
+def train_one(spec: RunSpec, m: Matrix, runs_dir: Path, progress: bool, compiled: dict, writer: bool = True) -> dict | None:
+    """Train one run into runs/<id>/ and return its record (summary numbers and the per-update rewards).
+
+    Not the `writer`: the same training, nothing written, no record (None).
+    """
     from swarm_sim.learn import trainer
 
     run = runs_dir / spec.id
     t0 = time.perf_counter()
     agent, update_fn = build_agent(spec, m, compiled)
-    summary = trainer.train(run, agent, progress=progress, update_fn=update_fn)
+    summary = trainer.train(run, agent, progress=progress, update_fn=update_fn, writer=writer)
+    if not writer:
+        return None
     wall = time.perf_counter() - t0
     rewards = [r["reward"] for r in trainer.read_metrics(run)]
     return {
@@ -145,11 +155,17 @@ def train_one(spec: RunSpec, m: Matrix, runs_dir: Path, progress: bool, compiled
 
 
 def train_all(
-    m: Matrix, out: Path, progress: bool, reuse: dict[str, dict] | None = None, shard: tuple[int, int] = (0, 1)
+    m: Matrix,
+    out: Path,
+    progress: bool,
+    reuse: dict[str, dict] | None = None,
+    shard: tuple[int, int] = (0, 1),
+    writer: bool = True,
 ) -> list[dict[str, Any]]:
     """Train the matrix's runs (those of `shard` (i, n): every n-th from the i-th), reusing finished ones in `reuse`.
 
-    A run folder without its record.json is what a killed run leaves: it is removed and trained again.
+    A run folder without its record.json is what a killed run leaves: it is removed and trained again. Not the
+    `writer` (a process other than 0 of several): the same training, nothing removed or written, no records.
     """
     import shutil
 
@@ -167,6 +183,9 @@ def train_all(
             records.append(reuse[spec.id])
             continue
         run = out / "runs" / spec.id
+        if not writer:
+            train_one(spec, m, out / "runs", progress, compiled, writer=False)
+            continue
         if run.exists():
             shutil.rmtree(run)
         rec = train_one(spec, m, out / "runs", progress, compiled)

@@ -129,6 +129,7 @@ def start(args) -> Processes:
     if request is None:
         return ONE
     host, port = request.coordinator.rsplit(":", 1)
+    host = host.strip("[]")  # an IPv6 address in brackets
     if request.index == 0:
         check_port_free(int(port))
     else:
@@ -224,7 +225,7 @@ def agreed(processes: Processes, prepare: Callable[[], T], settings_of: Callable
     try:
         value, failure = prepare(), ""
     except UserError as exc:
-        value, failure = None, str(exc)
+        value, failure = None, str(exc) or "a user error"
     settings = flat_settings(settings_of(value)) if not failure else {}
     check_agreement(processes, failure, settings)
     return value

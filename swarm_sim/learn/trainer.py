@@ -143,14 +143,8 @@ def train(
     eval_keys = agent.eval_keys()
     state = {"ts": ts, "best": best, "best_params": best_params, "last_eval": {}}
     t0 = time.perf_counter()
-    bar = tqdm(
-        total=tc.updates,
-        initial=int(ts.update),
-        disable=not (progress and writer),
-        desc=f"train {agent.algorithm}",
-        unit="upd",
-        dynamic_ncols=True,
-    )
+    bar = tqdm(total=tc.updates, initial=int(ts.update), disable=not (progress and writer), unit="upd", dynamic_ncols=True)
+    bar.set_description(f"train {agent.algorithm}")
 
     def checkpoint_now(name: str) -> None:
         folder.save(name, state["ts"], {"last_eval": state["last_eval"], "best_eval": state["best"]})
