@@ -7,5 +7,6 @@ losses      pure loss functions of parameters and data (GPG's REINFORCE, PPO's c
 agents/     one module per algorithm: gpg, vpg, ppo; each builds an Agent (init, update, evaluation policy)
 trainer     THE host loop: metrics.jsonl, evaluations, best checkpoint, held-out test, resume, Ctrl-C, progress
 checkpoint  one msgpack checkpoint format for every algorithm
-parallel    the world axis sharded over devices (jax.sharding)
+parallel    the world axis sharded over devices (jax.sharding), outputs fetched to the host
+distributed several processes on jax.distributed: start-up, who writes, the check that all agree
 """
