@@ -14,6 +14,7 @@ from pathlib import Path
 from swarm_sim import argtypes, interrupts, limits, registry
 from swarm_sim.cli.flags import add_dynamics_flag, add_randomisation_flags
 from swarm_sim.errors import UserError
+from swarm_sim.learn import distributed
 
 robots_type = argtypes.int_at_least(1, limits.MAX_ROBOTS)
 _widths = argtypes.int_list(1, limits.MAX_WIDTH, unique=False)  # 32,32 is two layers
@@ -48,6 +49,7 @@ RUN_SETTINGS = {
     "vel_noise": ("randomise", "velocity_noise"),
 }
 CHANGEABLE_ON_RESUME = ("updates", "devices", "no_record")
+PROCESS_FLAGS = ("coordinator", "num_processes", "process_id", "coordinator_timeout")  # how to run, not what to train
 
 RUN_FILES = {  # what a finished run folder holds, as the end of `train` lists it
     "config.json": "the settings",
@@ -107,6 +109,7 @@ def add_train(sub) -> None:
     t.add_argument("--resume", metavar="RUN", help="continue the run in this folder up to --updates, with its own settings")
     t.add_argument("--no-record", action="store_true", help="do not write Rerun recordings of evaluation rollouts")
     t.add_argument("--devices", type=argtypes.int_at_least(1), help="devices to split the worlds over (default: all visible)")
+    distributed.add_arguments(t)
 
 
 def add_scenario_flags(t, tc) -> None:
@@ -148,19 +151,36 @@ def add_graph_flags(t) -> None:
 
 def given(args) -> dict:
     """The training flags given on the command line (dest -> value)."""
-    return {k: v for k, v in vars(args).items() if v is not None and k not in ("command", "resume", "no_record")}
+    skipped = ("command", "resume", "no_record", *PROCESS_FLAGS)
+    return {k: v for k, v in vars(args).items() if v is not None and k not in skipped}
 
 
 def cmd_train(args) -> int:
-    algo, tc, pc, swarm, agent_cfg, run = train_settings(args)  # before JAX loads: mistakes are reported at once
-    from swarm_sim.apps.training import build_agent, train_run
+    processes = distributed.start(args)  # one process (JAX not loaded yet), or join the others before any device is used
 
-    agent = build_agent(algo, tc, pc, swarm, agent_cfg, args.devices)
+    def prepare():
+        algo, tc, pc, swarm, agent_cfg, run = train_settings(args, processes.writer)  # mistakes reported before the build
+        from swarm_sim.apps.training import build_agent
+
+        return build_agent(algo, tc, pc, swarm, agent_cfg, args.devices), run
+
+    def settings_of(built) -> dict:  # what every process must agree on (several processes only)
+        from swarm_sim.apps.training import run_settings
+
+        return run_settings(*built, bool(args.resume))
+
+    agent, run = distributed.agreed(processes, prepare, settings_of)
+    from swarm_sim.apps.training import train_run
+
+    algo, tc = agent.algorithm, agent.train_cfg
     try:
-        result = train_run(run, agent, resume=bool(args.resume), record=not args.no_record)
+        result = train_run(run, agent, resume=bool(args.resume), record=not args.no_record, writer=processes.writer)
     except KeyboardInterrupt as exc:
-        print(f"swarm-sim: {interrupted(run)}", file=sys.stderr)
+        if processes.writer:
+            print(f"swarm-sim: {interrupted(run)}", file=sys.stderr)
         return interrupts.exit_code(exc)
+    if not processes.writer:
+        return 0  # process 0 reports
     best = result["best"] or {}
     print(f"trained {result['updates']} updates in {result['wall_s']} s; run folder {run}")
     print(
@@ -199,9 +219,10 @@ def folder_listing(run: Path) -> str:
     return "\n".join(lines)
 
 
-def train_settings(args):
+def train_settings(args, writer: bool = True):
     """(algorithm, TrainConfig, PolicyConfig, SwarmConfig, agent config, run folder) from the flags and the config
-    defaults, or from the checkpoint of the run given to --resume."""
+    defaults, or from the checkpoint of the run given to --resume. Only the `writer` process checks that a new run
+    folder can be created (the others write nothing)."""
     from swarm_sim.config import GraphConfig, PolicyConfig, RandomisationConfig, SwarmConfig, TrainConfig
     from swarm_sim.io_utils import creatable_folder
 
@@ -221,9 +242,10 @@ def train_settings(args):
     swarm = SwarmConfig(graph=GraphConfig(**fields["graph"]), **fields["swarm"])
     agent_cls = registry.ALGORITHMS[algo].config
     run = Path(args.out or default_run_folder(algo, tc, pc))
-    if run.exists():
-        raise UserError(f"run folder {run} already exists: pass --resume {run} to continue it, or --out NEW_FOLDER")
-    creatable_folder(run, f"cannot create run folder {run}")
+    if writer:  # the other processes neither check nor probe the folder: process 0 creates it
+        if run.exists():
+            raise UserError(f"run folder {run} already exists: pass --resume {run} to continue it, or --out NEW_FOLDER")
+        creatable_folder(run, f"cannot create run folder {run}")
     return algo, tc, pc, swarm, agent_cls() if agent_cls else None, run
 
 
