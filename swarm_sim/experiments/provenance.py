@@ -69,20 +69,27 @@ def training_machines(runs: list[dict]) -> str:
     return "; ".join(f"{k} ({v} runs)" for k, v in counts.items())
 
 
-def enable_compile_cache(folder: str) -> str | None:
+def enable_compile_cache(folder: str, create: bool = True) -> str | None:
     """Turn on JAX's persistent compilation cache (compiled programs only; numbers are unaffected). The folder is
-    created and a file written and removed in it first: JAX would otherwise skip an unwritable cache silently."""
+    created and a file written and removed in it first: JAX would otherwise skip an unwritable cache silently.
+
+    Without `create` (a process that writes nothing) only a folder that already exists is used, neither created nor
+    probed (JAX itself writes cache entries from process 0 only).
+    """
     if folder.lower() == "none":
         return None
     import tempfile
 
     path = Path(folder).expanduser()
-    try:
-        path.mkdir(parents=True, exist_ok=True)
-        with tempfile.NamedTemporaryFile(dir=path, prefix=".swarm-sim-probe."):
-            pass
-    except OSError as exc:
-        raise UserError(f"cannot use compile cache {path} ({exc.strerror}): pass --compile-cache DIR or none") from None
+    if not create and not path.is_dir():
+        return None
+    if create:
+        try:
+            path.mkdir(parents=True, exist_ok=True)
+            with tempfile.NamedTemporaryFile(dir=path, prefix=".swarm-sim-probe."):
+                pass
+        except OSError as exc:
+            raise UserError(f"cannot use compile cache {path} ({exc.strerror}): pass --compile-cache DIR or none") from None
     import jax
 
     jax.config.update("jax_compilation_cache_dir", str(path))

@@ -140,7 +140,7 @@ Dynamics = VelocityDynamics | QuadrotorDynamics
 def quadrotor_block_model(drone: DroneConfig, quad: QuadrotorConfig) -> tuple[mujoco.MjModel, mjx.Model]:
     """The one-drone block of the quadrotor scene (the drone's home at the origin), in MuJoCo C and on the device."""
     m = compile_model(1, drone, home=np.zeros((1, 2)), dynamics="quadrotor", quad=quad)
-    return m, mjx.put_model(m)
+    return m, mjx.put_model(m, device=jax.local_devices()[0])  # this process's device (physics.drone_block_model)
 
 
 def dynamics_for(swarm: SwarmConfig) -> Dynamics:

@@ -40,6 +40,7 @@ def test_tiny_density_suite_writes_its_results(tmp_path):
         (("--suite", "density", "--seeds", "0,1"), ("--seeds", "not a flag of --suite density")),
         (("--suite", "density", "--resume"), ("--resume", "not a flag of --suite density")),
         (("--robots", "16"), ("--robots", "not a flag of --suite matrix")),
+        (("--suite", "density", "--coordinator", "auto"), ("--coordinator", "not a flag of --suite density")),
         (("--suite", "density", "--scenarios", "swap,hexagon"), ("unknown scenario 'hexagon'", "swap, random")),
         (("--suite", "density", "--controllers", "gcn"), ("unknown controller 'gcn'", "goto, reactive, orca")),
         (("--suite", "density", "--policies", "no/such.msgpack"), ("no/such.msgpack does not exist",)),
