@@ -3,7 +3,7 @@
 # classical controllers through `swarm-sim eval --suite density`. Installs the carried wheels (.whl: mujoco,
 # mujoco-core, mujoco-mjx, trimesh, glfw, pyopengl, pyrvo for Python 3.12). Results land in $OUT: runs.tgz, *.log,
 # density/ (the suite's results folder), versions.txt.
-#   TRAIN=1 (default) trains the variants below for at most LIMIT s each; SUITE="--robots ... flags" runs the suite
+#   TRAIN=1 (default) trains the variants below for at most LIMIT s each; BENCH=1 measures both physics modes; SUITE="--robots ... flags" runs the suite
 #   with those extra flags (policies: every trained run plus POLICIES). runs.tgz carried from an earlier call is
 #   unpacked first, so a second call can fly without training.
 set -uo pipefail
@@ -27,8 +27,15 @@ if [ "${TRAIN:-1}" = 1 ]; then
   train gppo-k6-10 "${common[@]}" --robots 10 --k 6 &
   train gppo-k6-16 "${common[@]}" --robots 16 --k 6 &
   train gppo-k4-10 "${common[@]}" --robots 10 --k 4 &
+  train gppo-k6-10-dr "${common[@]}" --robots 10 --k 6 --randomise-tau 0.5 --latency 2 --randomise-mass 0.2 &
   wait
   tar czf "$OUT/runs.tgz" runs
+fi
+if [ "${BENCH:-0}" = 1 ]; then  # issue 13: quadrotor against velocity mode per simulated second
+  for dyn in velocity quadrotor; do
+    timeout 120 python3 -m swarm_sim.cli bench --robots 11,1001 --engines mjx --dynamics "$dyn" --json \
+      > "$OUT/bench-$dyn.json" 2> "$OUT/bench-$dyn.log"; echo "bench $dyn exit $?"; cat "$OUT/bench-$dyn.json"
+  done
 fi
 if [ -n "${SUITE:-}" ]; then
   policies=$(ls -d runs/*/ 2>/dev/null | sed 's#/$##' | tr '\n' ',')${POLICIES:-policies/gppo_10robots.msgpack}

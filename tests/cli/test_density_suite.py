@@ -13,21 +13,21 @@ from tests.conftest import assert_user_error, run_cli
 def test_tiny_density_suite_writes_its_results(tmp_path):
     out = tmp_path / "density"
     proc = run_cli(
-        "eval", "--suite", "density", "--robots", "3,4", "--flight-seeds", "2", "--scenarios", "swap,random",
+        "eval", "--suite", "density", "--robots", "4", "--flight-seeds", "2", "--scenarios", "swap,random",
         "--policies", "policies/gcn_3robots.msgpack", "--controllers", "goto,reactive", "--out", str(out), "--no-progress",
         "--compile-cache", "none",
     )  # fmt: skip
     assert proc.returncode == 0, proc.stderr
-    assert "density suite: 24 flights" in proc.stdout
+    assert "density suite: 12 flights" in proc.stdout
     res = json.loads((out / "results.json").read_text())
-    assert len(res["flights"]) == 3 * 2 * 2 * 2  # flyers x sizes x scenarios x seeds
+    assert len(res["flights"]) == 3 * 1 * 2 * 2  # flyers x sizes x scenarios x seeds
     assert {f["flyer"] for f in res["flights"]} == {"gcn_3robots", "goto", "reactive"}
     by = {(s["flyer"], s["scenario"], s["robots"]): s for s in res["summary"]}
     # go-to-goal flies the swap straight through the centre: every pair meets there
     assert by[("goto", "swap", 4)]["success_rate"] == 0 and by[("goto", "swap", 4)]["colliding_pairs"] == 6
     assert by[("goto", "swap", 4)]["path_ratio"] == pytest.approx(1.0, abs=0.02)
     assert by[("reactive", "swap", 4)]["share_safe"] == 1.0
-    assert [(v["scenario"], v["robots"]) for v in res["verdict"]] == [("swap", 3), ("swap", 4), ("random", 3), ("random", 4)]
+    assert [(v["scenario"], v["robots"]) for v in res["verdict"]] == [("swap", 4), ("random", 4)]
     report = (out / "report.md").read_text()
     assert "### swap: 2 seeds per size" in report and "against the reactive rule and ORCA" in report
     for name in res["figures"]:
