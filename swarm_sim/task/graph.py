@@ -14,6 +14,7 @@ import jax
 import jax.numpy as jnp
 
 from swarm_sim.config import GraphConfig
+from swarm_sim.task.sparse_graph import SPARSE_SHIFTS, EdgeShift, NeighbourGraph
 
 Array = jax.Array
 
@@ -65,10 +66,13 @@ SHIFTS: dict[str, Callable[[Array], Array]] = {
 }
 
 
-def shift_operator_fn(name: str) -> Callable[[Array], Array]:
+def shift_operator_fn(name: str) -> Callable[[Array | NeighbourGraph], Array | EdgeShift]:
+    """adjacency -> shift operator S: an (N, N) matrix for a dense adjacency, an `EdgeShift` (same `S @ z`) for a
+    `NeighbourGraph`. Which one a program gets is fixed by the env's graph mode when it is traced."""
     if name not in SHIFTS:
         raise ValueError(f"unknown shift operator {name!r}: use one of {', '.join(SHIFTS)}")
-    return SHIFTS[name]
+    dense, sparse = SHIFTS[name], SPARSE_SHIFTS[name]
+    return lambda a: sparse(a) if isinstance(a, NeighbourGraph) else dense(a)
 
 
 def neighbour_offsets(pos: Array, dist: Array, adjacency: Array, sense_radius: float) -> Array:

@@ -1,0 +1,69 @@
+"""Sizing a flight's cell list on the host (NumPy), before its program is built, and enlarging it after an overflow.
+
+The cell list's shapes are static, so its sizes are chosen from what the host knows: the start and goal layouts.
+The cell is made wide enough that most robots have their k nearest neighbours in their cell block (the rest are
+stragglers, searched by brute force), capacities hold the fullest cell of either layout with a margin. A flight
+that still overflows anywhere (robots bunch up on the way) is flown again with `grow`'s larger sizes: never a
+silent drop.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+from swarm_sim.config import ScaleConfig, SwarmConfig
+
+CELL_QUANTILE = 0.9
+"""The cell covers the k-th neighbour distance of this share of robots in the start and goal layouts."""
+MARGIN = 1.5
+"""Capacities are this many times what the layouts need (robots bunch up in flight), rounded up to a power of two."""
+
+
+def pow2(x: float) -> int:
+    return 1 << max(0, math.ceil(math.log2(max(1.0, x))))
+
+
+def plan(starts: np.ndarray, goals: np.ndarray, swarm: SwarmConfig, base: ScaleConfig = ScaleConfig()) -> ScaleConfig:
+    """`base` with the cell and capacities sized for a flight from `starts` to `goals` ((N, dim) each)."""
+    n = len(starts)
+    if n < base.sparse_from or n < 3:
+        return base
+    g, delta = swarm.graph, swarm.task.delta
+    k = min(g.k, n - 1) if g.kind == "knn" else 1
+    kth = np.concatenate([cKDTree(p).query(p, k=k + 1)[0][:, -1] for p in (starts, goals)])
+    floor = max(delta, g.radius if g.kind == "radius" else 0.0)
+    cell = base.cell or max(floor, float(np.quantile(kth, CELL_QUANTILE)))
+    fullest = max(int(np.unique(np.floor(p / cell), axis=0, return_counts=True)[1].max()) for p in (starts, goals))
+    stragglers = max(int(np.sum(kth[:n] > cell)), int(np.sum(kth[n:] > cell)))
+    loners = max(int(np.sum(kth[:n] > 2 * cell)), int(np.sum(kth[n:] > 2 * cell)))
+    return dataclasses.replace(
+        base,
+        cell=cell,
+        cell_capacity=max(base.cell_capacity, pow2(MARGIN * fullest)),
+        stragglers=min(n, max(base.stragglers, pow2(MARGIN * stragglers))),
+        loners=min(n, max(base.loners, pow2(MARGIN * loners))),
+    )
+
+
+CAPACITY_FIELDS = {
+    "cell": "cell_capacity",
+    "stragglers": "stragglers",
+    "partners": "partners",
+    "hits": "step_partners",
+    "loners": "loners",
+    "radius": "radius_capacity",
+}
+
+
+def grow(scale: ScaleConfig, load: dict[str, int], robots: int) -> ScaleConfig:
+    """`scale` with every capacity that `load` exceeded raised to hold it with a margin."""
+    changes = {}
+    for key, needed in load.items():
+        name = CAPACITY_FIELDS[key]
+        size = max(getattr(scale, name) * 2, pow2(MARGIN * needed))
+        changes[name] = min(size, robots) if key in ("stragglers", "loners") else size
+    return dataclasses.replace(scale, **changes)

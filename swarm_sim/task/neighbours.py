@@ -1,0 +1,230 @@
+"""Neighbour search without an N x N matrix: a hashed uniform grid (cell list) with fixed capacities.
+
+Every robot falls in a cubic cell of side `cell`; robots are sorted by a hash of their cell, and each robot reads
+the robots of its own and the adjacent cells (3 x 3 in the plane, 27 in 3-D), at most `capacity` per cell. Shapes
+are static, so it runs under `jit` and `vmap`; nothing is dropped silently: the largest bucket read is returned as
+`load`, and a caller whose load exceeds the capacity must run again with a larger one (outside `jit`).
+
+What the block of adjacent cells guarantees: every robot within `cell` of robot i is in it (a coordinate differs by
+at most one cell). So pairs closer than delta <= cell are all found, and i's k nearest neighbours are exact whenever
+the k-th nearest candidate is within `cell`. Robots for which it is not ("stragglers", far from everyone) get their
+k nearest by brute force against all N, up to `stragglers` robots per step (their count is returned too).
+
+Distances use exactly the arithmetic of `metrics.pairwise_distances`, so counts at the collision threshold agree
+with the dense path bit for bit.
+"""
+
+from __future__ import annotations
+
+import itertools
+from dataclasses import dataclass
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+from flax import struct
+
+from swarm_sim.types import Array
+
+HASH_PRIMES = (73856093, 19349663, 83492791)  # the usual spatial-hash multipliers (Teschner et al. 2003)
+
+
+class CapacityOverflow(ValueError):
+    """A cell list was too small for a flight: `load` (what it needed) over `capacity`; run again with more."""
+
+    def __init__(self, load: dict[str, int], capacity: dict[str, int]):
+        super().__init__(f"cell list over capacity: needed {load}, had {capacity}")
+        self.load, self.capacity = load, capacity
+
+
+@dataclass(frozen=True)
+class CellGrid:
+    """Static sizes of a cell list (chosen on the host before a program is built)."""
+
+    cell: float
+    """Side of a cell in m: at least the collision distance (and the graph radius of a radius graph)."""
+    capacity: int
+    """Robots read per cell; a bucket holding more is an overflow (`load` > capacity)."""
+    buckets: int
+    """Size of the hash table (a power of two, about 2 N): unrelated cells sharing a bucket only add candidates."""
+    stragglers: int
+    """Robots per step whose k nearest neighbours are searched in the 5^dim block when the 3^dim block lacks them."""
+    loners: int = 16
+    """Robots per step searched by brute force over all N when even the 5^dim block lacks their k nearest."""
+
+
+@struct.dataclass
+class Candidates:
+    """Every robot's candidate neighbours: the robots of its cell block (self excluded)."""
+
+    idx: Array  # (N, C) robot indices; invalid slots hold 0
+    valid: Array  # (N, C) bool
+    dist: Array  # (N, C) distances, +inf where invalid
+    load: Array  # () int32: largest bucket read (> capacity: neighbours were cut off)
+
+
+def bucket_of(coord: Array, buckets: int) -> Array:
+    """Hash of integer cell coordinates (..., dim) into [0, buckets)."""
+    h = jnp.zeros(coord.shape[:-1], jnp.uint32)
+    for axis in range(coord.shape[-1]):
+        h = h ^ (coord[..., axis].astype(jnp.uint32) * jnp.uint32(HASH_PRIMES[axis]))
+    return (h & jnp.uint32(buckets - 1)).astype(jnp.int32)
+
+
+def block_offsets(dim: int, reach: int = 1) -> np.ndarray:
+    """((2 reach + 1)^dim, dim) offsets of a cell's block, the cell itself included."""
+    return np.array(list(itertools.product(range(-reach, reach + 1), repeat=dim)), np.int32)
+
+
+def distance(a: Array, b: Array) -> Array:
+    """|a - b| over the last axis with `metrics.pairwise_distances`' arithmetic (same floats at the same pairs)."""
+    diff = a - b
+    return jnp.sqrt(jnp.maximum(jnp.sum(diff * diff, axis=-1), 1e-18))
+
+
+@struct.dataclass
+class CellTable:
+    """Robots sorted by bucket, one row each: [position, cell, index] (cell coordinates and indices are exact in
+    float32 below 2^24), so a cell's robots are contiguous rows and a block's candidates one gather."""
+
+    rows: Array  # (N, 2 dim + 1) in bucket order
+    own: Array  # (N, 2 dim + 1) the same rows in robot order
+    start: Array  # (buckets,) first row of each bucket
+    count: Array  # (buckets,) robots in each bucket
+
+
+def cell_table(pos: Array, grid: CellGrid) -> CellTable:
+    n = pos.shape[0]
+    coord = jnp.floor(pos / grid.cell).astype(jnp.int32)
+    key = bucket_of(coord, grid.buckets)
+    count = jnp.zeros(grid.buckets, jnp.int32).at[key].add(1)
+    packed = jnp.concatenate([pos, coord.astype(pos.dtype), jnp.arange(n, dtype=pos.dtype)[:, None]], axis=1)
+    return CellTable(packed[jnp.argsort(key)], packed, jnp.cumsum(count) - count, count)
+
+
+def block_candidates(table: CellTable, who: Array, grid: CellGrid, reach: int = 1) -> Candidates:
+    """Candidates of robots `who` (M,) from the (2 reach + 1)^dim cells around theirs."""
+    n, dim = table.rows.shape[0], (table.rows.shape[1] - 1) // 2
+    me = table.own[who]
+    query = me[:, None, dim : 2 * dim].astype(jnp.int32) + jnp.asarray(block_offsets(dim, reach))[None]  # (M, B, dim)
+    qkey = bucket_of(query, grid.buckets)
+    qstart, qcount = table.start[qkey], table.count[qkey]  # (M, B)
+    slot = jnp.arange(grid.capacity, dtype=jnp.int32)
+    rows = table.rows[jnp.minimum(qstart[..., None] + slot, n - 1)]  # (M, B, P, 2 dim + 1)
+    j = rows[..., -1].astype(jnp.int32)
+    # Only robots of the queried cell itself: drops strangers sharing the bucket, and a bucket two block cells share
+    # is not read twice.
+    same_cell = jnp.all(rows[..., dim : 2 * dim] == query[:, :, None, :].astype(rows.dtype), axis=-1)
+    valid = (slot < qcount[..., None]) & same_cell & (j != who[:, None, None])
+    m = who.shape[0]
+    idx, valid = j.reshape(m, -1), valid.reshape(m, -1)
+    dist = jnp.where(valid, distance(me[:, None, :dim], rows[..., :dim].reshape(m, -1, dim)), jnp.inf)
+    return Candidates(jnp.where(valid, idx, 0), valid, dist, jnp.max(qcount))
+
+
+def candidates(pos: Array, grid: CellGrid) -> Candidates:
+    """The cell-block candidates of every robot, (N, 3^dim x capacity) of them."""
+    return block_candidates(cell_table(pos, grid), jnp.arange(pos.shape[0]), grid)
+
+
+def smallest(dist: Array, idx: Array, k: int) -> tuple[Array, Array]:
+    """(indices, distances) (M, k) of the k nearest in each row of candidate distances, nearest first.
+
+    k passes of a row minimum and a max-reduction for its index (candidates of a row are distinct robots), which
+    XLA's CPU backend runs several times faster than `lax.top_k` or `argmin` for the small k of a knn graph. Of two
+    candidates at exactly the same distance the higher index comes first (top_k: the lower); both are nearest.
+    """
+    out_idx, out_dist = [], []
+    for _ in range(k):
+        d = jnp.min(dist, axis=1)
+        j = jnp.max(jnp.where(dist == d[:, None], idx, -1), axis=1)
+        out_idx.append(jnp.maximum(j, 0))
+        out_dist.append(d)
+        dist = jnp.where(idx == j[:, None], jnp.inf, dist)
+    return jnp.stack(out_idx, axis=1), jnp.stack(out_dist, axis=1)
+
+
+def _knn_rows(cand: Candidates, k: int) -> tuple[Array, Array]:
+    return smallest(cand.dist, jnp.where(cand.valid, cand.idx, -1), k)
+
+
+def nearest(pos: Array, table: CellTable, cand: Candidates, k: int, grid: CellGrid) -> tuple[Array, Array, Array, Array]:
+    """Exact k nearest neighbours of every robot: (indices (N, k), distances (N, k), stragglers (), loners ()).
+
+    Three tiers, each exact where the k-th neighbour lies within what it searched: the cell block (within `cell`),
+    for up to `grid.stragglers` robots the block of 5^dim cells (within 2 `cell`), and for up to `grid.loners` of
+    those all N robots by brute force. The counts beyond each tier are returned: over the capacities, some rows are
+    not exact and the caller reruns with more.
+    """
+    n = pos.shape[0]
+    idx, dist = _knn_rows(cand, k)
+    inexact = ~(dist[:, -1] <= grid.cell)  # also catches inf: fewer than k candidates
+    (far,) = jnp.nonzero(inexact, size=grid.stragglers, fill_value=n)
+    ring = block_candidates(table, jnp.minimum(far, n - 1), grid, reach=2)
+    idx_far, dist_far = _knn_rows(ring, k)
+    lost = ~(dist_far[:, -1] <= 2 * grid.cell) & (far < n)
+    (loner,) = jnp.nonzero(lost, size=grid.loners, fill_value=grid.stragglers)
+    rows = jnp.minimum(far[jnp.minimum(loner, grid.stragglers - 1)], n - 1)
+    d_all = jnp.where(jnp.arange(n)[None, :] == rows[:, None], jnp.inf, distance(pos[rows][:, None, :], pos[None, :, :]))
+    idx_all, d_k = smallest(d_all, jnp.broadcast_to(jnp.arange(n, dtype=jnp.int32), d_all.shape), k)
+    idx_far = idx_far.at[loner].set(idx_all, mode="drop")
+    dist_far = dist_far.at[loner].set(d_k, mode="drop")
+    idx = idx.at[far].set(idx_far, mode="drop")
+    dist = dist.at[far].set(dist_far, mode="drop")
+    return idx, dist, jnp.sum(inexact).astype(jnp.int32), jnp.sum(lost).astype(jnp.int32)
+
+
+def within(cand: Candidates, radius: float, capacity: int) -> tuple[Array, Array, Array]:
+    """Up to `capacity` candidates closer than `radius` (<= cell) per robot, nearest first: (idx, mask, largest count)."""
+    hit = cand.valid & (cand.dist < radius)
+    score = jnp.where(hit, -cand.dist, -jnp.inf)
+    vals, at = jax.lax.top_k(score, capacity)
+    return jnp.take_along_axis(cand.idx, at, axis=1), jnp.isfinite(vals), jnp.max(jnp.sum(hit, axis=1)).astype(jnp.int32)
+
+
+def collision_pairs(cand: Candidates, delta: float) -> Array:
+    """Unordered pairs closer than delta (<= cell): each is a candidate of both its robots."""
+    return jnp.sum(cand.dist < delta) // 2
+
+
+def colliding(cand: Candidates, delta: float) -> Array:
+    """(N,) bool: robots closer than delta to another."""
+    return jnp.any(cand.dist < delta, axis=1)
+
+
+@struct.dataclass
+class PartnerSet:
+    """For every robot, the robots it has been closer than delta to: the sparse form of an (N, N) `ever_collided`."""
+
+    partners: Array  # (N, M) robot indices in the order met, N where empty
+    load: Array  # () int32: most partners any robot had (> M: some were cut off)
+    hits: Array  # () int32: most pairs one robot was in at one step
+
+    @staticmethod
+    def empty(robots: int, size: int) -> PartnerSet:
+        zero = jnp.array(0, jnp.int32)
+        return PartnerSet(jnp.full((robots, size), robots, jnp.int32), zero, zero)
+
+    def add(self, cand: Candidates, delta: float, per_step: int) -> PartnerSet:
+        """The set with this step's colliding pairs added, up to `per_step` per robot; `load` counts every partner,
+        kept or not, and `hits` the most pairs a robot was in at once (over `per_step`: some were not looked at)."""
+        n, size = self.partners.shape
+        near = jnp.where(cand.dist < delta, cand.dist, jnp.inf)
+        hit_idx, hit_dist = smallest(near, jnp.where(cand.valid, cand.idx, -1), per_step)  # (N, H)
+        partners, count = self.partners, jnp.sum(self.partners < n, axis=1)
+        slots = jnp.arange(size)[None, :]
+        for h in range(per_step):
+            j = hit_idx[:, h]
+            new = (hit_dist[:, h] < delta) & ~jnp.any(partners == j[:, None], axis=1)
+            partners = jnp.where(new[:, None] & (slots == count[:, None]), j[:, None], partners)
+            count = count + new
+        hits = jnp.max(jnp.sum(cand.dist < delta, axis=1)).astype(jnp.int32)
+        return PartnerSet(partners, jnp.maximum(self.load, jnp.max(count).astype(jnp.int32)), jnp.maximum(self.hits, hits))
+
+    def pairs(self) -> Array:
+        """Distinct pairs that ever collided (each pair is in both robots' sets)."""
+        return jnp.sum(self.partners < self.partners.shape[0]) // 2
+
+    def any(self) -> Array:
+        """(N,) bool: robots that ever collided."""
+        return self.partners[:, 0] < self.partners.shape[0]

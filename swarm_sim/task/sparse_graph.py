@@ -1,0 +1,104 @@
+"""The communication graph as neighbour lists, and its shift operators as gathers and segment sums: O(N k), no N x N.
+
+`NeighbourGraph` holds k neighbours per robot (N, k) with a mask. A knn graph lists each robot's own k nearest;
+the symmetrised graph (a_ij = 1 if either lists the other, as `graph.knn_adjacency`) is those edges plus their
+reverses, each undirected edge once in each direction. A radius graph lists every neighbour already, both ways.
+
+`EdgeShift` is a shift operator S as a diagonal plus weighted directed edges, with `S @ z` defined, so the GCN's
+graph filters (`shift @ z` in learn/networks.py) run on it unchanged and give the dense operator's product.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import jax
+import jax.numpy as jnp
+from flax import struct
+
+from swarm_sim.task.neighbours import distance
+from swarm_sim.types import Array
+
+
+@struct.dataclass
+class EdgeShift:
+    """S = diag(diag) + sum_e weight_e (recv_e <- send_e); `S @ z` for z (N, F) is a gather and a segment sum."""
+
+    diag: Array  # (N,)
+    recv: Array  # (E,) int32
+    send: Array  # (E,) int32
+    weight: Array  # (E,)
+
+    def __matmul__(self, z: Array) -> Array:
+        flow = jax.ops.segment_sum(self.weight[:, None] * z[self.send], self.recv, num_segments=z.shape[0])
+        return self.diag[:, None] * z + flow
+
+
+@struct.dataclass
+class NeighbourGraph:
+    """A symmetric graph as neighbour lists: robot i's listed neighbours nbr[i, a] where mask[i, a]."""
+
+    nbr: Array  # (N, k) int32
+    mask: Array  # (N, k) bool
+    listed_both_ways: bool = struct.field(pytree_node=False, default=False)  # radius graphs: no reverses to add
+
+    def edges(self) -> tuple[Array, Array, Array]:
+        """Directed edges (recv, send, valid), (E,) each: every undirected edge once in each direction."""
+        n, k = self.nbr.shape
+        me = jnp.broadcast_to(jnp.arange(n, dtype=jnp.int32)[:, None], (n, k))
+        if self.listed_both_ways:
+            return me.reshape(-1), self.nbr.reshape(-1), self.mask.reshape(-1)
+        # The reverse of i <- j is new unless j lists i itself (then j's own row has it).
+        listed_back = jnp.any((self.nbr[self.nbr] == me[:, :, None]) & self.mask[self.nbr], axis=-1)
+        recv = jnp.concatenate([me.reshape(-1), self.nbr.reshape(-1)])
+        send = jnp.concatenate([self.nbr.reshape(-1), me.reshape(-1)])
+        valid = jnp.concatenate([self.mask.reshape(-1), (self.mask & ~listed_back).reshape(-1)])
+        return recv, send, valid
+
+    def degree(self) -> Array:
+        recv, _, valid = self.edges()
+        return jax.ops.segment_sum(valid.astype(jnp.float32), recv, num_segments=self.nbr.shape[0])
+
+
+def _inv_degree(deg: Array, power: float) -> Array:
+    return jnp.where(deg > 0, jnp.maximum(deg, 1e-12) ** -power, 0.0)
+
+
+def laplacian(g: NeighbourGraph) -> EdgeShift:
+    """I - D^-1/2 A D^-1/2, as `graph.normalized_laplacian` (isolated robots get S_ii = 1)."""
+    recv, send, valid = g.edges()
+    d = _inv_degree(g.degree(), 0.5)
+    return EdgeShift(jnp.ones(g.nbr.shape[0]), recv, send, -(valid * d[recv] * d[send]))
+
+
+def adjacency(g: NeighbourGraph) -> EdgeShift:
+    recv, send, valid = g.edges()
+    return EdgeShift(jnp.zeros(g.nbr.shape[0]), recv, send, valid.astype(jnp.float32))
+
+
+def random_walk(g: NeighbourGraph) -> EdgeShift:
+    """D^-1 A: the mean over neighbours."""
+    recv, send, valid = g.edges()
+    return EdgeShift(jnp.zeros(g.nbr.shape[0]), recv, send, valid * _inv_degree(g.degree(), 1.0)[recv])
+
+
+SPARSE_SHIFTS: dict[str, Callable[[NeighbourGraph], EdgeShift]] = {
+    "laplacian": laplacian,
+    "adjacency": adjacency,
+    "random_walk": random_walk,
+}
+
+
+def neighbour_offsets(pos: Array, g: NeighbourGraph, sense_radius: float) -> Array:
+    """`graph.neighbour_offsets` on the neighbour lists: sum over edges of w(d_ij) (p_i - p_j) / d_ij."""
+    recv, send, valid = g.edges()
+    d = distance(pos[recv], pos[send])
+    w = valid * jnp.clip(1.0 - d / sense_radius, 0.0, 1.0) / d
+    return jax.ops.segment_sum(w[:, None] * (pos[recv] - pos[send]), recv, num_segments=pos.shape[0])
+
+
+def to_dense(g: NeighbourGraph) -> Array:
+    """The (N, N) adjacency (tests and small recordings only)."""
+    recv, send, valid = g.edges()
+    n = g.nbr.shape[0]
+    return jnp.zeros((n, n)).at[recv, send].max(valid.astype(jnp.float32))

@@ -1,0 +1,170 @@
+"""The sparse path against the dense one: cell-list collisions and separations against brute force (cell borders
+included), the knn graph, shift operators, neighbour offsets and the GCN against their (N, N) forms, the sparse env
+against the dense env, permutation equivariance, ever-collided sets, and overflow detection."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from swarm_sim.config import GraphConfig, ScaleConfig, SwarmConfig
+from swarm_sim.learn import networks
+from swarm_sim.task import graph, metrics, neighbour_plan, neighbours, sparse_graph
+from swarm_sim.task.neighbours import CellGrid, PartnerSet
+
+DELTA = 0.3
+
+
+def brute_distances(pos: np.ndarray) -> np.ndarray:
+    """float32 all-pairs distances with metrics.pairwise_distances' arithmetic, in NumPy (+inf diagonal)."""
+    pos = np.asarray(pos, np.float32)
+    diff = pos[:, None, :] - pos[None, :, :]
+    sq = diff[..., 0] * diff[..., 0] + diff[..., 1] * diff[..., 1]
+    d = np.sqrt(np.maximum(sq, np.float32(1e-18)))
+    np.fill_diagonal(d, np.inf)
+    return d
+
+
+def crowded_layout(n: int, cell: float, seed: int) -> np.ndarray:
+    """Random robots at about one per 0.25 m^2 (many pairs within DELTA) plus pairs straddling cell borders and corners."""
+    rng = np.random.default_rng(seed)
+    side = float(np.sqrt(0.25 * n))
+    pos = rng.uniform(0, side, (n, 2))
+    m = n // 10  # a tenth of the robots in pairs across a border, 0.1 .. 0.29 m apart
+    lines = rng.integers(1, max(2, int(side / cell)), m) * cell
+    gap = rng.uniform(0.05, 0.145, m)
+    y = rng.uniform(0, side, m)
+    pos[:m] = np.stack([lines - gap, y], 1)
+    pos[m : 2 * m] = np.stack([lines + gap, y + rng.uniform(-0.05, 0.05, m)], 1)
+    corners = rng.integers(1, max(2, int(side / cell)), (m // 2, 2)) * cell
+    pos[2 * m : 2 * m + m // 2] = corners - 0.09
+    pos[2 * m + m // 2 : 2 * m + 2 * (m // 2)] = corners + 0.09  # 0.25 m apart diagonally, through a cell corner
+    return pos.astype(np.float32)
+
+
+@pytest.mark.parametrize("n", [50, 1000, 5000])
+def test_cell_list_finds_every_collision_and_the_min_separation(n):
+    cell = 0.5
+    pos = crowded_layout(n, cell, seed=n)
+    grid = CellGrid(cell, 32, 1 << (2 * n - 1).bit_length(), n)
+    table = neighbours.cell_table(jnp.asarray(pos), grid)
+    cand = neighbours.block_candidates(table, jnp.arange(n), grid)
+    assert int(cand.load) <= grid.capacity  # else the comparison below would be meaningless
+    d = brute_distances(pos)
+    expected = int(np.sum(d < DELTA) // 2)
+    assert expected > n // 10  # the layout really is crowded, border pairs included
+    assert int(neighbours.collision_pairs(cand, DELTA)) == expected
+    np.testing.assert_array_equal(np.asarray(neighbours.colliding(cand, DELTA)), np.any(d < DELTA, axis=1))
+    _, nd, _, _ = neighbours.nearest(jnp.asarray(pos), table, cand, 1, grid)
+    assert float(jnp.min(nd)) == float(d.min())
+
+
+def sparse_layout(n: int, seed: int) -> np.ndarray:
+    """Clusters and lone robots far from everyone, so that some robots' k nearest lie outside their cell block."""
+    rng = np.random.default_rng(seed)
+    pos = rng.uniform(0, 12, (n, 2))
+    pos[: n // 20] = rng.uniform(40, 200, (n // 20, 2))  # alone: k nearest by brute force
+    pos[n // 20 : n // 10] = rng.uniform(14, 24, (n // 20, 2))  # sparse: k nearest within the 5 x 5 cell block
+    return pos.astype(np.float32)
+
+
+@pytest.mark.parametrize("k", [1, 2, 3])
+def test_knn_graph_equals_the_dense_one_stragglers_included(k):
+    n = 400
+    pos = jnp.asarray(sparse_layout(n, k))
+    grid = CellGrid(1.0, 16, 1024, n // 4, n // 8)
+    table = neighbours.cell_table(pos, grid)
+    cand = neighbours.block_candidates(table, jnp.arange(n), grid)
+    nbr, _, stragglers, loners = neighbours.nearest(pos, table, cand, k, grid)
+    assert int(stragglers) <= grid.stragglers and int(loners) <= grid.loners and int(cand.load) <= grid.capacity
+    assert 0 < int(loners) < int(stragglers)  # all three tiers at work
+    g = sparse_graph.NeighbourGraph(nbr, jnp.ones(nbr.shape, bool))
+    dense = graph.knn_adjacency(metrics.pairwise_distances(pos), k)
+    np.testing.assert_array_equal(np.asarray(sparse_graph.to_dense(g)), np.asarray(dense))
+    np.testing.assert_allclose(np.asarray(g.degree()), np.asarray(dense.sum(axis=1)))
+
+
+def random_graphs(n: int = 300, seed: int = 0):
+    """(positions, knn NeighbourGraph, radius NeighbourGraph) of a random layout, and the dense adjacencies."""
+    pos = jnp.asarray(sparse_layout(n, seed))
+    grid = CellGrid(3.0, 64, 1024, n)
+    table = neighbours.cell_table(pos, grid)
+    cand = neighbours.block_candidates(table, jnp.arange(n), grid)
+    nbr, _, _, _ = neighbours.nearest(pos, table, cand, 2, grid)
+    knn = sparse_graph.NeighbourGraph(nbr, jnp.ones(nbr.shape, bool))
+    idx, mask, most = neighbours.within(cand, 1.5, 48)
+    assert int(most) <= 48
+    radius = sparse_graph.NeighbourGraph(idx, mask, listed_both_ways=True)
+    dist = metrics.pairwise_distances(pos)
+    return pos, (knn, graph.knn_adjacency(dist, 2)), (radius, graph.radius_adjacency(dist, 1.5 - 1e-6))
+
+
+@pytest.mark.parametrize("shift", ["laplacian", "adjacency", "random_walk"])
+def test_shift_operators_and_neighbour_offsets_equal_the_dense_ones(shift):
+    pos, *pairs = random_graphs()
+    z = jax.random.normal(jax.random.PRNGKey(1), (pos.shape[0], 7))
+    fn = graph.shift_operator_fn(shift)
+    for sparse, dense in pairs:
+        np.testing.assert_array_equal(np.asarray(sparse_graph.to_dense(sparse)), np.asarray(dense))
+        np.testing.assert_allclose(np.asarray(fn(sparse) @ z), np.asarray(fn(dense) @ z), atol=2e-5)
+        want = graph.neighbour_offsets(pos, metrics.pairwise_distances(pos), dense, 1.5)
+        got = sparse_graph.neighbour_offsets(pos, sparse, 1.5)
+        # the dense form sums w_ij p_i - w_ij p_j with |p| up to 200 m: its own rounding is ~1e-4 there
+        np.testing.assert_allclose(np.asarray(got), np.asarray(want), atol=5e-4)
+
+
+def test_gcn_on_the_sparse_graph_equals_the_dense_gcn():
+    pos, (knn, dense), _ = random_graphs(seed=3)
+    model = networks.GCNPolicy(action_dim=2, hidden=(16, 16), hops=3)
+    obs = jax.random.normal(jax.random.PRNGKey(2), (pos.shape[0], 6))
+    params = networks.init_params(model, jax.random.PRNGKey(0), 6)
+    fn = graph.shift_operator_fn("laplacian")
+    mean_sparse, _ = model.apply(params, obs, fn(knn))
+    mean_dense, _ = model.apply(params, obs, fn(dense))
+    np.testing.assert_allclose(np.asarray(mean_sparse), np.asarray(mean_dense), atol=1e-5)
+
+
+def test_partner_sets_hold_exactly_the_pairs_that_ever_collided():
+    n, grid = 300, CellGrid(0.5, 32, 1024, 300)
+    rng = np.random.default_rng(0)
+    ever, dense = PartnerSet.empty(n, 16), np.zeros((n, n), bool)
+    for _ in range(4):
+        pos = rng.uniform(0, 8, (n, 2)).astype(np.float32)
+        ever = ever.add(neighbours.candidates(jnp.asarray(pos), grid), DELTA, 8)
+        dense |= brute_distances(pos) < DELTA
+    assert int(ever.load) <= 16 and int(ever.hits) <= 8
+    assert int(ever.pairs()) == int(dense.sum() // 2) > 0
+    np.testing.assert_array_equal(np.asarray(ever.any()), dense.any(axis=1))
+
+
+def test_overflow_is_reported_not_dropped():
+    pos = jnp.asarray(crowded_layout(500, 0.5, 1))
+    small = neighbours.candidates(pos, CellGrid(0.5, 2, 1024, 8))
+    big = neighbours.candidates(pos, CellGrid(0.5, 64, 1024, 8))
+    assert int(small.load) == int(big.load) > 2  # the load says how many a cell held, whatever was read
+    assert int(neighbours.collision_pairs(small, DELTA)) < int(neighbours.collision_pairs(big, DELTA))
+    lone, grid = jnp.asarray(sparse_layout(400, 0)), CellGrid(1.0, 16, 1024, 4, 2)
+    table = neighbours.cell_table(lone, grid)
+    cand = neighbours.block_candidates(table, jnp.arange(400), grid)
+    _, _, stragglers, loners = neighbours.nearest(lone, table, cand, 2, grid)
+    assert int(stragglers) > 4 and int(loners) > 2  # more robots beyond each tier than its capacity: reported
+    grown = neighbour_plan.grow(ScaleConfig(cell_capacity=2, stragglers=4), {"cell": 19, "stragglers": 30, "loners": 9}, 400)
+    assert grown.cell_capacity >= 19 and grown.stragglers >= 30 and grown.loners >= 9
+
+
+def test_cell_plan_sizes_capacities_from_the_layouts():
+    rng = np.random.default_rng(0)
+    starts, goals = rng.uniform(0, 60, (2000, 2)), rng.uniform(0, 30, (2000, 2))
+    swarm = SwarmConfig()
+    scale = neighbour_plan.plan(starts, goals, swarm, ScaleConfig(sparse_from=1))
+    assert scale.cell >= swarm.task.delta
+    for pts in (starts, goals):
+        assert np.unique(np.floor(pts / scale.cell), axis=0, return_counts=True)[1].max() <= scale.cell_capacity
+    radius = dataclasses.replace(swarm, graph=GraphConfig(kind="radius", radius=4.0))
+    assert neighbour_plan.plan(starts, goals, radius, ScaleConfig(sparse_from=1)).cell >= 4.0
+    few = ScaleConfig().sparse_from - 1
+    assert neighbour_plan.plan(starts[:few], goals[:few], swarm) == ScaleConfig()  # dense below the crossover
