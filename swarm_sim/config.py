@@ -196,6 +196,33 @@ class GPPOConfig:
 
 
 @dataclass(frozen=True)
+class ScaleConfig:
+    """How a swarm's per-step work is laid out as N grows. Not part of SwarmConfig (nor of checkpoints): it changes
+    how the same dynamics, graph and metrics are computed, never what they are (tested against the dense path)."""
+
+    sparse_from: int = 1024
+    """Robots from which graph, observations and metrics use the cell list (O(N k)) instead of N x N matrices: the
+    measured crossover on the 2-core CPU (docs/scale.md)."""
+    linear_from: int = 1024
+    """Robots from which the physics is the `linear` engine (sim/linear.py, MuJoCo's own step as one linear map)
+    instead of MJX; below it MJX runs, so small swarms keep their numbers to the last bit."""
+    cell: float = 0.0
+    """Side of a cell in m; 0 chooses it from the start and goal layouts (neighbour_plan.plan)."""
+    cell_capacity: int = 8
+    """Robots read per cell; a flight that finds more runs again with more."""
+    stragglers: int = 64
+    """Robots per step whose k nearest neighbours lie outside their cell block, searched in the 5^dim block around."""
+    loners: int = 16
+    """Robots per step whose k nearest neighbours lie outside even that block, searched by brute force over all N."""
+    partners: int = 8
+    """Robots each robot's ever-collided set holds (the sparse `ever_collided`)."""
+    step_partners: int = 4
+    """Colliding partners a robot's set takes in per step (a robot in more pairs at once is an overflow)."""
+    radius_capacity: int = 32
+    """Neighbours per robot a radius graph holds."""
+
+
+@dataclass(frozen=True)
 class SwarmConfig:
     """Everything that defines a swarm simulation."""
 
@@ -253,5 +280,16 @@ def _typed(name: str, ftype: str, value):
 
 _DATACLASSES = {
     c.__name__: c
-    for c in (DroneConfig, TaskConfig, GraphConfig, PolicyConfig, TrainConfig, VPGConfig, PPOConfig, GPPOConfig, SwarmConfig)
+    for c in (
+        DroneConfig,
+        TaskConfig,
+        GraphConfig,
+        PolicyConfig,
+        TrainConfig,
+        VPGConfig,
+        PPOConfig,
+        GPPOConfig,
+        SwarmConfig,
+        ScaleConfig,
+    )
 }

@@ -8,9 +8,10 @@ values meet them. The checks here are pure arithmetic; callers turn a message in
 
 from __future__ import annotations
 
-MAX_ROBOTS = 10_000
-"""Robots in one world. The graph (k nearest neighbours or a radius) is built from dense N x N distances every control
-step (400 MB per world at this size) and `fly`'s optimal goal assignment is O(N^3)."""
+MAX_ROBOTS = 100_000
+"""Robots in one world. From ScaleConfig.sparse_from robots on, graph and metrics come from a cell list in O(N k)
+memory (a 100,000-robot world needs about 0.2 GB on a GPU, docs/scale.md); `fly`'s optimal goal assignment is exact
+up to ASSIGN_EXACT_MAX robots and blockwise beyond (task/formations.py)."""
 MAX_WORLDS = 1 << 20
 """Parallel worlds per update or benchmark batch (and evaluation episodes)."""
 MAX_BATCH_ROBOTS = 1 << 24

@@ -13,15 +13,21 @@ from typing import Any
 
 import numpy as np
 
-from swarm_sim.config import SwarmConfig
+from swarm_sim.config import ScaleConfig, SwarmConfig
 from swarm_sim.errors import UserError
 from swarm_sim.learn import acting
 from swarm_sim.learn.controllers import DEFAULT_POLICY, load_controller
 from swarm_sim.limits import MAX_RECORDED_ROBOT_STEPS
+from swarm_sim.task import neighbour_plan
 from swarm_sim.task.env import SwarmEnv
 from swarm_sim.task.formations import Scenario, build_scenario, episode_steps
+from swarm_sim.task.neighbours import CapacityOverflow
 from swarm_sim.task.scenarios import fixed_scenario_fn
 from swarm_sim.types import PolicyOf
+
+MAX_CAPACITY_RERUNS = 3
+"""Flights run again at most this many times with a larger cell list after an overflow (each time sized from what
+the overflowing run needed, so one rerun is the usual case)."""
 
 
 def fly(
@@ -79,18 +85,40 @@ def fly_many(
 
 
 def fly_scenarios(
-    policy_of: PolicyOf, params, scns: list[Scenario], swarm: SwarmConfig, steps: int, keep_trajectory: bool = False
+    policy_of: PolicyOf,
+    params,
+    scns: list[Scenario],
+    swarm: SwarmConfig,
+    steps: int,
+    keep_trajectory: bool = False,
+    scale: ScaleConfig = ScaleConfig(),
 ):
-    """(numbers per scenario as `fly` prints them, first scenario's trajectory or None): every scenario flies `steps`."""
-    env = SwarmEnv(
-        len(scns[0].starts), fixed_scenario_fn(scns[0].starts, scns[0].goals, swarm.drone.dim, swarm.drone.altitude), swarm
+    """(numbers per scenario as `fly` prints them, first scenario's trajectory or None): every scenario flies `steps`.
+
+    On the sparse path the cell list is sized from the layouts (`scale` gives the modes and the least capacities); a
+    flight that overflows it flies again with room for what it needed."""
+    robots = len(scns[0].starts)
+    scenario_fn = fixed_scenario_fn(scns[0].starts, scns[0].goals, swarm.drone.dim, swarm.drone.altitude)
+    scale = neighbour_plan.plan(np.concatenate([s.starts for s in scns]), np.concatenate([s.goals for s in scns]), swarm, scale)
+    mx = None
+    for _ in range(MAX_CAPACITY_RERUNS + 1):
+        env = SwarmEnv(robots, scenario_fn, swarm, mx, scale)
+        mx = env.mx
+        run = acting.flights_fn(env, policy_of, keep_trajectory)
+        try:
+            numbers, traj = acting.fly_batch(
+                run, params, [s.starts for s in scns], [s.goals for s in scns], [steps] * len(scns),
+                [s.seed for s in scns], swarm, cap=len(scns), step_bucket=1,
+            )  # fmt: skip
+        except CapacityOverflow as exc:  # outside jit: fly it again with room for what it needed
+            last = exc
+            scale = neighbour_plan.grow(scale, exc.load, robots)
+            continue
+        return [fly_numbers(n) for n in numbers], traj
+    raise UserError(
+        f"the neighbour search overflowed {MAX_CAPACITY_RERUNS + 1} times ({last}): the robots bunch up more than "
+        "a cell list holds; lower --robots or raise --spacing"
     )
-    run = acting.flights_fn(env, policy_of, keep_trajectory)
-    numbers, traj = acting.fly_batch(
-        run, params, [s.starts for s in scns], [s.goals for s in scns], [steps] * len(scns), [s.seed for s in scns], swarm,
-        cap=len(scns), step_bucket=1,
-    )  # fmt: skip
-    return [fly_numbers(n) for n in numbers], traj
 
 
 def fly_numbers(numbers: dict[str, Any]) -> dict[str, Any]:

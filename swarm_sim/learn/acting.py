@@ -24,6 +24,7 @@ from flax import struct
 from swarm_sim.config import GraphConfig, SwarmConfig
 from swarm_sim.task import graph, metrics, scenarios
 from swarm_sim.task.env import EnvState, SwarmEnv
+from swarm_sim.task.neighbours import CapacityOverflow, PartnerSet
 from swarm_sim.types import Array, PolicyFn, PolicyOf
 
 Observe = Callable[[EnvState, Array, EnvState], Any]
@@ -91,17 +92,21 @@ def collect(
 # ---------------------------------------------------------------------------- episodes and evaluation
 def episode_summary(state: EnvState, robots: int, control_dt: float) -> dict[str, Array]:
     """End-of-episode numbers of one world."""
-    collided_pairs = jnp.sum(state.ever_collided) // 2
+    ever = state.ever_collided
+    sets = isinstance(ever, PartnerSet)  # the sparse path's form (fixed when the env is built)
+    collided_pairs = ever.pairs() if sets else jnp.sum(ever) // 2
+    ever_any = ever.any() if sets else jnp.any(ever, axis=-1)
     at_goal = state.metrics["at_goal"]
-    return {
+    out = {
         "robots_at_goal": at_goal,
         "success": (at_goal == robots) & (collided_pairs == 0),
         "collisions": collided_pairs,
-        "safe_robots": jnp.sum(~jnp.any(state.ever_collided, axis=-1)),  # never closer than delta to another
+        "safe_robots": jnp.sum(~ever_any),  # never closer than delta to another
         "min_separation_m": state.min_separation,
         "time_to_formation_s": jnp.where(state.formation_step >= 0, state.formation_step * control_dt, jnp.nan),
         "mean_dist_m": state.metrics["mean_dist"],
     }
+    return {**out, "load": state.load} if state.load else out
 
 
 def evaluate_fn(env: SwarmEnv, policy_of: PolicyOf, steps: int, shard: Callable = lambda x: x) -> Callable:
@@ -126,12 +131,18 @@ def eval_stats(summary: dict[str, Array], prefix: str = "eval_") -> dict[str, fl
 
 
 # ---------------------------------------------------------------------------- flights
-def flight_observer(cfg: SwarmConfig, max_degree: int) -> Observe:
-    """Per-step record for recordings: positions, velocities, metrics, reward, graph edges, per-drone status."""
+def flight_observer(cfg: SwarmConfig, max_degree: int, sparse_view=None) -> Observe:
+    """Per-step record for recordings: positions, velocities, metrics, reward, graph edges, per-drone status.
+
+    With the env's `sparse_view` (sparse path), edges are each robot's listed neighbours, which cover every edge."""
 
     def observe(state: EnvState, action: Array, nxt: EnvState) -> dict[str, Any]:
-        dist = metrics.pairwise_distances(nxt.pos)
-        idx, valid = graph.edge_list(nxt.adjacency, dist, max_degree)
+        if sparse_view is not None:
+            idx, valid, status = sparse_view.flight_view(nxt.pos, nxt.goals, nxt.adjacency)
+        else:
+            dist = metrics.pairwise_distances(nxt.pos)
+            idx, valid = graph.edge_list(nxt.adjacency, dist, max_degree)
+            status = metrics.robot_status(nxt.pos, nxt.goals, dist, cfg.task.delta, cfg.task.epsilon)
         return {
             "pos": nxt.pos,
             "vel": nxt.vel,
@@ -139,7 +150,7 @@ def flight_observer(cfg: SwarmConfig, max_degree: int) -> Observe:
             "metrics": nxt.metrics,
             "edges": idx,
             "edge_valid": valid,
-            "status": metrics.robot_status(nxt.pos, nxt.goals, dist, cfg.task.delta, cfg.task.epsilon),
+            "status": status,
         }
 
     return observe
@@ -165,7 +176,10 @@ def flights_fn(
     (several controllers in one program) instead of one for all. With `keep_trajectory`, the first flight's
     per-step record (flight_observer) and its first state come back; else None.
     """
-    observer = flight_observer(env.cfg, recorded_degree(env.cfg.graph, env.robots)) if keep_trajectory else None
+    sparse_view = getattr(env, "sparse_view", None)
+    observer = flight_observer(env.cfg, recorded_degree(env.cfg.graph, env.robots), sparse_view) if keep_trajectory else None
+    if sparse_view is not None and training_delta is not None:
+        raise ValueError("training_delta rewards need the dense path: fly fewer robots than ScaleConfig.sparse_from")
     task = env.cfg.task
 
     def rewards(state: EnvState, action: Array, nxt: EnvState, limit: Array):
@@ -181,6 +195,8 @@ def flights_fn(
         observe = lambda s, a, n: (rewards(s, a, n, limit), observer(s, a, n) if observer else ())  # noqa: E731
         final, ((kept, kept_training), traj) = unroll(env, policy_of(params), first, key, steps, observe, limit)
         summary = {**episode_summary(final, env.robots, env.cfg.drone.control_dt), "mean_reward": running_sum(kept) / limit}
+        if sparse_view is not None:
+            summary["capacity"] = {key: jnp.array(v, jnp.int32) for key, v in sparse_view.capacity().items()}
         if training_delta is not None:
             summary["mean_training_reward"] = running_sum(kept_training) / limit
         return summary, traj, first
@@ -253,6 +269,7 @@ def fly_batch(
             )
         )
         summ = jax.tree_util.tree_map(np.asarray, summ)
+        check_capacity(summ)
         if traj is not None and trajectory is None:
             trajectory = plain_trajectory(traj, limits[idx[0]], swarm)
         for j, i in enumerate(idx[: min(chunk, count - lo)]):
@@ -260,6 +277,15 @@ def fly_batch(
         if bar is not None:
             bar.update(min(chunk, count - lo))
     return out, trajectory
+
+
+def check_capacity(summ: dict) -> None:
+    """Raise CapacityOverflow if a sparse flight's cell list was too small anywhere (its numbers may then be wrong)."""
+    if "load" not in summ:
+        return
+    over = {k: int(np.max(v)) for k, v in summ["load"].items() if np.max(v) > np.max(summ["capacity"][k])}
+    if over:
+        raise CapacityOverflow(over, {k: int(np.max(v)) for k, v in summ["capacity"].items()})
 
 
 def plain_trajectory(traj, steps: int, swarm: SwarmConfig) -> dict[str, Any]:
@@ -280,6 +306,9 @@ def flight_numbers(summ: dict, j: int, ndigits: int | None = None) -> dict[str, 
         return (x if ndigits is None else round(x, ndigits)) if math.isfinite(x) else None
 
     extra = {"mean_training_reward": float(summ["mean_training_reward"][j])} if "mean_training_reward" in summ else {}
+    if "load" in summ:  # the sparse path: how full its cell list got, against its capacities
+        extra["cell_list"] = {f"{k}_load": int(v[j]) for k, v in summ["load"].items()}
+        extra["cell_list"].update({f"{k}_capacity": int(v[j]) for k, v in summ["capacity"].items()})
     return {
         **extra,
         "robots_at_goal": int(summ["robots_at_goal"][j]),

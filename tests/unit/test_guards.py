@@ -23,7 +23,7 @@ def test_layer_widths_keep_repeats_where_seed_lists_drop_them():
         layer_widths(",".join(["4"] * (limits.MAX_LAYERS + 1)))
 
 
-@pytest.mark.parametrize("text", ["0", "10001", "1e3", "abc", str(2**64)])
+@pytest.mark.parametrize("text", ["0", "100001", "1e3", "abc", str(2**64)])
 def test_bounded_integers_refuse_outside_their_range(text):
     with pytest.raises(argparse.ArgumentTypeError):
         argtypes.int_at_least(1, limits.MAX_ROBOTS)(text)

@@ -1,0 +1,109 @@
+"""The env and flights on the sparse path against the dense path: the same observations, metrics and summaries with
+the shipped policy, permutation equivariance, and a flight whose cell list overflows being flown again."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from swarm_sim.apps.fly import fly_scenarios
+from swarm_sim.config import ScaleConfig
+from swarm_sim.learn import acting
+from swarm_sim.learn.controllers import load_controller
+from swarm_sim.task.env import SwarmEnv
+from swarm_sim.task.formations import build_scenario
+from swarm_sim.task.neighbours import CapacityOverflow
+from swarm_sim.task.scenarios import fixed_scenario_fn
+
+ROBOTS, STEPS = 150, 40
+SPARSE = ScaleConfig(
+    sparse_from=1, linear_from=10**9, cell=1.5, cell_capacity=32, stragglers=ROBOTS, loners=ROBOTS
+)  # MJX physics on both
+
+
+@pytest.fixture(scope="module")
+def shipped():
+    policy_of, params, swarm, _ = load_controller("gcn", None, None, ROBOTS)
+    scn = build_scenario(ROBOTS, "grid", "random", seed=2, spacing=0.5, distance=3.0)
+    fn = fixed_scenario_fn(scn.starts, scn.goals, swarm.drone.dim, swarm.drone.altitude)
+    dense = SwarmEnv(ROBOTS, fn, swarm)
+    return policy_of(params), swarm, scn, dense, SwarmEnv(ROBOTS, fn, swarm, dense.mx, SPARSE)
+
+
+def rollout(env, policy, steps=STEPS):
+    record = lambda s, a, n: (n.pos, n.vel, n.obs, a, n.metrics)  # noqa: E731
+    run = jax.jit(lambda s: acting.unroll(env, policy, s, jax.random.PRNGKey(1), steps, record))
+    return run(env.reset(jax.random.PRNGKey(0)))
+
+
+def test_sparse_measurements_equal_the_dense_ones_along_a_flight(shipped):
+    """Every step of a dense flight re-measured on the sparse path: the same observations, metrics and actions.
+
+    Step by step, not as two free flights: near-ties between neighbours resolve differently under float rounding
+    and closed-loop flights then part ways, however exact each step is."""
+    policy, _, scn, dense, sparse = shipped
+    assert sparse.sparse and not dense.sparse
+    _, (pos, vel, obs, act, m) = rollout(dense, policy)
+    goals = dense.reset(jax.random.PRNGKey(0)).goals
+    view, first = sparse.sparse_view, sparse.reset(jax.random.PRNGKey(0))
+
+    def again(p, v):
+        _, g, mm, load = view.measure(p, goals)
+        o = view.observe(p, v, goals, g, sparse._features)
+        return o, policy(first.replace(obs=o, adjacency=g), jax.random.PRNGKey(0)), mm, load
+
+    obs_s, act_s, m_s, load = jax.jit(jax.vmap(again))(pos, vel)
+    assert all(int(jnp.max(load[k])) <= c for k, c in view.capacity().items() if k in load), load
+    np.testing.assert_allclose(np.asarray(obs_s), np.asarray(obs), atol=1e-4)
+    np.testing.assert_allclose(np.asarray(act_s[:-1]), np.asarray(act[1:]), atol=1e-4)  # act[t]: taken on obs[t - 1]
+    for key in ("collisions", "at_goal"):
+        np.testing.assert_array_equal(np.asarray(m_s[key]), np.asarray(m[key]))
+    assert int(jnp.max(m["collisions"])) > 0  # spacing 0.5 m: the comparison includes collisions
+    np.testing.assert_array_equal(np.asarray(m_s["min_separation"]), np.asarray(m["min_separation"]))
+
+
+def test_sparse_flight_summary_equals_the_dense_one(shipped):
+    policy, _, _, dense, sparse = shipped
+    (end_d, _), (end_s, _) = rollout(dense, policy, 15), rollout(sparse, policy, 15)
+    assert all(int(end_s.load[k]) <= c for k, c in sparse.sparse_view.capacity().items()), end_s.load
+    np.testing.assert_allclose(np.asarray(end_s.pos), np.asarray(end_d.pos), atol=1e-4)
+    sum_d = acting.episode_summary(end_d, ROBOTS, 0.1)
+    sum_s = acting.episode_summary(end_s, ROBOTS, 0.1)
+    for key in ("collisions", "safe_robots", "robots_at_goal", "min_separation_m"):
+        assert float(sum_s[key]) == pytest.approx(float(sum_d[key]), abs=1e-5), key
+    assert int(sum_d["collisions"]) > 0
+
+
+def test_sparse_policy_is_permutation_equivariant(shipped):
+    policy, swarm, scn, _, sparse = shipped
+    perm = np.random.default_rng(0).permutation(ROBOTS)
+    lift = lambda p: jnp.asarray(p, jnp.float32)  # noqa: E731
+    state = sparse.reset_to(lift(scn.starts), lift(scn.goals))
+    permuted = sparse.reset_to(lift(scn.starts[perm]), lift(scn.goals[perm]))
+    key = jax.random.PRNGKey(0)
+    np.testing.assert_allclose(np.asarray(policy(permuted, key)), np.asarray(policy(state, key))[perm], atol=1e-5)
+    np.testing.assert_allclose(np.asarray(permuted.obs), np.asarray(state.obs)[perm], atol=1e-5)
+
+
+def test_an_overflowing_flight_is_detected_and_flown_again():
+    # goto through a swap: every robot crosses the centre, so cells hold far more than the start layout did
+    policy_of, params, swarm, _ = load_controller("goto", None, __import__("swarm_sim").config.SwarmConfig(), 40)
+    scn = build_scenario(40, "swap", seed=0)
+    fn = fixed_scenario_fn(scn.starts, scn.goals, swarm.drone.dim, swarm.drone.altitude)
+    tight = ScaleConfig(sparse_from=1, linear_from=10**9, cell=0.5, cell_capacity=1, stragglers=40, loners=40, partners=1)
+    run = acting.flights_fn(SwarmEnv(40, fn, swarm, scale=tight), policy_of)
+    with pytest.raises(CapacityOverflow) as over:
+        acting.fly_batch(run, params, [scn.starts], [scn.goals], [300], [0], swarm, cap=1, step_bucket=1)
+    assert over.value.load["cell"] > 1 and over.value.load["partners"] > 1
+    dense, _ = fly_scenarios(policy_of, params, [scn], swarm, 300)
+    again, _ = fly_scenarios(policy_of, params, [scn], swarm, 300, scale=tight)
+    cells = again[0].pop("cell_list")
+    assert cells["cell_load"] <= cells["cell_capacity"] and cells["partners_load"] <= cells["partners_capacity"]
+    assert again[0]["collisions"] == dense[0]["collisions"] > 0
+    assert again[0]["robots_at_goal"] == dense[0]["robots_at_goal"]
+    assert again[0]["min_separation_m"] == pytest.approx(dense[0]["min_separation_m"], abs=1e-3)
+    assert dataclasses.replace(tight).cell_capacity == 1  # the caller's config is left as it was
