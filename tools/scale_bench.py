@@ -1,0 +1,99 @@
+"""Wall time and memory per control step against N: dense vs sparse graph, MJX vs linear physics (docs/scale.md).
+
+    python tools/scale_bench.py --robots 64,256,1024,4096 --modes dense-mjx,sparse-mjx,dense-linear,sparse-linear
+    python tools/scale_bench.py --robots 1000,10000,100000 --modes sparse-linear --steps 200   # on a GPU
+
+One world of the `random` benchmark scenario (starts and goals at 4 m^2 per robot, paths crossing) flown by the
+shipped GCN policy for `steps` control steps under one jit (the flight program's own unroll), after compilation,
+best of `repeats`. Memory is XLA's own account of the compiled program (arguments + outputs + temporaries, which
+is what the device must hold), plus the process's peak RSS. One JSON row per (mode, N) on stdout.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import platform
+import resource
+import time
+
+import jax
+
+from swarm_sim.config import ScaleConfig
+from swarm_sim.learn import acting
+from swarm_sim.learn.controllers import load_controller
+from swarm_sim.task import neighbour_plan
+from swarm_sim.task.env import SwarmEnv
+from swarm_sim.task.formations import build_scenario
+from swarm_sim.task.scenarios import fixed_scenario_fn
+
+MODES = {  # name -> (sparse graph, linear physics)
+    "dense-mjx": (False, False),
+    "sparse-mjx": (True, False),
+    "dense-linear": (False, True),
+    "sparse-linear": (True, True),
+}
+
+
+def scale_for(mode: str) -> ScaleConfig:
+    sparse, lin = MODES[mode]
+    return ScaleConfig(sparse_from=1 if sparse else 10**9, linear_from=1 if lin else 10**9)
+
+
+def measure(robots: int, mode: str, steps: int, repeats: int) -> dict:
+    policy_of, params, swarm, _ = load_controller("gcn", None, None, robots)
+    scn = build_scenario(robots, "random", seed=0)
+    scale = neighbour_plan.plan(scn.starts, scn.goals, swarm, scale_for(mode))
+    env = SwarmEnv(robots, fixed_scenario_fn(scn.starts, scn.goals, swarm.drone.dim, swarm.drone.altitude), swarm, scale=scale)
+    policy = policy_of(params)
+
+    def flight(state, key):
+        final, _ = acting.unroll(env, policy, state, key, steps, lambda s, a, n: ())
+        return final.pos, final.load
+
+    state = jax.jit(env.reset)(jax.random.PRNGKey(0))
+    t0 = time.perf_counter()
+    compiled = jax.jit(flight).lower(state, jax.random.PRNGKey(1)).compile()
+    compile_s = time.perf_counter() - t0
+    mem = compiled.memory_analysis()
+    best = float("inf")
+    for r in range(repeats):
+        t0 = time.perf_counter()
+        _, load = jax.block_until_ready(compiled(state, jax.random.PRNGKey(1 + r)))
+        best = min(best, time.perf_counter() - t0)
+    device_bytes = mem.argument_size_in_bytes + mem.output_size_in_bytes + mem.temp_size_in_bytes if mem else None
+    stats = jax.devices()[0].memory_stats() or {}  # GPU: the allocator's own peak; None on the CPU
+    dt = swarm.drone.control_dt
+    return {
+        "mode": mode,
+        "robots": robots,
+        "device": f"{jax.devices()[0].platform}:{jax.devices()[0].device_kind}",
+        "host": f"{platform.machine()} x{__import__('os').cpu_count()}",
+        "steps": steps,
+        "ms_per_step": round(1e3 * best / steps, 3),
+        "us_per_robot_step": round(1e6 * best / (steps * robots), 4),
+        "real_time_factor": round(steps * dt / best, 1),
+        "compile_s": round(compile_s, 1),
+        "device_mb": None if device_bytes is None else round(device_bytes / 2**20, 2),
+        "temp_mb": None if mem is None else round(mem.temp_size_in_bytes / 2**20, 2),
+        "peak_rss_mb": round(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024, 1),
+        "device_peak_mb": round(stats["peak_bytes_in_use"] / 2**20, 1) if "peak_bytes_in_use" in stats else None,
+        "load": {k: int(v) for k, v in load.items()},
+        "cell_m": round(scale.cell, 3) if env.sparse else None,
+    }
+
+
+def main() -> None:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--robots", default="64,256,1024,4096")
+    p.add_argument("--modes", default="dense-mjx,sparse-mjx,dense-linear,sparse-linear")
+    p.add_argument("--steps", type=int, default=50)
+    p.add_argument("--repeats", type=int, default=3)
+    args = p.parse_args()
+    for n in (int(x) for x in args.robots.split(",")):
+        for mode in args.modes.split(","):
+            print(json.dumps(measure(n, mode, args.steps, args.repeats)), flush=True)
+
+
+if __name__ == "__main__":
+    main()
