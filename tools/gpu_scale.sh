@@ -15,12 +15,9 @@ export PYTHONPATH=/tmp/site:$PWD PYTHONUNBUFFERED=1
 } 2>&1 | tee "$OUT/versions.txt"
 bench() { timeout "${2:-200}" python3 tools/scale_bench.py $1 2>>"$OUT/bench.err"; }
 {
-  bench "--robots 1000,10000,100000 --modes sparse-linear --steps 200 --repeats 3" 240
-  bench "--robots 1024,4096 --modes dense-linear,sparse-linear --steps 100 --repeats 3" 120
+  bench "--robots 1000,10000,100000 --modes sparse-linear --steps 200 --repeats 3" 200
+  bench "--robots 1024,4096 --modes dense-linear,sparse-linear --steps 100 --repeats 2" 80
 } | tee "$OUT/scale.jsonl"
-fly() { /usr/bin/time -f "wall_s=%e peak_rss_kb=%M" timeout 150 python3 -m swarm_sim.cli fly --json "$@"; }
-{
-  fly --robots 100000 --formation random --duration 300
-  fly --robots 100000 --formation grid --duration 300
-} > "$OUT/fly100k.jsonl" 2> "$OUT/fly100k.err"
+fly() { /usr/bin/time -f "wall_s=%e peak_rss_kb=%M" timeout 130 python3 -m swarm_sim.cli fly --json "$@"; }
+fly --robots 100000 --formation random --duration 300 > "$OUT/fly100k.jsonl" 2> "$OUT/fly100k.err"
 cat "$OUT/fly100k.jsonl"; grep wall_s "$OUT/fly100k.err"
