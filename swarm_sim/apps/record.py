@@ -17,6 +17,7 @@ Every temporal entity holds exactly one row per control step, so scrubbing to an
 
 from __future__ import annotations
 
+import math
 import numbers
 import os
 import uuid
@@ -36,6 +37,10 @@ from swarm_sim.io_utils import atomic_output
 
 APPLICATION_ID = "swarm-sim"
 
+RECORD_ROBOT_ROWS = 10_000_000
+"""Robot-steps a recording holds per drone entity: a longer or larger flight is recorded every k-th step."""
+RECORD_TRAILS = 1_000
+"""Drones with a trail and graph edges drawn: of larger swarms every k-th drone (the recording's summary says so)."""
 TRAIL_STEPS = 50
 """A trail shows about this many past steps (5 s at 10 Hz)."""
 TRAIL_STRIDE = 5
@@ -103,13 +108,24 @@ def _write_atomically(path: str | os.PathLike, blueprint: rrb.Blueprint, log: Ca
     return path
 
 
+def decimation(steps: int, robots: int) -> tuple[int, int]:
+    """(step stride, drone stride) of a recording: 1, 1 up to RECORD_ROBOT_ROWS robot-steps and RECORD_TRAILS drones."""
+    return max(1, math.ceil(steps * robots / RECORD_ROBOT_ROWS)), max(1, math.ceil(robots / RECORD_TRAILS))
+
+
 def _log_flight(rec: rr.RecordingStream, traj: dict[str, Any], summary: dict[str, Any], task: TaskConfig) -> None:
-    pos = world_positions(traj["pos"], traj["altitude"])  # (T, N, 3)
+    full = world_positions(traj["pos"], traj["altitude"])  # (T, N, 3)
     start = world_positions(traj["pos0"][None], traj["altitude"])[0]  # (N, 3)
     goals = world_positions(traj["goals"][None], traj["altitude"])[0]  # (N, 3)
-    steps, robots = pos.shape[:2]
-    indexes = step_indexes(steps, traj["control_dt"])
+    robots = full.shape[1]
+    every, drones = decimation(full.shape[0], robots)
+    kept = np.arange(0, full.shape[0], every)  # the steps recorded
+    pos = full[kept]
+    steps = len(kept)
+    indexes = step_indexes(len(full), traj["control_dt"], kept)
     per_step = np.full(steps, robots)  # rows of N instances each
+    if every > 1 or drones > 1:
+        summary = {**summary, "recording_decimated": decimation_note(every, drones, robots)}
 
     rec.send_recording_name(recording_name(summary, robots))
     rec.log("world", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
@@ -119,25 +135,29 @@ def _log_flight(rec: rr.RecordingStream, traj: dict[str, Any], summary: dict[str
     rec.log("world/drone_status", status_annotations(), static=True)
     rec.log("world/drone_status", rr.Points3D.from_fields(radii=rr.Radius.ui_points(5.0), show_labels=False), static=True)
     lights = pos + np.array([0.0, 0.0, STATUS_LIGHT_HEIGHT], np.float32)
-    status_columns = rr.Points3D.columns(positions=lights.reshape(-1, 3), class_ids=traj["status"].reshape(-1).astype(np.uint16))
+    status = traj["status"][kept].reshape(-1).astype(np.uint16)
+    status_columns = rr.Points3D.columns(positions=lights.reshape(-1, 3), class_ids=status)
     rec.send_columns("world/drone_status", indexes, status_columns.partition(per_step))
 
     rec.log("world/trails", rr.LineStrips3D.from_fields(radii=rr.Radius.ui_points(1.0), colors=(150, 150, 150)), static=True)
-    trails = trail_strips(np.concatenate([start[None], pos]))  # (T, N, P, 3)
-    trail_columns = rr.LineStrips3D.columns(strips=line_strips(trails.reshape(steps * robots, *trails.shape[2:])))
-    rec.send_columns("world/trails", indexes, trail_columns.partition(per_step))
+    traced = np.arange(0, robots, drones)  # drones with a trail and their graph edges drawn
+    trails = trail_strips(np.concatenate([start[None, traced], full[:, traced]]))[kept]  # (T, n, P, 3)
+    trail_columns = rr.LineStrips3D.columns(strips=line_strips(trails.reshape(-1, *trails.shape[2:])))
+    rec.send_columns("world/trails", indexes, trail_columns.partition(np.full(steps, len(traced))))
 
     rec.log("world/graph", rr.LineStrips3D.from_fields(radii=rr.Radius.ui_points(1.0), colors=(255, 170, 0)), static=True)
-    segments, edges_per_step = graph_segments(pos, traj["edges"], traj["edge_valid"])  # (E, 2, 3), (T,)
+    edges, valid = traj["edges"][kept][:, traced], traj["edge_valid"][kept][:, traced]
+    segments, edges_per_step = graph_segments(pos, edges, valid, traced)  # (E, 2, 3), (T,)
     rec.send_columns("world/graph", indexes, rr.LineStrips3D.columns(strips=line_strips(segments)).partition(edges_per_step))
 
     rec.log("world/goals", rr.Points3D(goals, radii=rr.Radius.ui_points(3.0), colors=(40, 200, 80)), static=True)
     zones = rr.LineStrips3D(circles(goals, task.epsilon), radii=rr.Radius.ui_points(1.0), colors=(40, 200, 80))
     rec.log("world/goal_zones", zones, static=True)
 
-    rec.send_columns("metrics/reward", indexes, rr.Scalars.columns(scalars=finite_or_nan(traj["reward"])))
+    rec.send_columns("metrics/reward", indexes, rr.Scalars.columns(scalars=finite_or_nan(traj["reward"][kept])))
     for name, key in FLIGHT_METRICS.items():
-        rec.send_columns(f"metrics/{name}", indexes, rr.Scalars.columns(scalars=finite_or_nan(traj["metrics"][key])))
+        scalars = finite_or_nan(traj["metrics"][key][kept])
+        rec.send_columns(f"metrics/{name}", indexes, rr.Scalars.columns(scalars=scalars))
     rec.log("summary", rr.TextDocument(summary_markdown(summary), media_type=rr.MediaType.MARKDOWN), static=True)
 
 
@@ -173,9 +193,18 @@ def _is_number(v: Any) -> bool:
     return isinstance(v, numbers.Real)  # ints and floats, Python or NumPy (and Python bools); not None or strings
 
 
-def step_indexes(steps: int, control_dt: float) -> list[rr.TimeColumn]:
-    """Row t is the state after control step t, i.e. at (t + 1) * control_dt seconds of simulated time."""
-    step = np.arange(steps, dtype=np.int64)
+def decimation_note(every: int, drones: int, robots: int) -> str:
+    """What a decimated recording left out, for its summary document."""
+    parts = [f"every {every}th control step" if every > 1 else "every control step"]
+    if drones > 1:
+        parts.append(f"trails and graph edges of every {drones}th drone ({math.ceil(robots / drones):,} of {robots:,})")
+    return "recorded " + "; ".join(parts) + " (the flight's numbers cover every step and drone)"
+
+
+def step_indexes(steps: int, control_dt: float, kept: np.ndarray | None = None) -> list[rr.TimeColumn]:
+    """Row t is the state after control step t, i.e. at (t + 1) * control_dt seconds of simulated time (`kept`: only
+    those steps, a decimated recording)."""
+    step = np.arange(steps, dtype=np.int64) if kept is None else np.asarray(kept, np.int64)
     return [rr.TimeColumn("step", sequence=step), rr.TimeColumn("sim_time", duration=(step + 1) * float(control_dt))]
 
 
@@ -228,15 +257,19 @@ def trail_strips(history: np.ndarray) -> np.ndarray:
     return history[vertex_index].transpose(0, 2, 1, 3)
 
 
-def graph_segments(pos: np.ndarray, edges: np.ndarray, valid: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def graph_segments(
+    pos: np.ndarray, edges: np.ndarray, valid: np.ndarray, rows: np.ndarray | None = None
+) -> tuple[np.ndarray, np.ndarray]:
     """Each undirected edge once per step: (E, 2, 3) segments sorted by step, and (T,) edges per step.
 
-    `edges[t, i, m]` is the m-th neighbour of drone i at step t where `valid[t, i, m]`; i -> j and j -> i become one
-    segment, even if only one direction is listed (an edge list capped at its maximum degree may drop the other).
+    `edges[t, i, m]` is the m-th neighbour of drone i (of drone rows[i], if given) at step t where `valid[t, i, m]`;
+    i -> j and j -> i become one segment, even if only one direction is listed (an edge list capped at its maximum
+    degree may drop the other).
     """
     steps, robots = pos.shape[:2]
     t, i, m = np.nonzero(valid)
     j = edges[t, i, m].astype(np.int64)
+    i = i if rows is None else np.asarray(rows, np.int64)[i]
     lo, hi = np.minimum(i, j), np.maximum(i, j)
     keys = np.sort((t * robots + lo) * robots + hi)  # sorted by step
     keys = keys[np.r_[True, keys[1:] != keys[:-1]]]  # each duplicate once (np.unique's hashing is 20x slower here)

@@ -170,3 +170,27 @@ def test_view_without_a_display_points_to_the_web_viewer(flight_rrd, monkeypatch
     monkeypatch.setattr(viewer, "run_child", lambda command: pytest.fail(f"launched {command}"))
     with pytest.raises(UserError, match="--web"):
         viewer.view(flight_rrd)
+
+
+def test_large_flights_are_recorded_decimated_and_say_so(flight, tmp_path, monkeypatch):
+    summary, traj = flight
+    steps = len(traj["pos"])
+    monkeypatch.setattr(record, "RECORD_ROBOT_ROWS", steps * ROBOTS / 3)  # every 3rd step
+    monkeypatch.setattr(record, "RECORD_TRAILS", 2)  # trails and edges of drones 0, 3
+    path = record.write_flight(tmp_path / "small.rrd", traj, summary)
+    kept = np.arange(0, steps, 3)
+    for entity in TEMPORAL:
+        np.testing.assert_array_equal(temporal_table(path, entity).column("step").to_numpy(), kept)
+    poses = points(temporal_table(path, "/world/drones"), "InstancePoses3D:translations", ROBOTS)
+    np.testing.assert_array_equal(poses, world(traj)[kept])  # every drone, at the kept steps
+    per_trail = record.TRAIL_STEPS // record.TRAIL_STRIDE + 1
+    trails = points(temporal_table(path, "/world/trails"), "LineStrips3D:strips", 2 * per_trail).reshape(
+        len(kept), 2, per_trail, 3
+    )
+    np.testing.assert_array_equal(trails[:, :, -1], world(traj)[kept][:, [0, 3]])
+    segments = temporal_table(path, "/world/graph").column("LineStrips3D:strips").to_pylist()
+    drone_at = {tuple(p): k for k, p in enumerate(world(traj)[kept[-1]].tolist())}
+    assert {drone_at[tuple(a)] for a, b in segments[-1]} | {drone_at[tuple(b)] for a, b in segments[-1]} >= {0, 3}
+    doc = [c for c in RrdReader(path).store().stream() if c.entity_path == "/summary"]
+    text = str(pa.Table.from_batches([doc[0].to_record_batch()]).to_pylist())
+    assert "every 3th control step" in text and "every 3th drone (2 of 5)" in text
