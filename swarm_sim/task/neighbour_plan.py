@@ -17,8 +17,8 @@ from scipy.spatial import cKDTree
 
 from swarm_sim.config import ScaleConfig, SwarmConfig
 
-CELL_QUANTILE = 0.9
-"""The cell covers the k-th neighbour distance of this share of robots in the start and goal layouts."""
+CELL_QUANTILES = (0.5, 0.75, 0.9, 0.95, 0.99, 0.999)
+"""Cells tried: each covers the k-th neighbour distance of this share of robots in the start and goal layouts."""
 MARGIN = 1.5
 """Capacities are this many times what the layouts need (robots bunch up in flight), rounded up to a power of two."""
 
@@ -28,25 +28,30 @@ def pow2(x: float) -> int:
 
 
 def plan(starts: np.ndarray, goals: np.ndarray, swarm: SwarmConfig, base: ScaleConfig = ScaleConfig()) -> ScaleConfig:
-    """`base` with the cell and capacities sized for a flight from `starts` to `goals` ((N, dim) each)."""
+    """`base` with the cell and capacities sized for a flight from `starts` to `goals` ((N, dim) each).
+
+    The cell is the candidate (a quantile of the layouts' k-th neighbour distances) of least work per step: N 3^dim
+    cells read at the capacity they need, plus the stragglers' 5^dim cells and the loners' N distances each.
+    """
     n = len(starts)
     if n < base.sparse_from or n < 3:
         return base
     g, delta = swarm.graph, swarm.task.delta
     k = min(g.k, n - 1) if g.kind == "knn" else 1
+    dim = starts.shape[1]
     kth = np.concatenate([cKDTree(p).query(p, k=k + 1)[0][:, -1] for p in (starts, goals)])
     floor = max(delta, g.radius if g.kind == "radius" else 0.0)
-    cell = base.cell or max(floor, float(np.quantile(kth, CELL_QUANTILE)))
-    fullest = max(int(np.unique(np.floor(p / cell), axis=0, return_counts=True)[1].max()) for p in (starts, goals))
-    stragglers = max(int(np.sum(kth[:n] > cell)), int(np.sum(kth[n:] > cell)))
-    loners = max(int(np.sum(kth[:n] > 2 * cell)), int(np.sum(kth[n:] > 2 * cell)))
-    return dataclasses.replace(
-        base,
-        cell=cell,
-        cell_capacity=max(base.cell_capacity, pow2(MARGIN * fullest)),
-        stragglers=min(n, max(base.stragglers, pow2(MARGIN * stragglers))),
-        loners=min(n, max(base.loners, pow2(MARGIN * loners))),
-    )
+    cells = [base.cell] if base.cell else sorted({max(floor, float(np.quantile(kth, q))) for q in CELL_QUANTILES})
+    best = None
+    for cell in cells:
+        fullest = max(int(np.unique(np.floor(p / cell), axis=0, return_counts=True)[1].max()) for p in (starts, goals))
+        capacity = max(base.cell_capacity, pow2(MARGIN * fullest))
+        stragglers = min(n, max(base.stragglers, pow2(MARGIN * max(np.sum(kth[:n] > cell), np.sum(kth[n:] > cell)))))
+        loners = min(n, max(base.loners, pow2(MARGIN * max(np.sum(kth[:n] > 2 * cell), np.sum(kth[n:] > 2 * cell)))))
+        work = n * 3**dim * capacity + stragglers * 5**dim * capacity + loners * n
+        if best is None or work < best[0]:
+            best = (work, dataclasses.replace(base, cell=cell, cell_capacity=capacity, stragglers=stragglers, loners=loners))
+    return best[1]
 
 
 CAPACITY_FIELDS = {
