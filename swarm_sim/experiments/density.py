@@ -142,13 +142,18 @@ def fly_group(scns: list, controller: str, policy: str | None) -> list[dict[str,
     from swarm_sim.config import SwarmConfig
     from swarm_sim.learn import acting
     from swarm_sim.learn.controllers import load_controller
+    from swarm_sim.scale import ScaleConfig
     from swarm_sim.task.env import SwarmEnv
     from swarm_sim.task.formations import episode_steps
     from swarm_sim.task.scenarios import fixed_scenario_fn
 
     n = len(scns[0].starts)
+    # the dense path and MJX at every size: the suite's largest swarm (1,024) is what the dense path serves exactly and
+    # a GPU affords; the sparse path's capacity reruns belong to `fly` (apps/fly.py)
+    dense = ScaleConfig(sparse_from=limits.MAX_ROBOTS + 1, linear_from=limits.MAX_ROBOTS + 1)
     policy_of, params, swarm, _ = load_controller(controller, policy, SwarmConfig(), n, None)
-    env = SwarmEnv(n, fixed_scenario_fn(scns[0].starts, scns[0].goals, swarm.drone.dim, swarm.drone.altitude), swarm)
+    fn = fixed_scenario_fn(scns[0].starts, scns[0].goals, swarm.drone.dim, swarm.drone.altitude)
+    env = SwarmEnv(n, fn, swarm, scale=dense)
     steps = [episode_steps(s, swarm) for s in scns]
     numbers, _ = acting.fly_batch(
         acting.flights_fn(env, policy_of), params, [s.starts for s in scns], [s.goals for s in scns], steps,

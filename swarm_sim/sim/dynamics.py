@@ -24,7 +24,7 @@ import numpy as np
 from flax import struct
 
 from swarm_sim.config import DYNAMICS, DroneConfig, QuadrotorConfig, SwarmConfig
-from swarm_sim.sim import physics, quadrotor
+from swarm_sim.sim import linear, physics, quadrotor
 from swarm_sim.sim._mjx import mjx
 from swarm_sim.sim.scene import compile_model
 from swarm_sim.types import Array
@@ -134,7 +134,35 @@ class QuadrotorDynamics:
         return self.mx.replace(**_scaled_mass(self.mx, physical), actuator_dynprm=dynprm)
 
 
-Dynamics = VelocityDynamics | QuadrotorDynamics
+@dataclass(frozen=True, eq=False)
+class LinearDynamics:
+    """The velocity mode's block as the linear map MuJoCo applies per control step (sim/linear.py): the same
+    trajectories as VelocityDynamics (tested) at a fraction of the cost, for large swarms; no domain randomisation."""
+
+    drone: DroneConfig
+    name = "velocity"
+
+    def __post_init__(self):
+        m, mx = physics.drone_block_model(self.drone)
+        object.__setattr__(self, "mx", mx)
+        object.__setattr__(self, "linear_map", linear.identify(m, self.drone))
+
+    def init(self, pos: Array, vel: Array) -> tuple[linear.LinearData, tuple]:
+        return linear.init(pos, vel, self.drone), ()
+
+    def advance(self, data: linear.LinearData, onboard: tuple, cmd: Array, steps: int, physical: Physical | None = None):
+        if physical is not None or steps != self.drone.substeps:
+            raise ValueError("the linear engine is one nominal control step: randomised or other step counts need MJX")
+        return linear.step(self.linear_map, data, cmd), onboard
+
+    def positions(self, data: linear.LinearData) -> Array:
+        return linear.positions(data, self.drone)
+
+    def velocities(self, data: linear.LinearData) -> Array:
+        return data.qvel
+
+
+Dynamics = VelocityDynamics | QuadrotorDynamics | LinearDynamics
 
 
 def quadrotor_block_model(drone: DroneConfig, quad: QuadrotorConfig) -> tuple[mujoco.MjModel, mjx.Model]:
@@ -143,10 +171,11 @@ def quadrotor_block_model(drone: DroneConfig, quad: QuadrotorConfig) -> tuple[mu
     return m, mjx.put_model(m, device=jax.local_devices()[0])  # this process's device (physics.drone_block_model)
 
 
-def dynamics_for(swarm: SwarmConfig) -> Dynamics:
-    """The dynamics object of a swarm config's physics mode."""
+def dynamics_for(swarm: SwarmConfig, linear_engine: bool = False) -> Dynamics:
+    """The dynamics object of a swarm config's physics mode; `linear_engine`: the velocity mode as its exact linear
+    map (large swarms; the quadrotor is not linear and keeps MJX)."""
     if swarm.dynamics == "velocity":
-        return VelocityDynamics(swarm.drone)
+        return LinearDynamics(swarm.drone) if linear_engine else VelocityDynamics(swarm.drone)
     if swarm.dynamics == "quadrotor":
         return QuadrotorDynamics(swarm.drone, swarm.quadrotor)
     raise ValueError(f"unknown dynamics {swarm.dynamics!r}: choose one of {', '.join(DYNAMICS)}")

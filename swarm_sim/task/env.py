@@ -4,8 +4,15 @@ In the style of MuJoCo Playground: `SwarmEnv` is a frozen description (config,
 dynamics, scenario sampler, domain randomisation) whose methods are pure
 functions over a small `EnvState` pytree for ONE world; vmap them over worlds.
 Everything chosen when the env is built (dynamic or static graph, planar or
-3-D, velocity or quadrotor physics, what is randomised) is a Python value, not
-a traced branch.
+3-D, velocity or quadrotor physics, what is randomised, and from N: dense or
+sparse graph, MJX or linear physics, see scale.ScaleConfig) is a Python value,
+not a traced branch.
+
+Dense (small N): the graph is an (N, N) adjacency and metrics come from the (N, N)
+distance matrix. Sparse (large N): a cell list (task/neighbours.py) gives neighbour
+lists, collisions and separations in O(N k); `adjacency` is then a
+`NeighbourGraph`, `ever_collided` a `PartnerSet`, and `load` the largest cell,
+straggler and partner counts seen, which the host checks against the capacities.
 
 An action is a change of commanded velocity in units of `dv_max`, clipped to
 [-1, 1] per axis; the commanded velocity is clipped to [-v_max, v_max]. The
@@ -24,29 +31,33 @@ import jax.numpy as jnp
 from flax import struct
 
 from swarm_sim.config import RandomisationConfig, SwarmConfig
+from swarm_sim.scale import ScaleConfig
 from swarm_sim.sim._mjx import mjx
 from swarm_sim.sim.dynamics import Dynamics, dynamics_for
-from swarm_sim.task import graph, metrics, randomise
+from swarm_sim.task import graph, metrics, randomise, sparse_step
+from swarm_sim.task.neighbours import PartnerSet
+from swarm_sim.task.sparse_graph import NeighbourGraph
 from swarm_sim.types import Array, ScenarioFn
 
 
 @struct.dataclass
 class EnvState:
-    data: mjx.Data  # per-drone MJX blocks, batch axis (robots,)
+    data: Any  # per-drone physics state (mjx.Data blocks, or linear.LinearData), batch axis (robots,)
     onboard: Any  # the dynamics' onboard controller state: () for velocity, quadrotor.Onboard for quadrotor
     randomised: Any  # randomise.Randomised of a domain-randomised env, () otherwise
     cmd: Array  # (robots, dim) commanded velocity, m/s (as issued; latency may delay what the airframe receives)
     goals: Array  # (robots, dim) goal positions, m
     pos: Array  # (robots, dim) positions, m
     vel: Array  # (robots, dim) velocities, m/s
-    adjacency: Array  # (robots, robots) the graph the policy sees
+    adjacency: Array | NeighbourGraph  # the graph the policy sees: (robots, robots), or neighbour lists (sparse)
     obs: Array  # (robots, 3 * dim) goal offset, velocity, neighbour offsets (see `observe`)
     reward: Array  # () reward of the last step
     metrics: dict[str, Array]  # per-step scalars (metrics.step_metrics)
-    ever_collided: Array  # (robots, robots) bool: pairs that were closer than delta at any step
+    ever_collided: Array | PartnerSet  # pairs that were closer than delta at any step: (robots, robots) bool or sets
     min_separation: Array  # () smallest separation seen this episode
     formation_step: Array  # () first step with every robot at its goal, -1 if none yet
     t: Array  # () control steps taken
+    load: dict[str, Array] = struct.field(default_factory=dict)  # sparse: largest counts seen (neighbours.py); dense: {}
 
 
 @dataclass(frozen=True, eq=False)
@@ -60,12 +71,24 @@ class SwarmEnv:
     dynamics: Dynamics = field(default=None)
     """Built from cfg when not given; pass another env's to share its compiled block model."""
     randomise: RandomisationConfig = field(default_factory=RandomisationConfig)
+    scale: ScaleConfig = field(default_factory=ScaleConfig)
+    """From which N the graph is sparse and the velocity physics linear (never what is computed, only how)."""
 
     def __post_init__(self):
+        if self.sparse and self.randomise.enabled:
+            raise ValueError(f"domain randomisation needs the dense path: train on fewer than {self.scale.sparse_from} robots")
         if self.dynamics is None:
-            object.__setattr__(self, "dynamics", dynamics_for(self.cfg))
+            linear = self.robots >= self.scale.linear_from and not self.randomise.enabled
+            object.__setattr__(self, "dynamics", dynamics_for(self.cfg, linear))
         if self.dynamics.name != self.cfg.dynamics:
             raise ValueError(f"dynamics {self.dynamics.name!r} given for a {self.cfg.dynamics!r} swarm")
+        if self.sparse:
+            object.__setattr__(self, "sparse_view", sparse_step.SparseView(self.robots, self.cfg, self.scale))
+
+    @property
+    def sparse(self) -> bool:
+        """Graph and metrics from the cell list (chosen from N when the env is built)."""
+        return self.robots >= self.scale.sparse_from
 
     @property
     def mx(self) -> mjx.Model:
@@ -91,6 +114,8 @@ class SwarmEnv:
         it ignores the key; one with it and no key draws from PRNGKey(0))."""
         zeros = jnp.zeros_like(starts)
         data, onboard = self.dynamics.init(starts, zeros)
+        if self.sparse:
+            return EnvState(**self.sparse_view.reset(data, starts, goals, self._features), onboard=onboard, randomised=())
         rand = ()
         if self.randomise.enabled:
             rand = randomise.draw(self.randomise, jax.random.PRNGKey(0) if key is None else key, self.robots, self.dim)
@@ -122,6 +147,8 @@ class SwarmEnv:
         cmd = jnp.clip(state.cmd + jnp.clip(action, -1.0, 1.0) * d.dv_max, -d.v_max, d.v_max)
         data, onboard, rand = self._advance(state, cmd)
         pos, vel = self.dynamics.positions(data), self.dynamics.velocities(data)
+        if self.sparse:
+            return self.sparse_view.step(state, data, cmd, pos, vel, self._features).replace(onboard=onboard)
         dist = metrics.pairwise_distances(pos)
         seen_pos, seen_vel, seen_dist, rand = self._seen(rand, pos, vel, dist)
         adjacency = graph.adjacency_fn(self.cfg.graph)(dist) if self.cfg.graph.dynamic else state.adjacency
@@ -170,9 +197,13 @@ class SwarmEnv:
         goal_clip away in the direction of travel: the regime the policy was
         trained in.
         """
-        task, g = self.cfg.task, self.cfg.graph
+        near = graph.neighbour_offsets(pos, dist, adjacency, self.cfg.graph.sense_radius)
+        return self._features(pos, vel, goals, near)
+
+    def _features(self, pos: Array, vel: Array, goals: Array, near: Array) -> Array:
+        """The observation from its parts; both paths share it (the sparse one computes `near` from lists)."""
+        task = self.cfg.task
         offset = pos - goals
         norm = jnp.linalg.norm(offset, axis=-1, keepdims=True)
         offset = offset * jnp.minimum(1.0, task.goal_clip / jnp.maximum(norm, 1e-9)) / task.goal_clip
-        near = graph.neighbour_offsets(pos, dist, adjacency, g.sense_radius)
         return jnp.concatenate([offset, vel / self.cfg.drone.v_max, near], axis=-1)
