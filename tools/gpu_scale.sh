@@ -2,7 +2,6 @@
 # The scale measurements of docs/scale.md on one GPU, in one device call: wall time and memory per control step of
 # one world at N = 1e3, 1e4, 1e5 (sparse graph, linear physics; dense vs sparse at 1,024 and 4,096 besides), then
 # whole `swarm-sim fly` processes at 100,000 robots. Needs the Python 3.12 wheels of tools/gpu_bench.sh in .whl/.
-# Where the device receives a checkout without this branch, .whl/w12.tar (git archive of it) is unpacked and run.
 set -uo pipefail
 OUT=${OUT:-/tmp/out}
 mkdir -p "$OUT"

@@ -7,6 +7,7 @@ import json
 import mujoco
 import pytest
 
+from swarm_sim.limits import MAX_ROBOTS
 from tests.conftest import assert_user_error, run_cli
 
 
@@ -41,12 +42,14 @@ def test_bad_robot_counts_are_refused_by_the_parser(value, shown, tmp_path):
     proc = run_cli("fly", "--robots", value, "--controller", "goto")
     assert_user_error(proc)
     assert proc.stderr == (
-        f"swarm-sim: error: argument --robots: expected an integer from 1 to 10,000, got {shown} (see 'swarm-sim fly --help')\n"
+        f"swarm-sim: error: argument --robots: expected an integer from 1 to {MAX_ROBOTS:,}, got {shown} "
+        "(see 'swarm-sim fly --help')\n"
     )
     out = tmp_path / "s.xml"
     proc = run_cli("scene", "--robots", value, "-o", str(out))
     assert proc.stderr == (
-        f"swarm-sim: error: argument --robots: expected an integer from 1 to 10,000, got {shown} (see 'swarm-sim scene --help')\n"
+        f"swarm-sim: error: argument --robots: expected an integer from 1 to {MAX_ROBOTS:,}, got {shown} "
+        "(see 'swarm-sim scene --help')\n"
     )
     assert proc.returncode == 2 and not out.exists()
 

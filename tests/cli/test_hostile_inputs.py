@@ -19,6 +19,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from swarm_sim.limits import MAX_ROBOTS
 from tests.conftest import ROOT, assert_user_error, run_cli
 
 POLICY = ROOT / "policies" / "gcn_3robots.msgpack"
@@ -43,7 +44,7 @@ CASES: dict[str, tuple[list[str], tuple[str, ...]]] = {
     "fly distance nan": (["fly", "--distance", "nan"], ("--distance",)),
     "fly duration inf": (["fly", "--duration", "inf"], ("--duration",)),
     "fly duration -1": (["fly", "--duration", "-1"], ("--duration",)),
-    "fly robots 10M": (["fly", "--robots", "10000000", "--start", "line"], ("--robots", "10,000")),
+    "fly robots 10M": (["fly", "--robots", "10000000", "--start", "line"], ("--robots", f"{MAX_ROBOTS:,}")),
     "fly robots 0": (["fly", "--robots", "0"], ("--robots",)),
     "scene robots 10M": (["scene", "--robots", "10000000"], ("--robots",)),
     "bench worlds 1e9": (["bench", "--worlds", "1000000000"], ("--worlds",)),
@@ -70,7 +71,7 @@ CASES: dict[str, tuple[list[str], tuple[str, ...]]] = {
     "view grpc port 0": (["view", "x.rrd", "--grpc-port", "0"], ("--grpc-port",)),
     "view port without web": (["view", "flight.rrd", "--port", "9123"], ("--web",)),
     "eval worlds 1e9": (["eval", "--worlds", "1000000000", *NO_CACHE], ("--worlds",)),
-    "eval transfer robots 1e5": (["eval", "--transfer-robots", "100000", *NO_CACHE], ("--transfer-robots",)),
+    "eval transfer robots 1e6": (["eval", "--transfer-robots", "1000000", *NO_CACHE], ("--transfer-robots",)),
     "eval batch too big": (["eval", "--worlds", "1000000", "--robots-train", "100", *NO_CACHE], ("too large",)),
     "eval ppo lr inf": (["eval", "--ppo-lr", "inf", *NO_CACHE], ("--ppo-lr",)),
     # numbers that parse but make a scenario no float32 flight can hold, or a certain collision
