@@ -35,7 +35,8 @@ def add_eval_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--compile-cache",
         default=str(Path("~/.cache/swarm-sim/jax").expanduser()),
-        help="JAX persistent compilation cache folder, or 'none' (default ~/.cache/swarm-sim/jax); results are unaffected",
+        help="JAX persistent compilation cache folder, or 'none' (default ~/.cache/swarm-sim/jax; used on GPUs only: "
+        "XLA:CPU rejects its own cache, openxla/xla#44565); results are unaffected",
     )
     parser.add_argument(
         "--resume",

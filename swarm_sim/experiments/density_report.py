@@ -167,7 +167,7 @@ def run_density_eval(args) -> int:
 
     suite = density.suite_from_args(args)
     cache = enable_compile_cache(args.compile_cache)  # before the results folder: a bad cache leaves nothing behind
-    out = prepare_out(args.out)
+    out = prepare_out(args.out, runs=False)  # the suite trains nothing
     started = time.strftime("%Y-%m-%d %H:%M:%S %Z")
     rows, wall = density.run_suite(suite, progress=not args.no_progress)
     summary = groups(rows)

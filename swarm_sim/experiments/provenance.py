@@ -75,6 +75,10 @@ def enable_compile_cache(folder: str, create: bool = True) -> str | None:
 
     Without `create` (a process that writes nothing) only a folder that already exists is used, neither created nor
     probed (JAX itself writes cache entries from process 0 only).
+
+    Off on the CPU backend (returns None; the folder is still checked): XLA:CPU rejects every cached program it wrote
+    itself, because tuning flags (+prefer-no-gather) count as machine features (openxla/xla#44565), and logs a page of
+    errors per load, so the cache only costs time and noise there.
     """
     if folder.lower() == "none":
         return None
@@ -92,6 +96,8 @@ def enable_compile_cache(folder: str, create: bool = True) -> str | None:
             raise UserError(f"cannot use compile cache {path} ({exc.strerror}): pass --compile-cache DIR or none") from None
     import jax
 
+    if jax.default_backend() == "cpu":
+        return None
     jax.config.update("jax_compilation_cache_dir", str(path))
     jax.config.update("jax_persistent_cache_min_compile_time_secs", 1.0)
     return str(path)

@@ -64,8 +64,9 @@ def final_reward(rewards: list[float]) -> float:
     return float(sum(rewards[-k:]) / k)
 
 
-def prepare_out(out: str, reuse: bool = False, writer: bool = True) -> Path:
-    """A new or empty results folder; never writes into one that holds results, unless `reuse` (--resume, --shard).
+def prepare_out(out: str, reuse: bool = False, writer: bool = True, runs: bool = True) -> Path:
+    """A new or empty results folder (with an empty runs/ for the training runs if `runs`); never writes into one that
+    holds results, unless `reuse` (--resume, --shard).
 
     A folder holding only an empty runs/ (what an eval stopped before its first run leaves) counts as empty.
     Not the `writer` (a process other than 0 of several): the path only, nothing checked or created.
@@ -79,9 +80,10 @@ def prepare_out(out: str, reuse: bool = False, writer: bool = True) -> Path:
         raise UserError(
             f"results folder {path} is not empty: choose a new --out, remove the old results, or pass --resume to reuse its runs"
         )
-    creatable_folder(path / "runs", f"cannot create results folder {path}")
+    made = path / "runs" if runs else path
+    creatable_folder(made, f"cannot create results folder {path}")
     try:
-        (path / "runs").mkdir(parents=True, exist_ok=True)
+        made.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
         raise UserError(f"cannot create results folder {path} ({exc.strerror}): choose a writable --out") from None
     return path

@@ -82,6 +82,7 @@ class SwarmEnv:
             object.__setattr__(self, "dynamics", dynamics_for(self.cfg, linear))
         if self.dynamics.name != self.cfg.dynamics:
             raise ValueError(f"dynamics {self.dynamics.name!r} given for a {self.cfg.dynamics!r} swarm")
+        object.__setattr__(self, "proximity", graph.proximity_weight_fn(self.cfg.graph))  # chosen here, not when traced
         if self.sparse:
             object.__setattr__(self, "sparse_view", sparse_step.SparseView(self.robots, self.cfg, self.scale))
 
@@ -133,12 +134,8 @@ class SwarmEnv:
             vel=zeros,
             adjacency=adjacency,
             obs=self.observe(seen_pos, seen_vel, goals, seen_dist, adjacency),
-            reward=metrics.reward(m, self.cfg.task.beta),
-            metrics=m,
             ever_collided=dist < self.cfg.task.delta,
-            min_separation=m["min_separation"],
-            formation_step=jnp.where(m["at_goal"] == self.robots, 0, -1),
-            t=jnp.array(0),
+            **metrics.first_progress(m, self.robots, self.cfg.task.beta),
         )
         return state
 
@@ -153,8 +150,6 @@ class SwarmEnv:
         seen_pos, seen_vel, seen_dist, rand = self._seen(rand, pos, vel, dist)
         adjacency = graph.adjacency_fn(self.cfg.graph)(dist) if self.cfg.graph.dynamic else state.adjacency
         m = metrics.step_metrics(pos, state.goals, dist, task.delta, task.epsilon)
-        t = state.t + 1
-        formed = (state.formation_step < 0) & (m["at_goal"] == self.robots)
         return state.replace(
             data=data,
             onboard=onboard,
@@ -164,12 +159,8 @@ class SwarmEnv:
             vel=vel,
             adjacency=adjacency,
             obs=self.observe(seen_pos, seen_vel, state.goals, seen_dist, adjacency),
-            reward=metrics.reward(m, task.beta),
-            metrics=m,
             ever_collided=state.ever_collided | (dist < task.delta),
-            min_separation=jnp.minimum(state.min_separation, m["min_separation"]),
-            formation_step=jnp.where(formed, t, state.formation_step),
-            t=t,
+            **metrics.next_progress(state, m, self.robots, task.beta),
         )
 
     def _advance(self, state: EnvState, cmd: Array):
@@ -197,7 +188,7 @@ class SwarmEnv:
         goal_clip away in the direction of travel: the regime the policy was
         trained in.
         """
-        near = graph.neighbour_offsets(pos, dist, adjacency, self.cfg.graph.sense_radius)
+        near = graph.neighbour_offsets(pos, dist, adjacency, self.proximity)
         return self._features(pos, vel, goals, near)
 
     def _features(self, pos: Array, vel: Array, goals: Array, near: Array) -> Array:

@@ -43,6 +43,31 @@ def reward(metrics: dict[str, Array], beta: float) -> Array:
     return jnp.where(metrics["collisions"] > 0, -beta, -metrics["sum_dist"])
 
 
+def first_progress(m: dict[str, Array], robots: int, beta: float) -> dict[str, Array]:
+    """The fields of a world's first state that follow from its metrics `m` (both graph paths build them here)."""
+    formed = m["at_goal"] == robots
+    return dict(
+        reward=reward(m, beta),
+        metrics=m,
+        min_separation=m["min_separation"],
+        formation_step=jnp.where(formed, 0, -1),
+        t=jnp.array(0),
+    )
+
+
+def next_progress(state, m: dict[str, Array], robots: int, beta: float) -> dict[str, Array]:
+    """The same fields one control step after `state` (an env.EnvState), from the new step's metrics `m`."""
+    t = state.t + 1
+    formed = (state.formation_step < 0) & (m["at_goal"] == robots)
+    return dict(
+        reward=reward(m, beta),
+        metrics=m,
+        min_separation=jnp.minimum(state.min_separation, m["min_separation"]),
+        formation_step=jnp.where(formed, t, state.formation_step),
+        t=t,
+    )
+
+
 STATUS_FLYING, STATUS_AT_GOAL, STATUS_COLLISION = 0, 1, 2
 """Per-robot status codes of flights and recordings."""
 

@@ -13,6 +13,7 @@ import jax.numpy as jnp
 from swarm_sim.config import SwarmConfig
 from swarm_sim.scale import ScaleConfig
 from swarm_sim.task import metrics, neighbours, sparse_graph
+from swarm_sim.task.graph import proximity_weight_fn
 from swarm_sim.task.neighbours import CellGrid, PartnerSet
 from swarm_sim.task.sparse_graph import NeighbourGraph
 from swarm_sim.types import Array
@@ -38,6 +39,7 @@ class SparseView:
         self.robots, self.cfg, self.scale = robots, cfg, scale
         self.grid = cell_grid(robots, cfg, scale)
         self.k = min(cfg.graph.k, robots - 1) if cfg.graph.kind == "knn" else 1
+        self.proximity = proximity_weight_fn(cfg.graph)
 
     def capacity(self) -> dict[str, int]:
         """The capacity each `load` entry is checked against."""
@@ -69,7 +71,7 @@ class SparseView:
         return cand, graph, m, load
 
     def observe(self, pos: Array, vel: Array, goals: Array, graph: NeighbourGraph, features: Features) -> Array:
-        return features(pos, vel, goals, sparse_graph.neighbour_offsets(pos, graph, self.cfg.graph.sense_radius))
+        return features(pos, vel, goals, sparse_graph.neighbour_offsets(pos, graph, self.proximity))
 
     def reset(self, data, starts: Array, goals: Array, features: Features) -> dict:
         """The fields of the first `env.EnvState` (the env builds it: it imports this module, not the other way)."""
@@ -84,12 +86,8 @@ class SparseView:
             vel=zeros,
             adjacency=graph,
             obs=self.observe(starts, zeros, goals, graph, features),
-            reward=metrics.reward(m, self.cfg.task.beta),
-            metrics=m,
             ever_collided=ever,
-            min_separation=m["min_separation"],
-            formation_step=jnp.where(m["at_goal"] == self.robots, 0, -1),
-            t=jnp.array(0),
+            **metrics.first_progress(m, self.robots, self.cfg.task.beta),
             load={**load, "partners": ever.load, "hits": ever.hits},
         )
 
@@ -97,8 +95,6 @@ class SparseView:
         """The state after a physics step landed at (pos, vel): the dense `SwarmEnv.step`'s bookkeeping."""
         cand, graph, m, load = self.measure(pos, state.goals, None if self.cfg.graph.dynamic else state.adjacency)
         ever = state.ever_collided.add(cand, self.cfg.task.delta, self.scale.step_partners)
-        t = state.t + 1
-        formed = (state.formation_step < 0) & (m["at_goal"] == self.robots)
         load = {**load, "partners": ever.load, "hits": ever.hits}
         return state.replace(
             data=data,
@@ -107,12 +103,8 @@ class SparseView:
             vel=vel,
             adjacency=graph,
             obs=self.observe(pos, vel, state.goals, graph, features),
-            reward=metrics.reward(m, self.cfg.task.beta),
-            metrics=m,
             ever_collided=ever,
-            min_separation=jnp.minimum(state.min_separation, m["min_separation"]),
-            formation_step=jnp.where(formed, t, state.formation_step),
-            t=t,
+            **metrics.next_progress(state, m, self.robots, self.cfg.task.beta),
             load={key: jnp.maximum(state.load[key], v) for key, v in load.items()},
         )
 
