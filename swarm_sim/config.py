@@ -189,7 +189,18 @@ class GraphConfig:
     dynamic: bool = True
     """Rebuild the graph every step (True) or keep the graph of the first step (False, the paper's training choice)."""
     sense_radius: float = 1.5
-    """Neighbours within this distance (m) contribute to the relative-position channel; its weight falls linearly to 0."""
+    """Neighbours within this distance (m) contribute to the relative-position channel (weighted by `proximity`)."""
+    proximity: str = "linear"
+    """Weight of a neighbour at distance d in that channel (PROXIMITY): 'linear' 1 - d / sense_radius (the shipped
+    policies'), or 'inverse' 1/d - 1/sense_radius, where the nearest neighbour dominates the sum as it closes in.
+    Checkpoints written before this field existed used 'linear' and load so."""
+
+    def __post_init__(self):
+        if self.proximity not in PROXIMITY:
+            raise ValueError(f"unknown proximity weighting {self.proximity!r}: choose one of {', '.join(PROXIMITY)}")
+
+
+PROXIMITY = ("linear", "inverse")
 
 
 @dataclass(frozen=True)
@@ -302,6 +313,25 @@ class GPPOConfig:
     """Weight of the Gaussian head's entropy bonus."""
     critic_hidden: tuple[int, ...] = (64, 64)
     """Widths of the critic's hidden graph filters (its taps are PolicyConfig.hops)."""
+    teacher: str = "none"
+    """'none', or a classical controller (TEACHERS) whose action on every state the learner visits is a regression
+    target added to the loss (DAgger): the actor starts from the teacher's behaviour and PPO improves on it. Flights
+    never run the teacher."""
+    teacher_coef: float = 1.0
+    """Weight of the teacher regression at the first update."""
+    teacher_share: float = 0.5
+    """Share of the run's updates over which the teacher's weight falls linearly to 0; PPO alone trains the rest."""
+
+    def __post_init__(self):
+        if self.teacher not in ("none", *TEACHERS):
+            raise ValueError(f"unknown teacher {self.teacher!r}: choose none or one of {', '.join(TEACHERS)}")
+        if not (0.0 < self.teacher_share <= 1.0 and math.isfinite(self.teacher_coef) and self.teacher_coef >= 0.0):
+            raise ValueError("the teacher's weight must be finite and >= 0, its share of the updates in (0, 1]")
+
+
+TEACHERS = ("reactive",)
+"""Controllers graph PPO can learn from (GPPOConfig.teacher): pure JAX, so they label a batch inside the update.
+ORCA runs on the host (pyrvo) and cannot."""
 
 
 @dataclass(frozen=True)

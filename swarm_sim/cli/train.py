@@ -41,12 +41,16 @@ RUN_SETTINGS = {
     "k": ("graph", "k"),
     "radius": ("graph", "radius"),
     "shift": ("graph", "shift"),
+    "proximity": ("graph", "proximity"),
     "dynamics": ("swarm", "dynamics"),
     "randomise_mass": ("randomise", "mass"),
     "randomise_tau": ("randomise", "time_constant"),
     "latency": ("randomise", "latency"),
     "pos_noise": ("randomise", "position_noise"),
     "vel_noise": ("randomise", "velocity_noise"),
+    "teacher": ("agent", "teacher"),
+    "teacher_share": ("agent", "teacher_share"),
+    "teacher_coef": ("agent", "teacher_coef"),
 }
 CHANGEABLE_ON_RESUME = ("updates", "devices", "no_record")
 PROCESS_FLAGS = ("coordinator", "num_processes", "process_id", "coordinator_timeout")  # how to run, not what to train
@@ -105,6 +109,7 @@ def add_train(sub) -> None:
     add_graph_flags(t)
     add_dynamics_flag(t, "physics to train on", default=None, shown_default="default velocity")
     add_randomisation_flags(t)
+    add_teacher_flags(t)
     t.add_argument("--out", help="run folder (default runs/gcn-<robots>robots-k<hops>-seed<seed>)")
     t.add_argument("--resume", metavar="RUN", help="continue the run in this folder up to --updates, with its own settings")
     t.add_argument("--no-record", action="store_true", help="do not write Rerun recordings of evaluation rollouts")
@@ -136,6 +141,28 @@ def add_scenario_flags(t, tc) -> None:
     )
 
 
+def add_teacher_flags(t) -> None:
+    from swarm_sim.config import TEACHERS, GPPOConfig
+
+    g = GPPOConfig()
+    t.add_argument(
+        "--teacher",
+        choices=("none", *TEACHERS),
+        help=f"gppo: also regress the actor on this controller's actions on the states it visits (DAgger), at a weight "
+        f"falling to 0 over --teacher-share of the updates (default {g.teacher})",
+    )
+    t.add_argument(
+        "--teacher-share",
+        type=argtypes.positive_float_at_most(1.0),
+        help=f"share of the updates the teacher's weight lasts (default {g.teacher_share})",
+    )
+    t.add_argument(
+        "--teacher-coef",
+        type=argtypes.float_in(0.0, 100.0),
+        help=f"the teacher's weight at the first update (default {g.teacher_coef})",
+    )
+
+
 def add_graph_flags(t) -> None:
     from swarm_sim.config import GraphConfig
 
@@ -147,6 +174,11 @@ def add_graph_flags(t) -> None:
     )
     shifts = ("laplacian", "adjacency", "random_walk")
     t.add_argument("--shift", choices=shifts, help=f"graph shift operator S (default {gc.shift}: I - D^-1/2 A D^-1/2)")
+    t.add_argument(
+        "--proximity",
+        choices=("linear", "inverse"),
+        help=f"weight of a neighbour at distance d in the observation: 1 - d/R or 1/d - 1/R (default {gc.proximity})",
+    )
 
 
 def given(args) -> dict:
@@ -233,7 +265,7 @@ def train_settings(args, writer: bool = True):
     registry.check_algorithm(algo)  # an unknown name is a one-line error before anything is built
     fields = {
         section: {f: flags[d] for d, (s, f) in RUN_SETTINGS.items() if s == section and d in flags}
-        for section in ("train", "policy", "graph", "swarm", "randomise")
+        for section in ("train", "policy", "graph", "swarm", "randomise", "agent")
     }
     updates = {"updates": flags["updates"]} if "updates" in flags else {}
     tc = TrainConfig(**fields["train"], **updates, randomise=RandomisationConfig(**fields["randomise"]))
@@ -241,12 +273,16 @@ def train_settings(args, writer: bool = True):
     pc = PolicyConfig(**fields["policy"])
     swarm = SwarmConfig(graph=GraphConfig(**fields["graph"]), **fields["swarm"])
     agent_cls = registry.ALGORITHMS[algo].config
+    if fields["agent"] and algo != "gppo":
+        raise UserError(
+            f"--teacher, --teacher-share and --teacher-coef are graph PPO's: use --algo gppo, or drop them for --algo {algo}"
+        )
     run = Path(args.out or default_run_folder(algo, tc, pc))
     if writer:  # the other processes neither check nor probe the folder: process 0 creates it
         if run.exists():
             raise UserError(f"run folder {run} already exists: pass --resume {run} to continue it, or --out NEW_FOLDER")
         creatable_folder(run, f"cannot create run folder {run}")
-    return algo, tc, pc, swarm, agent_cls() if agent_cls else None, run
+    return algo, tc, pc, swarm, agent_cls(**fields["agent"]) if agent_cls else None, run
 
 
 def check_sizes(tc) -> None:
@@ -278,6 +314,7 @@ def resumed_settings(args, flags: dict):
     sections["graph"] = vars(blob["swarm"].graph)
     sections["swarm"] = {"dynamics": blob["swarm"].dynamics}
     sections["randomise"] = vars(blob["train"].randomise)
+    sections["agent"] = vars(blob["agent"]) if blob["agent"] is not None else {}
     conflicts = [
         f"--{dest.replace('_', '-')} {_shown(flags[dest])} does not match the run's {_shown(sections[s][f])}"
         for dest, (s, f) in RUN_SETTINGS.items()

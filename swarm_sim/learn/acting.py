@@ -69,24 +69,37 @@ class Transitions:
     actions: Array  # (T, W, N, D)
     rewards: Array  # (T, W) team reward (EnvState.reward) of the step the action led to
     robot_rewards: Array | None = None  # (T, W, N) or (T, W): collect's `reward` of each step, if it was given one
+    labels: Array | None = None  # (T, W, N, D) a teacher's action on each state, if collect was given a teacher
 
 
 def collect(
-    env: SwarmEnv, policy_fn: PolicyFn, key: Array, worlds: int, horizon: int, shard=lambda x: x, reward=None
+    env: SwarmEnv,
+    policy_fn: PolicyFn,
+    key: Array,
+    worlds: int,
+    horizon: int,
+    shard=lambda x: x,
+    reward=None,
+    teacher: PolicyFn | None = None,
 ) -> Transitions:
     """Sample `worlds` scenarios from env.reset and unroll a (stochastic) policy `horizon` steps in each; `reward`
-    (task/rewards.py, (state, action, next) -> reward) adds that reward of every step as robot_rewards."""
+    (task/rewards.py, (state, action, next) -> reward) adds that reward of every step as robot_rewards, `teacher` (a
+    deterministic controller) adds its action on every state the policy visited as labels (DAgger's data)."""
 
-    def record(state: EnvState, action: Array, nxt: EnvState):
-        kept = state.obs, state.adjacency, action, nxt.reward
-        return kept if reward is None else kept + (reward(state, action, nxt),)
+    def record(state: EnvState, action: Array, nxt: EnvState) -> dict[str, Array]:
+        kept = {"obs": state.obs, "adjacency": state.adjacency, "actions": action, "rewards": nxt.reward}
+        if reward is not None:
+            kept["robot_rewards"] = reward(state, action, nxt)
+        if teacher is not None:
+            kept["labels"] = jnp.clip(teacher(state, jax.random.PRNGKey(0)), -1.0, 1.0)  # the env clips actions so
+        return kept
 
     def one(key):
         k_reset, k_run = jax.random.split(key)
         return unroll(env, policy_fn, env.reset(k_reset), k_run, horizon, record)[1]
 
     out = jax.vmap(one, out_axes=1)(shard(jax.random.split(key, worlds)))
-    return Transitions(*out)
+    return Transitions(**out)
 
 
 # ---------------------------------------------------------------------------- episodes and evaluation

@@ -120,6 +120,7 @@ class RobotSamples:
     logp: Array  # (S, N) each robot's log-probability under the collecting policy
     adv: Array  # (S, N) per-robot advantages, standardised over the batch
     returns: Array  # (S, N) per-robot value targets
+    labels: Array | None = None  # (S, N, D) the teacher's action on each state, if the batch has labels
 
 
 def robot_samples(params, batch, rewards: Array, robot_log_prob, value, reward_scale: float, gamma: float, lam: float):
@@ -131,7 +132,17 @@ def robot_samples(params, batch, rewards: Array, robot_log_prob, value, reward_s
     logp = over_tw(lambda o, a, x: robot_log_prob(params, o, a, x))(batch.obs, batch.adjacency, batch.actions)
     values = over_tw(lambda o, a: value(params, o, a))(batch.obs, batch.adjacency)
     adv = gae(rewards * reward_scale, values, gamma, lam)
-    return flattened(RobotSamples, batch, logp, adv, adv + values)
+    samples = flattened(RobotSamples, batch, logp, adv, adv + values)
+    if batch.labels is None:
+        return samples
+    return samples.replace(labels=batch.labels.reshape((-1,) + batch.labels.shape[2:]))
+
+
+def imitation_loss(params, mb: RobotSamples, actor_mean) -> Array:
+    """DAgger's regression: mean squared distance between the actor's mean action and the teacher's label, over the
+    states the learner itself visited. actor_mean(params, obs, adjacency) -> (N, D)."""
+    mean = jax.vmap(lambda o, a: actor_mean(params, o, a))(mb.obs, mb.adjacency)
+    return jnp.mean(jnp.sum((mean - mb.labels) ** 2, axis=-1))
 
 
 def robot_ppo_loss(params, mb: RobotSamples, robot_log_prob, value, entropy, clip: float, vf_coef: float, ent_coef: float):

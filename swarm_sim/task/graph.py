@@ -13,7 +13,7 @@ from collections.abc import Callable
 import jax
 import jax.numpy as jnp
 
-from swarm_sim.config import GraphConfig
+from swarm_sim.config import PROXIMITY, GraphConfig
 from swarm_sim.task.sparse_graph import SPARSE_SHIFTS, EdgeShift, NeighbourGraph
 
 Array = jax.Array
@@ -75,17 +75,27 @@ def shift_operator_fn(name: str) -> Callable[[Array | NeighbourGraph], Array | E
     return lambda a: sparse(a) if isinstance(a, NeighbourGraph) else dense(a)
 
 
-def neighbour_offsets(pos: Array, dist: Array, adjacency: Array, sense_radius: float) -> Array:
+def proximity_weight_fn(cfg: GraphConfig) -> Callable[[Array], Array]:
+    """d -> w(d), the weight of a neighbour at distance d in the relative-position channel (GraphConfig.proximity):
+    'linear' max(0, 1 - d / R), the paper-era design; 'inverse' max(0, 1/d - 1/R), the gradient of a 1/d potential,
+    so the nearest neighbour dominates the sum as it closes in (R = sense_radius; d > 0 where it is used)."""
+    r = cfg.sense_radius
+    if cfg.proximity == "linear":
+        return lambda d: jnp.clip(1.0 - d / r, 0.0, 1.0)
+    if cfg.proximity == "inverse":
+        return lambda d: jnp.maximum(0.0, 1.0 / d - 1.0 / r)
+    raise ValueError(f"unknown proximity weighting {cfg.proximity!r}: choose one of {', '.join(PROXIMITY)}")
+
+
+def neighbour_offsets(pos: Array, dist: Array, adjacency: Array, weight: Callable[[Array], Array]) -> Array:
     """(N, dim) proximity-weighted sum of unit vectors from graph neighbours to each robot.
 
-    sum_j a_ij w(d_ij) (p_i - p_j) / d_ij with w(d) = max(0, 1 - d / sense_radius):
-    a weighted graph Laplacian applied to positions, so invariant to where the
-    swarm is. It is what a robot measures of its neighbours with relative
-    sensing; the goal-relative states alone say nothing about where
-    neighbours are.
+    sum_j a_ij w(d_ij) (p_i - p_j) / d_ij with w = proximity_weight_fn(...): a weighted graph Laplacian applied to
+    positions, so invariant to where the swarm is. It is what a robot measures of its neighbours with relative
+    sensing; the goal-relative states alone say nothing about where neighbours are.
     """
     finite = jnp.where(jnp.isfinite(dist), dist, 1.0)
-    w = adjacency * jnp.clip(1.0 - finite / sense_radius, 0.0, 1.0) / finite
+    w = adjacency * weight(finite) / finite
     return jnp.sum(w, axis=-1, keepdims=True) * pos - w @ pos
 
 

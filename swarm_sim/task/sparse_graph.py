@@ -89,11 +89,11 @@ SPARSE_SHIFTS: dict[str, Callable[[NeighbourGraph], EdgeShift]] = {
 }
 
 
-def neighbour_offsets(pos: Array, g: NeighbourGraph, sense_radius: float) -> Array:
+def neighbour_offsets(pos: Array, g: NeighbourGraph, weight: Callable[[Array], Array]) -> Array:
     """`graph.neighbour_offsets` on the neighbour lists: sum over edges of w(d_ij) (p_i - p_j) / d_ij."""
     recv, send, valid = g.edges()
     d = distance(pos[recv], pos[send])
-    w = valid * jnp.clip(1.0 - d / sense_radius, 0.0, 1.0) / d
+    w = valid * weight(jnp.where(valid, d, 1.0)) / d
     return jax.ops.segment_sum(w[:, None] * (pos[recv] - pos[send]), recv, num_segments=pos.shape[0])
 
 

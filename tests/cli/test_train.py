@@ -132,6 +132,14 @@ def test_unknown_algorithm_is_a_one_line_error(tmp_path):
     assert not run.exists()
 
 
+def test_teacher_flags_belong_to_graph_ppo(tmp_path):
+    run = tmp_path / "run"
+    proc = run_cli("train", "--algo", "gpg", "--teacher", "reactive", *TINY, "--out", str(run), "--no-record")
+    assert_user_error(proc, "--teacher, --teacher-share and --teacher-coef are graph PPO's", "--algo gppo")
+    assert not run.exists()
+    assert_user_error(run_cli("train", "--algo", "gppo", "--teacher-share", "0", *TINY), "--teacher-share", "positive")
+
+
 def test_resume_of_a_folder_without_a_checkpoint(tmp_path):
     assert_user_error(run_cli("train", "--resume", str(tmp_path)), "cannot resume", "no checkpoint.msgpack")
 

@@ -107,3 +107,16 @@ def test_eval_stats():
     assert set(acting.eval_stats(summary, prefix="held_out_")) == {
         "held_out_success", "held_out_collisions", "held_out_at_goal", "held_out_reward",
     }  # fmt: skip
+
+
+def test_collect_labels_every_visited_state_with_the_teachers_clipped_action(env):
+    from swarm_sim.control.reactive import reactive_policy_fn
+
+    reactive = reactive_policy_fn(CFG.drone)
+    # the policy collecting is the teacher itself, so each label is the action taken, clipped as the env clips it
+    batch = jax.jit(lambda k: acting.collect(env, reactive, k, 2, 6, teacher=reactive))(jax.random.PRNGKey(3))
+    assert batch.labels.shape == batch.actions.shape == (6, 2, 3, 2)
+    np.testing.assert_allclose(np.asarray(batch.labels), np.clip(np.asarray(batch.actions), -1.0, 1.0), atol=1e-6)
+    assert np.abs(np.asarray(batch.actions)).max() > 1.0  # the clip was exercised
+    plain = acting.collect(env, reactive, jax.random.PRNGKey(3), 2, 6)
+    assert plain.labels is None and plain.robot_rewards is None

@@ -4,7 +4,9 @@ from __future__ import annotations
 
 import jax.numpy as jnp
 import numpy as np
+import pytest
 
+from swarm_sim.config import GraphConfig
 from swarm_sim.task import graph, metrics
 
 
@@ -21,12 +23,27 @@ def test_knn_graph_and_laplacian():
     assert int(radius.sum()) == 4
 
 
-def test_neighbour_offsets_point_away_from_close_neighbours():
+@pytest.mark.parametrize("proximity", ["linear", "inverse"])
+def test_neighbour_offsets_point_away_from_close_neighbours(proximity):
     pos = jnp.array([[0.0, 0.0], [0.5, 0.0], [10.0, 0.0]])
     dist = metrics.pairwise_distances(pos)
     adj = jnp.ones((3, 3)) - jnp.eye(3)
-    off = graph.neighbour_offsets(pos, dist, adj, 1.5)
+    weight = graph.proximity_weight_fn(GraphConfig(sense_radius=1.5, proximity=proximity))
+    off = graph.neighbour_offsets(pos, dist, adj, weight)
     assert off[0, 0] < 0 < off[1, 0]  # pushed apart
     np.testing.assert_allclose(off[2], 0.0)  # beyond the sensing radius
-    shifted = graph.neighbour_offsets(pos + 100.0, dist, adj, 1.5)
+    shifted = graph.neighbour_offsets(pos + 100.0, dist, adj, weight)
     np.testing.assert_allclose(shifted, off, atol=1e-4)  # translation invariant
+    # 0.5 m apart: 1 - 0.5/1.5 = 2/3 (linear), 1/0.5 - 1/1.5 = 4/3 (inverse)
+    assert float(off[1, 0]) == pytest.approx({"linear": 2 / 3, "inverse": 4 / 3}[proximity], rel=1e-5)
+
+
+def test_inverse_proximity_lets_the_nearest_neighbour_dominate():
+    pos = jnp.array([[0.0, 0.0], [0.3, 0.0], [-1.2, 0.0]])  # one neighbour close on the right, one far on the left
+    dist = metrics.pairwise_distances(pos)
+    adj = jnp.ones((3, 3)) - jnp.eye(3)
+    ratio = {}
+    for proximity in ("linear", "inverse"):
+        off = graph.neighbour_offsets(pos, dist, adj, graph.proximity_weight_fn(GraphConfig(proximity=proximity)))
+        ratio[proximity] = -float(off[0, 0])  # net push to the left, away from the close one
+    assert ratio["inverse"] > 2.0 * ratio["linear"] > 0

@@ -86,3 +86,28 @@ def test_ppo_samples_flatten_and_standardise():
     np.testing.assert_allclose(s.returns, (adv + values).reshape(-1), rtol=1e-5, atol=1e-6)
     np.testing.assert_allclose(s.adv, (adv.reshape(-1) - adv.mean()) / adv.std(), rtol=1e-4, atol=1e-5)
     np.testing.assert_allclose(s.logp, -(np.asarray(batch.actions) ** 2).sum(axis=(2, 3)).reshape(-1), rtol=1e-6)
+
+
+def test_imitation_loss_is_the_mean_squared_distance_to_the_teacher():
+    from swarm_sim.learn.losses import RobotSamples
+
+    labels = jnp.array([[[1.0, 0.0], [0.0, -1.0]]])  # (S=1, N=2, D=2)
+    mb = RobotSamples(
+        obs=jnp.zeros((1, 2, 3)), adjacency=jnp.zeros((1, 2, 2)), actions=jnp.zeros((1, 2, 2)),
+        logp=jnp.zeros((1, 2)), adv=jnp.zeros((1, 2)), returns=jnp.zeros((1, 2)), labels=labels,
+    )  # fmt: skip
+    mean_of = lambda params, obs, adjacency: jnp.full((2, 2), params)  # noqa: E731
+    # robot 0: (0.5 - 1)^2 + 0.5^2 = 0.5; robot 1: 0.5^2 + 1.5^2 = 2.5; mean over robots 1.5
+    assert float(losses.imitation_loss(0.5, mb, mean_of)) == pytest.approx(1.5)
+    assert float(losses.imitation_loss(0.0, mb.replace(labels=jnp.zeros_like(labels)), mean_of)) == 0.0
+
+
+def test_teacher_weight_falls_linearly_to_zero_over_its_share():
+    from swarm_sim.config import GPPOConfig
+    from swarm_sim.learn.agents.gppo import teacher_weight
+
+    cfg = GPPOConfig(teacher="reactive", teacher_coef=2.0, teacher_share=0.5)
+    weights = [float(teacher_weight(cfg, jnp.asarray(u), 100)) for u in (0, 25, 50, 90)]
+    assert weights == pytest.approx([2.0, 1.0, 0.0, 0.0])
+    with pytest.raises(ValueError, match="unknown teacher"):
+        GPPOConfig(teacher="orca")

@@ -104,18 +104,20 @@ def random_graphs(n: int = 300, seed: int = 0):
     return pos, (knn, graph.knn_adjacency(dist, 2)), (radius, graph.radius_adjacency(dist, 1.5 - 1e-6))
 
 
-@pytest.mark.parametrize("shift", ["laplacian", "adjacency", "random_walk"])
-def test_shift_operators_and_neighbour_offsets_equal_the_dense_ones(shift):
+@pytest.mark.parametrize("shift,proximity", [("laplacian", "linear"), ("adjacency", "inverse"), ("random_walk", "linear")])
+def test_shift_operators_and_neighbour_offsets_equal_the_dense_ones(shift, proximity):
     pos, *pairs = random_graphs()
     z = jax.random.normal(jax.random.PRNGKey(1), (pos.shape[0], 7))
     fn = graph.shift_operator_fn(shift)
+    weight = graph.proximity_weight_fn(GraphConfig(proximity=proximity))
     for sparse, dense in pairs:
         np.testing.assert_array_equal(np.asarray(sparse_graph.to_dense(sparse)), np.asarray(dense))
         np.testing.assert_allclose(np.asarray(fn(sparse) @ z), np.asarray(fn(dense) @ z), atol=2e-5)
-        want = graph.neighbour_offsets(pos, metrics.pairwise_distances(pos), dense, 1.5)
-        got = sparse_graph.neighbour_offsets(pos, sparse, 1.5)
-        # the dense form sums w_ij p_i - w_ij p_j with |p| up to 200 m: its own rounding is ~1e-4 there
-        np.testing.assert_allclose(np.asarray(got), np.asarray(want), atol=5e-4)
+        want = graph.neighbour_offsets(pos, metrics.pairwise_distances(pos), dense, weight)
+        got = sparse_graph.neighbour_offsets(pos, sparse, weight)
+        # the dense form sums w_ij p_i - w_ij p_j with |p| up to 200 m: its own rounding is ~1e-4 there (relative, for
+        # the larger inverse weights)
+        np.testing.assert_allclose(np.asarray(got), np.asarray(want), atol=5e-4, rtol=1e-4)
 
 
 def test_gcn_on_the_sparse_graph_equals_the_dense_gcn():

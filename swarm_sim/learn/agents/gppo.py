@@ -20,6 +20,7 @@ import jax.numpy as jnp
 from jax.sharding import Mesh
 
 from swarm_sim.config import GPPOConfig, PolicyConfig, SwarmConfig, TrainConfig
+from swarm_sim.control import reactive
 from swarm_sim.learn import acting, checkpoint, losses, parallel
 from swarm_sim.learn.agents.common import (
     Agent,
@@ -33,7 +34,7 @@ from swarm_sim.learn.agents.common import (
 )
 from swarm_sim.learn.networks import GCNCritic, actor_policy_of, gaussian_log_prob, init_params, make_policy
 from swarm_sim.task import graph, rewards
-from swarm_sim.types import PolicyOf
+from swarm_sim.types import Array, PolicyFn, PolicyOf
 
 
 def networks(pc: PolicyConfig, cfg: GPPOConfig, dim: int):
@@ -100,18 +101,35 @@ def size_update(tc: TrainConfig, swarm: SwarmConfig, actor, critic, cfg: GPPOCon
         log_std = params["actor"]["params"]["log_std"]
         return jnp.sum(log_std + 0.5 * jnp.log(2 * jnp.pi * jnp.e))
 
-    loss = partial(
+    ppo_loss = partial(
         losses.robot_ppo_loss, robot_log_prob=robot_log_prob, value=value, entropy=entropy,
         clip=cfg.clip, vf_coef=cfg.vf_coef, ent_coef=cfg.ent_coef,
     )  # fmt: skip
+    teacher = teacher_fn(cfg, swarm)
+    actor_mean = lambda params, obs, adjacency: actor.apply(params["actor"], obs, shift_fn(adjacency))[0]  # noqa: E731
+
+    def loss_at(update: Array):
+        """The loss of update `update`: PPO's, plus the teacher regression at its weight then (if there is a teacher)."""
+        if teacher is None:
+            return ppo_loss
+        weight = teacher_weight(cfg, update, tc.updates)
+
+        def loss(params, mb):
+            value, stats = ppo_loss(params, mb)
+            imitation = losses.imitation_loss(params, mb, actor_mean)
+            return value + weight * imitation, {**stats, "imitation": imitation, "teacher_weight": weight}
+
+        return loss
 
     def update(ts: TrainState):
         key, k_collect, k_perm = jax.random.split(ts.key, 3)
-        batch = acting.collect(env, sample_of(ts.params["actor"]), k_collect, tc.worlds, tc.horizon, shard, reward)
+        batch = acting.collect(
+            env, sample_of(ts.params["actor"]), k_collect, tc.worlds, tc.horizon, shard, reward, teacher
+        )  # fmt: skip
         per_robot = jnp.broadcast_to(batch.robot_rewards.reshape(batch.robot_rewards.shape[:2] + (-1,)), batch.actions.shape[:3])
         data = losses.robot_samples(ts.params, batch, per_robot, robot_log_prob, value, reward_scale, tc.gamma, cfg.gae_lambda)
         (params, opt_state), stats = minibatch_epochs(
-            loss, optimizer, cfg.epochs, cfg.minibatches, data, (ts.params, ts.opt_state), k_perm
+            loss_at(ts.update), optimizer, cfg.epochs, cfg.minibatches, data, (ts.params, ts.opt_state), k_perm
         )
         stats = {k: jnp.mean(v) for k, v in stats.items()}
         stats["reward"] = jnp.mean(batch.rewards)  # the team reward, whatever the robots are trained on: curves compare
@@ -120,6 +138,19 @@ def size_update(tc: TrainConfig, swarm: SwarmConfig, actor, critic, cfg: GPPOCon
         return next_state(ts, params, opt_state, key), stats
 
     return update
+
+
+def teacher_fn(cfg: GPPOConfig, swarm: SwarmConfig) -> PolicyFn | None:
+    """The controller GPPOConfig.teacher names, at the test-time collision distance, or None."""
+    if cfg.teacher == "none":
+        return None
+    return reactive.reactive_policy_fn(swarm.drone, reactive.REACTIVE, swarm.task.delta)
+
+
+def teacher_weight(cfg: GPPOConfig, update: Array, updates: int) -> Array:
+    """teacher_coef at update 0, falling linearly to 0 at teacher_share of the run's updates."""
+    span = max(1.0, cfg.teacher_share * updates)
+    return cfg.teacher_coef * jnp.clip(1.0 - update / span, 0.0, 1.0)
 
 
 def flight_policy(blob: dict, robots: int) -> tuple[PolicyOf, object]:
