@@ -266,75 +266,6 @@ class TrainConfig:
 
 
 @dataclass(frozen=True)
-class VPGConfig:
-    """VPG: GPG's estimator and optimiser with a per-robot MLP in place of the graph filters."""
-
-    hidden: tuple[int, ...] = (64, 64)
-    """Widths of the MLP's hidden layers (ReLU)."""
-
-
-@dataclass(frozen=True)
-class PPOConfig:
-    """Centralised PPO; worlds, horizon, gamma and the update count are TrainConfig's (the same env-step budget)."""
-
-    lr: float = 3e-4
-    """Adam learning rate (cosine decay over every minibatch step of the run)."""
-    epochs: int = 4
-    """Passes over each batch."""
-    minibatches: int = 4
-    """Minibatches per pass."""
-    clip: float = 0.2
-    """Clip range epsilon of the surrogate."""
-    gae_lambda: float = 0.95
-    """GAE's lambda."""
-    vf_coef: float = 0.5
-    """Weight of the value regression in the loss."""
-    hidden: tuple[int, ...] = (64, 64)
-    """Widths of the actor's and the critic's hidden layers (tanh)."""
-
-
-@dataclass(frozen=True)
-class GPPOConfig:
-    """Graph PPO: the GCN actor of PolicyConfig, a GCN critic with a value per robot, per-robot GAE and clipped updates."""
-
-    lr: float = 1e-3
-    """Adam learning rate of actor and critic (cosine decay over every minibatch step of the run)."""
-    epochs: int = 4
-    """Passes over each batch."""
-    minibatches: int = 4
-    """Minibatches per pass (of whole world-steps: the graph couples a step's robots)."""
-    clip: float = 0.2
-    """Clip range epsilon of the per-robot probability ratio."""
-    gae_lambda: float = 0.95
-    """GAE's lambda."""
-    vf_coef: float = 0.5
-    """Weight of the value regression in the loss."""
-    ent_coef: float = 0.0
-    """Weight of the Gaussian head's entropy bonus."""
-    critic_hidden: tuple[int, ...] = (64, 64)
-    """Widths of the critic's hidden graph filters (its taps are PolicyConfig.hops)."""
-    teacher: str = "none"
-    """'none', or a classical controller (TEACHERS) whose action on every state the learner visits is a regression
-    target added to the loss (DAgger): the actor starts from the teacher's behaviour and PPO improves on it. Flights
-    never run the teacher."""
-    teacher_coef: float = 1.0
-    """Weight of the teacher regression at the first update."""
-    teacher_share: float = 0.5
-    """Share of the run's updates over which the teacher's weight falls linearly to 0; PPO alone trains the rest."""
-
-    def __post_init__(self):
-        if self.teacher not in ("none", *TEACHERS):
-            raise ValueError(f"unknown teacher {self.teacher!r}: choose none or one of {', '.join(TEACHERS)}")
-        if not (0.0 < self.teacher_share <= 1.0 and math.isfinite(self.teacher_coef) and self.teacher_coef >= 0.0):
-            raise ValueError("the teacher's weight must be finite and >= 0, its share of the updates in (0, 1]")
-
-
-TEACHERS = ("reactive",)
-"""Controllers graph PPO can learn from (GPPOConfig.teacher): pure JAX, so they label a batch inside the update.
-ORCA runs on the host (pyrvo) and cannot."""
-
-
-@dataclass(frozen=True)
 class SwarmConfig:
     """Everything that defines a swarm simulation."""
 
@@ -420,10 +351,8 @@ def _typed(name: str, ftype: str, value):
     return tuple(value) if isinstance(value, list) else value
 
 
+# the sections nested in other configs (the algorithms' own, in agent_config.py, are never nested)
 _DATACLASSES = {
     c.__name__: c
-    for c in (
-        DroneConfig, TaskConfig, GraphConfig, PolicyConfig, TrainConfig, VPGConfig, PPOConfig, GPPOConfig, SwarmConfig,
-        QuadrotorConfig, RandomisationConfig,
-    )
-}  # fmt: skip
+    for c in (DroneConfig, TaskConfig, GraphConfig, PolicyConfig, TrainConfig, SwarmConfig, QuadrotorConfig, RandomisationConfig)
+}

@@ -10,7 +10,7 @@ import importlib
 from dataclasses import dataclass
 from types import ModuleType
 
-from swarm_sim.config import GPPOConfig, PPOConfig, VPGConfig
+from swarm_sim.agent_config import GPPOConfig, PPOConfig, VPGConfig
 from swarm_sim.errors import UserError
 
 

@@ -23,13 +23,12 @@ train() {  # name, then swarm-sim train flags
 }
 if [ "${TRAIN:-1}" = 1 ]; then
   common=(--algo gppo --reward per_robot --scenario density --k 6 --proximity inverse)
-  teach=(--teacher reactive --teacher-share 0.4)
-  train teach-k6-10 "${common[@]}" "${teach[@]}" --robots 10 &
-  train teach-k6-16 "${common[@]}" "${teach[@]}" --robots 16 &
-  train teach-k6-curr "${common[@]}" "${teach[@]}" --robots 16 --curriculum 4,8,16 &
-  train k6-16 "${common[@]}" --robots 16 &  # the ablation: no teacher, same budget
-  train teach-quad-dr-10 "${common[@]}" "${teach[@]}" --robots 10 --dynamics quadrotor --randomise-tau 0.5 \
-    --randomise-mass 0.2 --latency 1 &
+  teach=(--teacher reactive)
+  train teach-16 "${common[@]}" "${teach[@]}" --robots 16 &
+  train teach-16-h200 "${common[@]}" "${teach[@]}" --robots 16 --horizon 200 &
+  train teach-10 "${common[@]}" "${teach[@]}" --robots 10 &
+  train plain-16 "${common[@]}" --robots 16 &  # the ablation: no teacher, same budget
+  train teach-quad-8 "${common[@]}" "${teach[@]}" --robots 8 --dynamics quadrotor &
   wait
   tar czf "$OUT/runs.tgz" runs
 fi

@@ -142,7 +142,7 @@ def add_scenario_flags(t, tc) -> None:
 
 
 def add_teacher_flags(t) -> None:
-    from swarm_sim.config import TEACHERS, GPPOConfig
+    from swarm_sim.agent_config import TEACHERS, GPPOConfig
 
     g = GPPOConfig()
     t.add_argument(

@@ -26,7 +26,11 @@ from swarm_sim import argtypes, limits, registry
 from swarm_sim.errors import UserError
 
 SCENARIOS = ("swap", "random", "arrowhead", "circle", "figure8", "grid")
-DEFAULT_POLICIES = ("policies/gppo_10robots.msgpack", "policies/gcn_3robots.msgpack")
+DEFAULT_POLICIES = (
+    "policies/gppo_16robots.msgpack",
+    "policies/gppo_10robots.msgpack",
+    "policies/gcn_3robots.msgpack",
+)
 
 
 @dataclass(frozen=True)

@@ -115,7 +115,7 @@ def train_config(spec: RunSpec, m: Matrix):
 
 def agent_config(algo: str, m: Matrix):
     """The algorithm's own config: PPO's from the matrix, VPG's defaults (64-64 MLP), None for GPG."""
-    from swarm_sim.config import PPOConfig, VPGConfig
+    from swarm_sim.agent_config import PPOConfig, VPGConfig
 
     if algo == "ppo":
         return PPOConfig(lr=m.ppo_lr, epochs=m.ppo_epochs, minibatches=m.ppo_minibatches, clip=m.ppo_clip)

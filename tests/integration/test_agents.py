@@ -4,13 +4,15 @@ a static training graph is kept, and a short GPG run beats go-to-goal."""
 from __future__ import annotations
 
 import dataclasses
+from pathlib import Path
 
 import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from swarm_sim.config import DroneConfig, PolicyConfig, PPOConfig, SwarmConfig, TrainConfig, VPGConfig
+from swarm_sim.agent_config import PPOConfig, VPGConfig
+from swarm_sim.config import DroneConfig, PolicyConfig, SwarmConfig, TrainConfig
 from swarm_sim.control.goto import goto_policy_fn
 from swarm_sim.learn import acting, losses
 from swarm_sim.learn.agents import gpg, ppo, vpg
@@ -120,3 +122,16 @@ def test_shipped_policy_flies_arrowhead_without_collisions():
     swap_gcn, _ = fly_many([build_scenario(11, "swap", "circle", 0)], "gcn")
     swap_goto, _ = fly_many([build_scenario(11, "swap", "circle", 0)], "goto")
     assert swap_gcn[0]["collisions"] < swap_goto[0]["collisions"]
+
+
+def test_shipped_graph_ppo_policy_flies_the_16_robot_swap_without_collisions():
+    """policies/gppo_16robots (trained with the reactive teacher and the inverse-distance channel) crosses the swap
+    cleanly, where go-to-goal collides."""
+    from swarm_sim.apps.fly import build_scenario, fly_many
+
+    scenario = [build_scenario(16, "swap", "circle", 0)]
+    policy = Path(__file__).resolve().parents[2] / "policies" / "gppo_16robots.msgpack"
+    learned, _ = fly_many(scenario, "gcn", str(policy))
+    goto, _ = fly_many(scenario, "goto")
+    assert learned[0]["robots_at_goal"] == 16 and learned[0]["collisions"] == 0, learned
+    assert goto[0]["collisions"] > 0

@@ -10,7 +10,8 @@ import numpy as np
 import pytest
 from flax import serialization
 
-from swarm_sim.config import PolicyConfig, SwarmConfig, TrainConfig, VPGConfig
+from swarm_sim.agent_config import VPGConfig
+from swarm_sim.config import PolicyConfig, SwarmConfig, TrainConfig
 from swarm_sim.errors import UserError
 from swarm_sim.learn import checkpoint
 from swarm_sim.learn.networks import init_params, make_policy

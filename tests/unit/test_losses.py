@@ -103,11 +103,11 @@ def test_imitation_loss_is_the_mean_squared_distance_to_the_teacher():
 
 
 def test_teacher_weight_falls_linearly_to_zero_over_its_share():
-    from swarm_sim.config import GPPOConfig
+    from swarm_sim.agent_config import GPPOConfig
     from swarm_sim.learn.agents.gppo import teacher_weight
 
     cfg = GPPOConfig(teacher="reactive", teacher_coef=2.0, teacher_share=0.5)
     weights = [float(teacher_weight(cfg, jnp.asarray(u), 100)) for u in (0, 25, 50, 90)]
     assert weights == pytest.approx([2.0, 1.0, 0.0, 0.0])
     with pytest.raises(ValueError, match="unknown teacher"):
-        GPPOConfig(teacher="orca")
+        GPPOConfig(teacher="goto")  # go-to-goal teaches nothing a policy lacks

@@ -19,7 +19,8 @@ import jax
 import jax.numpy as jnp
 from jax.sharding import Mesh
 
-from swarm_sim.config import GPPOConfig, PolicyConfig, SwarmConfig, TrainConfig
+from swarm_sim.agent_config import GPPOConfig
+from swarm_sim.config import PolicyConfig, SwarmConfig, TrainConfig
 from swarm_sim.control import reactive
 from swarm_sim.learn import acting, checkpoint, losses, parallel
 from swarm_sim.learn.agents.common import (
@@ -144,6 +145,10 @@ def teacher_fn(cfg: GPPOConfig, swarm: SwarmConfig) -> PolicyFn | None:
     """The controller GPPOConfig.teacher names, at the test-time collision distance, or None."""
     if cfg.teacher == "none":
         return None
+    if cfg.teacher == "orca":
+        from swarm_sim.control.orca import ORCA, orca_policy_fn  # imports pyrvo only when ORCA teaches
+
+        return orca_policy_fn(swarm.drone, ORCA, swarm.task.delta)
     return reactive.reactive_policy_fn(swarm.drone, reactive.REACTIVE, swarm.task.delta)
 
 

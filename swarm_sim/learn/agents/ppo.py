@@ -14,7 +14,8 @@ import jax
 import jax.numpy as jnp
 from jax.sharding import Mesh
 
-from swarm_sim.config import PolicyConfig, PPOConfig, SwarmConfig, TrainConfig
+from swarm_sim.agent_config import PPOConfig
+from swarm_sim.config import PolicyConfig, SwarmConfig, TrainConfig
 from swarm_sim.errors import UserError
 from swarm_sim.learn import acting, checkpoint, losses, parallel
 from swarm_sim.learn.agents.common import (

@@ -8,7 +8,8 @@ from __future__ import annotations
 import jax
 from jax.sharding import Mesh
 
-from swarm_sim.config import PolicyConfig, SwarmConfig, TrainConfig, VPGConfig
+from swarm_sim.agent_config import VPGConfig
+from swarm_sim.config import PolicyConfig, SwarmConfig, TrainConfig
 from swarm_sim.learn import checkpoint
 from swarm_sim.learn.agents.common import Agent
 from swarm_sim.learn.agents.gpg import policy_gradient_agent
