@@ -135,3 +135,28 @@ def test_shipped_graph_ppo_policy_flies_the_16_robot_swap_without_collisions():
     goto, _ = fly_many(scenario, "goto")
     assert learned[0]["robots_at_goal"] == 16 and learned[0]["collisions"] == 0, learned
     assert goto[0]["collisions"] > 0
+
+
+@pytest.mark.slow
+def test_short_graph_ppo_run_with_the_teacher_beats_goto_on_safety():
+    """Graph PPO, the reactive teacher and the inverse-distance channel, 4 robots on density scenarios for 25 updates
+    of 32 worlds: its deterministic policy must collide in at most a quarter as many held-out episodes as go-to-goal's
+    (which flies through every crossing) and still bring at least 90% of the robots to their goals. Measured when
+    written: go-to-goal collided in 43 of 64 episodes, the trained policy in 5, with every robot at its goal."""
+    from swarm_sim.agent_config import GPPOConfig
+    from swarm_sim.config import GraphConfig
+    from swarm_sim.learn.agents import gppo
+
+    tc = TrainConfig(robots=4, worlds=32, updates=25, eval_episodes=64, reward="per_robot", scenario="density")
+    swarm = SwarmConfig(graph=GraphConfig(k=3, proximity="inverse"))
+    agent = gppo.build(tc, PolicyConfig(), swarm, GPPOConfig(teacher="reactive"))
+    ts, step = agent.init(0), jax.jit(agent.update)
+    for _ in range(tc.updates):
+        ts, _ = step(ts)
+    keys = agent.eval_keys()
+    learned = agent.evaluate(ts.params, keys)
+    goto = acting.evaluate_fn(agent.eval_env, lambda p: goto_policy_fn(swarm.drone), tc.horizon)(None, keys)
+    collided = lambda s: int(np.sum(np.asarray(s["collisions"]) > 0))  # noqa: E731
+    assert collided(goto) >= 20, collided(goto)  # the scenarios do cross
+    assert collided(learned) <= collided(goto) // 4, (collided(learned), collided(goto))
+    assert float(np.mean(learned["robots_at_goal"])) >= 0.9 * tc.robots, learned["robots_at_goal"]

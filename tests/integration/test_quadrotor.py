@@ -172,3 +172,19 @@ def test_tilt_and_yaw_bounded_under_policy_like_commands():
     assert np.max(np.abs(qpos[..., 2] - DRONE.altitude)) < 0.1
     held = qvel[DRONE.substeps - 1 :: DRONE.substeps, :, :2]
     assert np.mean(np.abs(held - cmds)) < 0.15  # tracking, on average over the run, within 0.15 m/s
+
+
+def test_shipped_quadrotor_policy_lands_every_robot_on_the_quadrotor():
+    """policies/gppo_quadrotor_8robots (trained on this airframe) flies an 11-robot arrowhead from random starts on
+    the quadrotor with every robot within epsilon of its goal and no collision; the velocity-trained gppo_10robots
+    orbits its goals there (docs/quadrotor.md)."""
+    from pathlib import Path
+
+    from swarm_sim.apps.fly import build_scenario, fly_many
+
+    policies = Path(__file__).resolve().parents[2] / "policies"
+    scenario = [build_scenario(11, "arrowhead", "random", 0)]
+    trained, _ = fly_many(scenario, "gcn", str(policies / "gppo_quadrotor_8robots.msgpack"), dynamics="quadrotor")
+    assert trained[0]["robots_at_goal"] == 11 and trained[0]["collisions"] == 0, trained
+    transferred, _ = fly_many(scenario, "gcn", str(policies / "gppo_10robots.msgpack"), dynamics="quadrotor")
+    assert transferred[0]["robots_at_goal"] < 11
