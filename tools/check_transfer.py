@@ -20,7 +20,7 @@ COLUMNS += ["min separation (m)", "worst time to formation (s)", "wall (s)"]
 
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("--policy", default=None)
+    p.add_argument("--policy", default="policies/gcn_3robots.msgpack", help="default: the paper's GPG policy")
     p.add_argument("--seeds", type=int, default=20)
     a = p.parse_args()
     print("| " + " | ".join(COLUMNS) + " |")

@@ -23,9 +23,9 @@ ROOT = Path(__file__).resolve().parent.parent
 TRAIN = ["--robots", "3", "--worlds", "8", "--horizon", "20", "--updates", "3", "--eval-every", "1", "--eval-episodes", "4"]
 TRAIN += ["--hidden", "8"]
 FLIGHTS = [
-    ["--robots", "11", "--formation", "arrowhead", "--seed", "1"],
+    ["--robots", "11", "--formation", "arrowhead", "--seed", "1", "--policy", "policies/gcn_3robots.msgpack"],
     ["--robots", "11", "--formation", "swap", "--controller", "goto"],
-    ["--robots", "7", "--formation", "circle", "--start", "line", "--duration", "8"],
+    ["--robots", "7", "--formation", "circle", "--start", "line", "--duration", "8", "--policy", "policies/gcn_3robots.msgpack"],
 ]
 EVAL = ["--quick", "--seeds", "0", "--robots-train", "3", "--updates", "2", "--worlds", "4", "--horizon", "20"]
 EVAL += ["--eval-every", "1", "--eval-episodes", "4", "--hops", "1,2", "--graph-robots", "3", "--fig8-robots", "3"]

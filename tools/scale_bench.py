@@ -20,7 +20,7 @@ import time
 import jax
 
 from swarm_sim.learn import acting
-from swarm_sim.learn.controllers import load_controller
+from swarm_sim.learn.controllers import PAPER_POLICY, load_controller
 from swarm_sim.scale import ScaleConfig
 from swarm_sim.task import neighbour_plan
 from swarm_sim.task.env import SwarmEnv
@@ -41,7 +41,7 @@ def scale_for(mode: str) -> ScaleConfig:
 
 
 def measure(robots: int, mode: str, steps: int, repeats: int) -> dict:
-    policy_of, params, swarm, _ = load_controller("gcn", None, None, robots)
+    policy_of, params, swarm, _ = load_controller("gcn", PAPER_POLICY, None, robots)  # the k = 2 GCN docs/scale.md measured
     scn = build_scenario(robots, "random", seed=0)
     scale = neighbour_plan.plan(scn.starts, scn.goals, swarm, scale_for(mode))
     env = SwarmEnv(robots, fixed_scenario_fn(scn.starts, scn.goals, swarm.drone.dim, swarm.drone.altitude), swarm, scale=scale)

@@ -70,7 +70,8 @@ def main() -> None:
     p.add_argument("--formations", default="arrowhead,circle")
     p.add_argument("--controllers", default=",".join(CONTROLLERS))
     p.add_argument("--seeds", type=int, default=3)
-    p.add_argument("--policy", default=None, help="checkpoint the gcn controller flies (default: the shipped policy)")
+    paper = "policies/gcn_3robots.msgpack"
+    p.add_argument("--policy", default=paper, help="checkpoint the gcn controller flies (default: the paper's)")
     p.add_argument("--out", default=None, help="also write the rows and the machine to this JSON file")
     a = p.parse_args()
     print("| " + " | ".join(COLUMNS) + " |")

@@ -59,7 +59,10 @@ def add_fly(sub) -> None:
         help="; ".join(f"{k}: {v}" for k, v in registry.CONTROLLERS.items()) + " (default gcn)",
     )
     f.add_argument(
-        "--policy", default=None, help="policy checkpoint or run folder (default: the shipped policies/gcn_3robots.msgpack)"
+        "--policy",
+        default=None,
+        help="policy checkpoint or run folder (default policies/gppo_16robots.msgpack; "
+        "the paper's GPG policy is policies/gcn_3robots.msgpack)",
     )
     f.add_argument("--seed", type=argtypes.seed, default=0, help="seed of the start layout (default 0)")
     f.add_argument(

@@ -13,7 +13,7 @@ import pytest
 from swarm_sim.config import RandomisationConfig, SwarmConfig, TrainConfig, from_dict, to_dict
 from swarm_sim.control.goto import goto_policy_fn
 from swarm_sim.learn import acting, checkpoint
-from swarm_sim.learn.controllers import DEFAULT_POLICY
+from swarm_sim.learn.controllers import PAPER_POLICY
 from swarm_sim.sim.dynamics import Physical, VelocityDynamics
 from swarm_sim.task.env import SwarmEnv
 from swarm_sim.task.scenarios import fixed_scenario_fn, training_scenario_fn
@@ -110,7 +110,7 @@ def test_configs_from_before_the_dynamics_field_load_as_velocity():
     old_train = to_dict(TrainConfig())
     del old_train["randomise"]
     assert from_dict(TrainConfig, old_train).randomise == RandomisationConfig()
-    blob = checkpoint.load(DEFAULT_POLICY)  # written before either field existed
+    blob = checkpoint.load(PAPER_POLICY)  # written before either field existed
     assert blob["swarm"].dynamics == "velocity" and not blob["train"].randomise.enabled
     with pytest.raises(ValueError):
         from_dict(TrainConfig, {**to_dict(TrainConfig()), "randomise": {"latency": 3}})
