@@ -2,8 +2,9 @@
 
     python tools/bench_video.py [--robots 1001] [--duration 60] [--formation random] [--formats .mp4,.gif]
 
-Flies once with the shipped policy (the flight's time is reported apart: it is not rendering), then renders each
-format with the default VideoConfig and prints one JSON row per format: frames, seconds, file size.
+Flies once with the paper's policy (policies/gcn_3robots.msgpack, the default when this was measured; the flight's
+time is reported apart: it is not rendering), then renders each format with the default VideoConfig and prints one
+JSON row per format: frames, seconds, file size.
 """
 
 from __future__ import annotations
@@ -19,6 +20,7 @@ from pathlib import Path
 from swarm_sim.apps.fly import build_scenario, fly
 from swarm_sim.apps.video import for_format, frame_steps, write_video
 from swarm_sim.config import VideoConfig
+from swarm_sim.learn.controllers import PAPER_POLICY
 
 TARGET_S = 60.0
 
@@ -40,7 +42,8 @@ def main() -> None:
     args = ap.parse_args()
 
     t0 = time.perf_counter()
-    summary, traj = fly(build_scenario(args.robots, args.formation, "random", 0), duration=args.duration, keep_trajectory=True)
+    scn = build_scenario(args.robots, args.formation, "random", 0)
+    summary, traj = fly(scn, "gcn", PAPER_POLICY, duration=args.duration, keep_trajectory=True)  # the measured flight
     fly_s = time.perf_counter() - t0
     machine = f"{cpu_model()}, {os.cpu_count()} cores, load average {os.getloadavg()[0]:.1f} before rendering"
     with tempfile.TemporaryDirectory() as folder:

@@ -1,5 +1,5 @@
 """The env and flights on the sparse path against the dense path: the same observations, metrics and summaries with
-the shipped policy, permutation equivariance, and a flight whose cell list overflows being flown again."""
+the paper's policy, permutation equivariance, and a flight whose cell list overflows being flown again."""
 
 from __future__ import annotations
 
@@ -12,7 +12,7 @@ import pytest
 
 from swarm_sim.apps.fly import fly_scenarios
 from swarm_sim.learn import acting
-from swarm_sim.learn.controllers import load_controller
+from swarm_sim.learn.controllers import PAPER_POLICY, load_controller
 from swarm_sim.scale import ScaleConfig
 from swarm_sim.task.env import SwarmEnv
 from swarm_sim.task.formations import build_scenario
@@ -27,7 +27,7 @@ SPARSE = ScaleConfig(
 
 @pytest.fixture(scope="module")
 def shipped():
-    policy_of, params, swarm, _ = load_controller("gcn", None, None, ROBOTS)
+    policy_of, params, swarm, _ = load_controller("gcn", PAPER_POLICY, None, ROBOTS)  # collides here: both paths count it
     scn = build_scenario(ROBOTS, "grid", "random", seed=2, spacing=0.5, distance=3.0)
     fn = fixed_scenario_fn(scn.starts, scn.goals, swarm.drone.dim, swarm.drone.altitude)
     dense = SwarmEnv(ROBOTS, fn, swarm)
