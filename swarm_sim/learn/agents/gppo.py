@@ -21,7 +21,6 @@ from jax.sharding import Mesh
 
 from swarm_sim.agent_config import GPPOConfig
 from swarm_sim.config import PolicyConfig, SwarmConfig, TrainConfig
-from swarm_sim.control import reactive
 from swarm_sim.learn import acting, checkpoint, losses, parallel
 from swarm_sim.learn.agents.common import (
     Agent,
@@ -33,6 +32,7 @@ from swarm_sim.learn.agents.common import (
     next_state,
     training_envs,
 )
+from swarm_sim.learn.controllers import load_controller
 from swarm_sim.learn.networks import GCNCritic, actor_policy_of, gaussian_log_prob, init_params, make_policy
 from swarm_sim.task import graph, rewards
 from swarm_sim.types import Array, PolicyFn, PolicyOf
@@ -142,14 +142,11 @@ def size_update(tc: TrainConfig, swarm: SwarmConfig, actor, critic, cfg: GPPOCon
 
 
 def teacher_fn(cfg: GPPOConfig, swarm: SwarmConfig) -> PolicyFn | None:
-    """The controller GPPOConfig.teacher names, at the test-time collision distance, or None."""
+    """The classical controller GPPOConfig.teacher names, as `fly` builds it (test-time delta), or None."""
     if cfg.teacher == "none":
         return None
-    if cfg.teacher == "orca":
-        from swarm_sim.control.orca import ORCA, orca_policy_fn  # imports pyrvo only when ORCA teaches
-
-        return orca_policy_fn(swarm.drone, ORCA, swarm.task.delta)
-    return reactive.reactive_policy_fn(swarm.drone, reactive.REACTIVE, swarm.task.delta)
+    policy_of, params, _, _ = load_controller(cfg.teacher, None, swarm)
+    return policy_of(params)
 
 
 def teacher_weight(cfg: GPPOConfig, update: Array, updates: int) -> Array:
