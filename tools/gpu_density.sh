@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
-# Issues 11 and 13 on one GPU in one device call: train graph-PPO variants at once (sharing the GPU; with and without
-# the reactive teacher, one on the quadrotor with domain randomisation), then fly them and the
+# Issues 11 and 13 on one GPU in one device call: train graph-PPO variants at once (sharing the GPU: the default
+# policy's recipe with the odd actor, with ORCA or the reactive rule as teacher, a longer horizon, one on the
+# quadrotor), then fly them and the
 # classical controllers through `swarm-sim eval --suite density`. Installs the carried wheels (.whl: mujoco,
 # mujoco-core, mujoco-mjx, trimesh, glfw, pyopengl, pyrvo for Python 3.12). Results land in $OUT: runs.tgz, *.log,
 # density/ (the suite's results folder), versions.txt.
@@ -8,7 +9,7 @@
 #   with those extra flags (policies: every trained run plus POLICIES). runs.tgz carried from an earlier call is
 #   unpacked first, so a second call can fly without training.
 source "$(dirname "$0")/gpu_env.sh"  # OUT, the wheels, PYTHONPATH, versions.txt
-export XLA_PYTHON_CLIENT_MEM_FRACTION=0.15  # five processes share the card
+export XLA_PYTHON_CLIENT_MEM_FRACTION=0.2  # four processes share the card
 LIMIT=${LIMIT:-300}
 UPDATES=${UPDATES:-800}
 WORLDS=${WORLDS:-512}
@@ -22,13 +23,13 @@ train() {  # name, then swarm-sim train flags
   grep -E "trained|held-out|best|error|Maximum resident" "$OUT/$name.log" | head -6
 }
 if [ "${TRAIN:-1}" = 1 ]; then
-  common=(--algo gppo --reward per_robot --scenario density --k 6 --proximity inverse)
-  teach=(--teacher reactive)
-  train teach-16 "${common[@]}" "${teach[@]}" --robots 16 &
-  train teach-16-h200 "${common[@]}" "${teach[@]}" --robots 16 --horizon 200 &
-  train teach-10 "${common[@]}" "${teach[@]}" --robots 10 &
-  train plain-16 "${common[@]}" --robots 16 &  # the ablation: no teacher, same budget
-  train teach-quad-8 "${common[@]}" "${teach[@]}" --robots 8 --dynamics quadrotor &
+  common=(--algo gppo --reward per_robot --scenario density --k 6 --proximity inverse --odd)
+  # ORCA labels on the host (RVO2, ~70 us per 16-robot world-step): its runs take fewer worlds than the GPU could
+  orca=(--teacher orca --robots 16 --eval-every 25 --eval-episodes 50)
+  train orca-16 "${common[@]}" "${orca[@]}" --worlds 128 --updates 300 &
+  train orca-16-h200 "${common[@]}" "${orca[@]}" --worlds 64 --updates 200 --horizon 200 &
+  train reactive-16 "${common[@]}" --teacher reactive --robots 16 &
+  train orca-quad-16 "${common[@]}" "${orca[@]}" --worlds 64 --updates 200 --dynamics quadrotor &
   wait
   tar czf "$OUT/runs.tgz" runs
 fi

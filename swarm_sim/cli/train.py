@@ -37,6 +37,7 @@ RUN_SETTINGS = {
     "hops": ("policy", "hops"),
     "hidden": ("policy", "hidden"),
     "init_log_std": ("policy", "init_log_std"),
+    "odd": ("policy", "odd"),
     "graph": ("graph", "kind"),
     "k": ("graph", "k"),
     "radius": ("graph", "radius"),
@@ -52,6 +53,7 @@ RUN_SETTINGS = {
     "teacher_share": ("agent", "teacher_share"),
     "teacher_coef": ("agent", "teacher_coef"),
 }
+GCN_ALGORITHMS = ("gpg", "gppo")  # the algorithms whose actor is the GCN (PolicyConfig shapes it)
 CHANGEABLE_ON_RESUME = ("updates", "devices", "no_record")
 PROCESS_FLAGS = ("coordinator", "num_processes", "process_id", "coordinator_timeout")  # how to run, not what to train
 
@@ -89,6 +91,13 @@ def add_train(sub) -> None:
         "--init-log-std",
         type=argtypes.finite_float,
         help=f"initial log std of the Gaussian head (default {pc.init_log_std}; -1.5 trains 5+ robots)",
+    )
+    t.add_argument(
+        "--odd",
+        action="store_true",
+        default=None,
+        help="make the GCN actor odd, (f(x) - f(-x)) / 2: symmetric under turning the plane by 180 degrees, and a robot "
+        "at rest on its goal commands exactly 0 (gpg and gppo; default off)",
     )
     t.add_argument(
         "--worlds", type=argtypes.int_at_least(1, limits.MAX_WORLDS), help=f"MJX worlds per update (default {tc.worlds})"
@@ -277,6 +286,8 @@ def train_settings(args, writer: bool = True):
         raise UserError(
             f"--teacher, --teacher-share and --teacher-coef are graph PPO's: use --algo gppo, or drop them for --algo {algo}"
         )
+    if pc.odd and algo not in GCN_ALGORITHMS:
+        raise UserError(f"--odd shapes the GCN actor of {' and '.join(GCN_ALGORITHMS)}: drop it for --algo {algo}")
     run = Path(args.out or default_run_folder(algo, tc, pc))
     if writer:  # the other processes neither check nor probe the folder: process 0 creates it
         if run.exists():

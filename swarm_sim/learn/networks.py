@@ -40,21 +40,31 @@ ACTIVATIONS = {"tanh": jnp.tanh, "relu": nn.relu}
 
 
 class GCNPolicy(nn.Module):
-    """Layers of graph filters with tanh, then a per-robot Gaussian over the change of commanded velocity."""
+    """Layers of graph filters with tanh, then a per-robot Gaussian over the change of commanded velocity.
+
+    With `odd` the mean is (f(x) - f(-x)) / 2 for the graph filters f (PolicyConfig.odd): one set of parameters
+    applied to the observation and to its mirror image, so the biases cancel and a robot at rest at its goal with no
+    neighbour in sense range commands exactly nothing."""
 
     action_dim: int
     hidden: Sequence[int] = (32, 32)
     hops: int = 2
     init_log_std: float = PolicyConfig.init_log_std
     activation: str = PolicyConfig.activation
+    odd: bool = PolicyConfig.odd
 
     @nn.compact
     def __call__(self, obs: Array, shift: Array) -> tuple[Array, Array]:
         act = ACTIVATIONS[self.activation]
-        z = obs
-        for width in self.hidden:
-            z = act(GraphFilter(width, self.hops)(z, shift))
-        mean = GraphFilter(self.action_dim, self.hops, kernel_init=nn.initializers.normal(0.01))(z, shift)
+        layers = [GraphFilter(width, self.hops) for width in self.hidden]
+        head = GraphFilter(self.action_dim, self.hops, kernel_init=nn.initializers.normal(0.01))
+
+        def filters(z: Array) -> Array:  # (N, F) -> (N, action_dim)
+            for layer in layers:
+                z = act(layer(z, shift))
+            return head(z, shift)
+
+        mean = 0.5 * (filters(obs) - filters(-obs)) if self.odd else filters(obs)
         log_std = self.param("log_std", nn.initializers.constant(self.init_log_std), (self.action_dim,))
         return mean, jnp.broadcast_to(log_std, mean.shape)
 
@@ -130,7 +140,12 @@ class JointCritic(nn.Module):
 
 def make_policy(cfg: PolicyConfig, action_dim: int) -> GCNPolicy:
     return GCNPolicy(
-        action_dim=action_dim, hidden=tuple(cfg.hidden), hops=cfg.hops, init_log_std=cfg.init_log_std, activation=cfg.activation
+        action_dim=action_dim,
+        hidden=tuple(cfg.hidden),
+        hops=cfg.hops,
+        init_log_std=cfg.init_log_std,
+        activation=cfg.activation,
+        odd=cfg.odd,
     )
 
 

@@ -140,6 +140,13 @@ def test_teacher_flags_belong_to_graph_ppo(tmp_path):
     assert_user_error(run_cli("train", "--algo", "gppo", "--teacher-share", "0", *TINY), "--teacher-share", "positive")
 
 
+def test_odd_actor_belongs_to_the_gcn_algorithms(tmp_path):
+    run = tmp_path / "run"
+    proc = run_cli("train", "--algo", "vpg", "--odd", *TINY, "--out", str(run), "--no-record")
+    assert_user_error(proc, "--odd shapes the GCN actor of gpg and gppo", "drop it for --algo vpg")
+    assert not run.exists()
+
+
 def test_resume_of_a_folder_without_a_checkpoint(tmp_path):
     assert_user_error(run_cli("train", "--resume", str(tmp_path)), "cannot resume", "no checkpoint.msgpack")
 

@@ -176,7 +176,8 @@ def test_tilt_and_yaw_bounded_under_policy_like_commands():
 
 def test_shipped_quadrotor_policy_lands_every_robot_on_the_quadrotor():
     """policies/gppo_quadrotor_8robots (trained on this airframe) flies an 11-robot arrowhead from random starts on
-    the quadrotor with every robot within epsilon of its goal and no collision; the velocity-trained gppo_10robots
+    the quadrotor with every robot within epsilon of its goal, no collision and a final goal error no worse than
+    go-to-goal's; the velocity-trained gppo_10robots
     orbits its goals there (docs/quadrotor.md)."""
     from pathlib import Path
 
@@ -186,5 +187,8 @@ def test_shipped_quadrotor_policy_lands_every_robot_on_the_quadrotor():
     scenario = [build_scenario(11, "arrowhead", "random", 0)]
     trained, _ = fly_many(scenario, "gcn", str(policies / "gppo_quadrotor_8robots.msgpack"), dynamics="quadrotor")
     assert trained[0]["robots_at_goal"] == 11 and trained[0]["collisions"] == 0, trained
+    goto, _ = fly_many(scenario, "goto", dynamics="quadrotor")
+    # its odd actor stops on the goal (PolicyConfig.odd): as close as go-to-goal, where a biased one stopped 6.6 mm off
+    assert trained[0]["mean_dist_m"] <= goto[0]["mean_dist_m"] + 1e-4, (trained[0]["mean_dist_m"], goto[0]["mean_dist_m"])
     transferred, _ = fly_many(scenario, "gcn", str(policies / "gppo_10robots.msgpack"), dynamics="quadrotor")
     assert transferred[0]["robots_at_goal"] < 11

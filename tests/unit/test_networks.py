@@ -46,6 +46,32 @@ def test_permutation_equivariance(shift, seed):
     assert float(jnp.std(mean)) > 1e-3  # outputs differ between robots: the test could fail
 
 
+def test_odd_actor_turns_with_the_plane_and_is_still_at_rest():
+    """PolicyConfig.odd: negating every observation (the plane turned by 180 degrees) negates the mean, an all-zero
+    observation commands exactly 0, and the parameters are those of the plain GCN (same checkpoint layout)."""
+    rng = np.random.default_rng(4)
+    n = 12
+    plain, odd = make_policy(PolicyConfig(), 2), make_policy(PolicyConfig(odd=True), 2)
+    params = init_params(plain, jax.random.PRNGKey(2), 6)
+    leaves, tree = jax.tree_util.tree_flatten(params)
+    draws = [jnp.asarray(rng.normal(size=x.shape), x.dtype) for x in leaves]
+    params = jax.tree_util.tree_unflatten(tree, draws)  # random weights and biases (biases start at 0): f(0) != 0
+    assert jax.tree_util.tree_structure(init_params(odd, jax.random.PRNGKey(2), 6)) == jax.tree_util.tree_structure(params)
+    obs = jnp.asarray(rng.normal(size=(n, 6)), jnp.float32)
+    pos = jnp.asarray(rng.uniform(0, 8, (n, 2)), jnp.float32)
+    s = graph.normalized_laplacian(graph.knn_adjacency(metrics.pairwise_distances(pos), 3))
+    mean, _ = odd.apply(params, obs, s)
+    mirrored, _ = odd.apply(params, -obs, s)
+    np.testing.assert_allclose(mirrored, -mean, atol=1e-6)
+    at_rest, _ = odd.apply(params, jnp.zeros((n, 6)), s)
+    assert float(jnp.max(jnp.abs(at_rest))) == 0.0
+    plain_rest, _ = plain.apply(params, jnp.zeros((n, 6)), s)
+    assert float(jnp.max(jnp.abs(plain_rest))) > 1e-2  # without it the biases command a drift: the test could fail
+    plain_mean, _ = plain.apply(params, obs, s)
+    plain_mirror, _ = plain.apply(params, -obs, s)
+    np.testing.assert_allclose(mean, 0.5 * (plain_mean - plain_mirror), atol=1e-5)
+
+
 def test_same_parameters_serve_any_n():
     model = make_policy(PolicyConfig(), 2)
     params = init_params(model, jax.random.PRNGKey(0), 6, robots=3)
