@@ -25,7 +25,7 @@ from swarm_sim.apps.fly import fly_many
 from swarm_sim.task.formations import build_scenario
 
 ROOT = Path(__file__).resolve().parents[1]
-CONTROLLERS = ("gcn", "goto", "reactive")
+CONTROLLERS = ("gcn", "goto", "reactive", "orca")
 DYNAMICS = ("velocity", "quadrotor")
 COLUMNS = ["controller", "dynamics", "robots", "formation", "seeds", "at goal", "full successes", "colliding pairs"]
 COLUMNS += ["final goal error (m)", "min separation (m)", "wall (s)"]
