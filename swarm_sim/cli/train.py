@@ -30,6 +30,7 @@ RUN_SETTINGS = {
     "eval_every": ("train", "eval_every"),
     "eval_episodes": ("train", "eval_episodes"),
     "swap_fraction": ("train", "swap_fraction"),
+    "collision_margin": ("train", "collision_margin"),
     "static_graph": ("train", "static_graph"),
     "reward": ("train", "reward"),
     "scenario": ("train", "scenario"),
@@ -130,6 +131,13 @@ def add_scenario_flags(t, tc) -> None:
     """What training worlds look like: scenarios, reward, sizes, the graph kept or rebuilt."""
     swaps = f"share of training worlds that are antipodal swaps (default {tc.swap_fraction})"
     t.add_argument("--swap-fraction", type=argtypes.fraction, help=swaps)
+    t.add_argument(
+        "--collision-margin",
+        type=argtypes.float_in(0.0, 2.0),
+        metavar="M",
+        help=f"while training, robots closer than delta + M count as colliding (default {tc.collision_margin} m; "
+        "evaluations use delta)",
+    )
     t.add_argument("--reward", choices=("team", "per_robot"), help=f"training reward (default {tc.reward})")
     t.add_argument(
         "--scenario",

@@ -94,7 +94,7 @@ def orca_policy_fn(drone: DroneConfig, params: ORCAParams = ORCA, delta: float =
             ]
             return np.stack(worlds).reshape(pos.shape)
 
-        # broadcast_all: one host call per step for all worlds, not one per world: 2.9x faster for 128 worlds of 8 robots
+        # broadcast_all: one host call per step for all worlds; per world, the calls cost more than RVO2 (docs/learning.md)
         v = jax.pure_callback(host, shape, state.pos, state.vel, preferred, vmap_method="broadcast_all")
         return (v - state.cmd) / drone.dv_max
 

@@ -147,6 +147,17 @@ def test_odd_actor_belongs_to_the_gcn_algorithms(tmp_path):
     assert not run.exists()
 
 
+def test_collision_margin_and_odd_reach_the_run_settings(tmp_path):
+    from swarm_sim.cli.main import build_parser
+    from swarm_sim.cli.train import train_settings
+
+    argv = ["train", "--algo", "gppo", "--collision-margin", "0.4", "--odd", "--out", str(tmp_path / "run")]
+    _, tc, pc, *_ = train_settings(build_parser().parse_args(argv))
+    assert tc.collision_margin == 0.4 and pc.odd
+    _, tc, pc, *_ = train_settings(build_parser().parse_args(["train", "--out", str(tmp_path / "other")]))
+    assert tc.collision_margin == 0.2 and not pc.odd
+
+
 def test_resume_of_a_folder_without_a_checkpoint(tmp_path):
     assert_user_error(run_cli("train", "--resume", str(tmp_path)), "cannot resume", "no checkpoint.msgpack")
 
