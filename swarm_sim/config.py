@@ -215,11 +215,11 @@ class PolicyConfig:
     """Nonlinearity after each hidden graph filter: 'tanh' or 'relu'. Checkpoints written before this field existed
     used tanh and load as tanh."""
     odd: bool = False
-    """Make the actor's mean odd in its observation: (f(x) - f(-x)) / 2. Every feature is a planar vector (goal offset,
-    velocity, neighbour offsets), so -x is the same situation turned by 180 degrees, a symmetry of the task, and the
-    action turns with it. The learned biases cancel: a robot at rest at its goal with no neighbour within
-    sense_radius commands exactly 0 and stops on its goal instead of where a bias balances the goal pull. Costs a
-    second pass of the filters. Checkpoints written before this field existed load as False."""
+    """Make the actor's mean odd in its observation: (f(x) - f(-x)) / 2. Every feature is a vector (goal offset,
+    velocity, neighbour offsets), so -x is the same situation point-reflected (in the plane: turned by 180 degrees),
+    a symmetry of the planar task, and the action turns with it. The learned biases cancel: a robot at rest at its
+    goal with no neighbour within sense_radius commands exactly 0 and stops on its goal instead of where a bias
+    balances the goal pull. Costs a second pass of the filters. Checkpoints written before this field existed load as False."""
     init_log_std: float = -1.5
     """Initial log standard deviation of the Gaussian head (per action axis): std 0.22 x dv_max = 0.11 m/s per step.
     Exploration is a random walk of the commanded velocity, so this sets how often exploring robots collide: too much

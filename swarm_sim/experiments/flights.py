@@ -127,8 +127,8 @@ def load_transfer_policies(m: Matrix, runs: list[dict], out: Path, swarm) -> tup
             rec = next(r for r in runs if r["id"] == RunSpec("gpg", robots, hops, MAIN_DYNAMIC, seed).id)
             loaded[(robots, hops, seed)] = (rec["dir"], *load_gcn(out / rec["dir"]))
     policy_cfgs = {cfg for _, _, cfg, _ in loaded.values()}
-    if len({(c.hidden, c.init_log_std) for c in policy_cfgs}) != 1 or {s for *_, s in loaded.values()} != {swarm}:
-        raise RuntimeError("transfer policies differ in widths or physics: they cannot share one flight program")
+    if len({(c.hidden, c.init_log_std, c.odd) for c in policy_cfgs}) != 1 or {s for *_, s in loaded.values()} != {swarm}:
+        raise RuntimeError("transfer policies differ in widths, oddness or physics: they cannot share one flight program")
     top = max(hops for _, hops in families)
     model = make_policy(dataclasses.replace(next(iter(policy_cfgs)), hops=top), swarm.drone.dim)
     policies = [
