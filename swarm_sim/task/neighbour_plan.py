@@ -21,11 +21,20 @@ from swarm_sim.scale import ScaleConfig
 CELL_QUANTILES = (0.5, 0.75, 0.9, 0.95, 0.99, 0.999)
 """Cells tried: each covers the k-th neighbour distance of this share of robots in the start and goal layouts."""
 MARGIN = 1.5
-"""Capacities are this many times what the layouts need (robots bunch up in flight), rounded up to a power of two."""
+"""Capacities are this many times what the layouts need (robots bunch up in flight), rounded up (`cell_slots`, `pow2`)."""
 
 
 def pow2(x: float) -> int:
     return 1 << max(0, math.ceil(math.log2(max(1.0, x))))
+
+
+CAPACITY_STEP = 8
+"""Cell capacities are rounded up to a multiple of this, not to a power of two: every robot reads 3^dim x capacity
+candidates per step, so a load of 28 costs 48 slots, not 64 (the results are exact either way)."""
+
+
+def cell_slots(x: float) -> int:
+    return CAPACITY_STEP * max(1, math.ceil(x / CAPACITY_STEP))
 
 
 def plan(starts: np.ndarray, goals: np.ndarray, swarm: SwarmConfig, base: ScaleConfig = ScaleConfig()) -> ScaleConfig:
@@ -46,7 +55,7 @@ def plan(starts: np.ndarray, goals: np.ndarray, swarm: SwarmConfig, base: ScaleC
     best = None
     for cell in cells:
         fullest = max(int(np.unique(np.floor(p / cell), axis=0, return_counts=True)[1].max()) for p in (starts, goals))
-        capacity = max(base.cell_capacity, pow2(MARGIN * fullest))
+        capacity = max(base.cell_capacity, cell_slots(MARGIN * fullest))
         stragglers = min(n, max(base.stragglers, pow2(MARGIN * max(np.sum(kth[:n] > cell), np.sum(kth[n:] > cell)))))
         loners = min(n, max(base.loners, pow2(MARGIN * max(np.sum(kth[:n] > 2 * cell), np.sum(kth[n:] > 2 * cell)))))
         work = n * 3**dim * capacity + stragglers * 5**dim * capacity + loners * n
@@ -70,6 +79,10 @@ def grow(scale: ScaleConfig, load: dict[str, int], robots: int) -> ScaleConfig:
     changes = {}
     for key, needed in load.items():
         name = CAPACITY_FIELDS[key]
-        size = max(getattr(scale, name) * 2, pow2(MARGIN * needed))
+        old = getattr(scale, name)
+        if key == "cell":  # every robot reads 3^dim x this per step: grow by the margin, not by doubling
+            size = max(old + CAPACITY_STEP, cell_slots(MARGIN * needed))
+        else:
+            size = max(old * 2, pow2(MARGIN * needed))
         changes[name] = min(size, robots) if key in ("stragglers", "loners") else size
     return dataclasses.replace(scale, **changes)

@@ -157,6 +157,8 @@ def test_overflow_is_reported_not_dropped():
     assert int(stragglers) > 4 and int(loners) > 2  # more robots beyond each tier than its capacity: reported
     grown = neighbour_plan.grow(ScaleConfig(cell_capacity=2, stragglers=4), {"cell": 19, "stragglers": 30, "loners": 9}, 400)
     assert grown.cell_capacity >= 19 and grown.stragglers >= 30 and grown.loners >= 9
+    # a cell's capacity grows to the margin over what it needed, in steps of 8 (1.5 x 28 = 42 -> 48), not to 64
+    assert neighbour_plan.grow(ScaleConfig(cell_capacity=16), {"cell": 28}, 10_000).cell_capacity == 48
 
 
 def test_cell_plan_sizes_capacities_from_the_layouts():
