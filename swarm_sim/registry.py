@@ -22,12 +22,20 @@ class Algorithm:
     config: type | None
     """Its own config dataclass (stored in checkpoints as `agent`), None if it has none."""
     description: str
+    gcn_actor: bool = False
+    """Its actor is the GCN that PolicyConfig shapes (hops, widths, `odd`); the others bring their own networks."""
 
 
 ALGORITHMS = {
     a.name: a
     for a in (
-        Algorithm("gpg", "swarm_sim.learn.agents.gpg", None, "graph policy gradients: the GCN with REINFORCE on the team reward"),
+        Algorithm(
+            "gpg",
+            "swarm_sim.learn.agents.gpg",
+            None,
+            "graph policy gradients: the GCN with REINFORCE on the team reward",
+            gcn_actor=True,
+        ),
         Algorithm("vpg", "swarm_sim.learn.agents.vpg", VPGConfig, "GPG's estimator with a per-robot MLP (no graph)"),
         Algorithm("ppo", "swarm_sim.learn.agents.ppo", PPOConfig, "centralised PPO: one MLP on the joint state"),
         Algorithm(
@@ -35,6 +43,7 @@ ALGORITHMS = {
             "swarm_sim.learn.agents.gppo",
             GPPOConfig,
             "graph PPO: the GCN actor, a GCN critic with a value per robot, per-robot GAE and clipped updates",
+            gcn_actor=True,
         ),  # fmt: skip
     )
 }

@@ -10,6 +10,7 @@ import argparse
 import time
 
 from swarm_sim.apps.fly import fly_many
+from swarm_sim.learn.controllers import PAPER_POLICY
 from swarm_sim.task.formations import build_scenario
 
 CASES = [(11, "arrowhead", "random"), (51, "arrowhead", "random"), (101, "arrowhead", "random"), (101, "circle", "random")]
@@ -20,7 +21,7 @@ COLUMNS += ["min separation (m)", "worst time to formation (s)", "wall (s)"]
 
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("--policy", default="policies/gcn_3robots.msgpack", help="default: the paper's GPG policy")
+    p.add_argument("--policy", default=str(PAPER_POLICY), help="default: the paper's GPG policy")
     p.add_argument("--seeds", type=int, default=20)
     a = p.parse_args()
     print("| " + " | ".join(COLUMNS) + " |")

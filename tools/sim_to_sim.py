@@ -22,6 +22,7 @@ import jax
 import numpy as np
 
 from swarm_sim.apps.fly import fly_many
+from swarm_sim.learn.controllers import PAPER_POLICY
 from swarm_sim.task.formations import build_scenario
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -70,8 +71,7 @@ def main() -> None:
     p.add_argument("--formations", default="arrowhead,circle")
     p.add_argument("--controllers", default=",".join(CONTROLLERS))
     p.add_argument("--seeds", type=int, default=3)
-    paper = "policies/gcn_3robots.msgpack"
-    p.add_argument("--policy", default=paper, help="checkpoint the gcn controller flies (default: the paper's)")
+    p.add_argument("--policy", default=str(PAPER_POLICY), help="checkpoint the gcn controller flies (default: the paper's)")
     p.add_argument("--out", default=None, help="also write the rows and the machine to this JSON file")
     a = p.parse_args()
     print("| " + " | ".join(COLUMNS) + " |")

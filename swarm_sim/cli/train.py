@@ -54,7 +54,6 @@ RUN_SETTINGS = {
     "teacher_share": ("agent", "teacher_share"),
     "teacher_coef": ("agent", "teacher_coef"),
 }
-GCN_ALGORITHMS = ("gpg", "gppo")  # the algorithms whose actor is the GCN (PolicyConfig shapes it)
 CHANGEABLE_ON_RESUME = ("updates", "devices", "no_record")
 PROCESS_FLAGS = ("coordinator", "num_processes", "process_id", "coordinator_timeout")  # how to run, not what to train
 
@@ -294,8 +293,9 @@ def train_settings(args, writer: bool = True):
         raise UserError(
             f"--teacher, --teacher-share and --teacher-coef are graph PPO's: use --algo gppo, or drop them for --algo {algo}"
         )
-    if pc.odd and algo not in GCN_ALGORITHMS:
-        raise UserError(f"--odd shapes the GCN actor of {' and '.join(GCN_ALGORITHMS)}: drop it for --algo {algo}")
+    if pc.odd and not registry.ALGORITHMS[algo].gcn_actor:
+        gcn = " and ".join(a.name for a in registry.ALGORITHMS.values() if a.gcn_actor)
+        raise UserError(f"--odd shapes the GCN actor of {gcn}: drop it for --algo {algo}")
     run = Path(args.out or default_run_folder(algo, tc, pc))
     if writer:  # the other processes neither check nor probe the folder: process 0 creates it
         if run.exists():
