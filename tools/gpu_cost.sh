@@ -5,23 +5,16 @@
 # command of policies/gppo_10robots.msgpack, and the quadrotor policy's command. Needs the Python 3.12 wheels of
 # tools/gpu_bench.sh in .whl/ (carry [".whl"]). Results in $OUT: bench-*.json, <run>.log and <run>.summary.json,
 # runs.tgz, versions.txt.
-source "$(dirname "$0")/gpu_env.sh"  # OUT, the wheels, PYTHONPATH, versions.txt
+source "$(dirname "$0")/gpu_env.sh"  # OUT, the wheels, PYTHONPATH, versions.txt, gpu_train
 for dyn in velocity quadrotor; do
   timeout "${BENCH_S:-60}" python3 -m swarm_sim.cli bench --robots 11,1001 --engines mjx --dynamics "$dyn" --json \
     > "$OUT/bench-$dyn.json" 2> "$OUT/bench-$dyn.err"; echo "bench $dyn exit $?"; cat "$OUT/bench-$dyn.json"
 done
 export XLA_PYTHON_CLIENT_MEM_FRACTION=0.25  # three training processes share the card
-train() {  # name, then swarm-sim train flags
-  local name=$1; shift
-  /usr/bin/time -f "process wall_s=%e peak_rss_kb=%M" timeout "${LIMIT:-330}" python3 -m swarm_sim.cli train --no-record \
-    --out "runs/$name" "$@" > "/tmp/$name.log" 2>&1
-  echo "== $name (exit $?)"; tail -c 2000 "/tmp/$name.log" | tr '\r' '\n' | tail -n 8 | tee "$OUT/$name.log"
-  cp "runs/$name/summary.json" "$OUT/$name.summary.json" 2>/dev/null
-}
 recipe=(--algo gppo --reward per_robot --scenario density --k 6 --proximity inverse --teacher reactive)
-train teach-10 "${recipe[@]}" --robots 10 --worlds 64 --updates 200 --eval-every 25 --eval-episodes 50 &
-train long-10 --algo gppo --reward per_robot --scenario density --robots 10 --worlds 512 --updates 1200 &
-train quad-odd-8 "${recipe[@]}" --robots 8 --dynamics quadrotor --odd --worlds 128 --updates 150 --eval-every 25 \
+gpu_train teach-10 "${recipe[@]}" --robots 10 --worlds 64 --updates 200 --eval-every 25 --eval-episodes 50 &
+gpu_train long-10 --algo gppo --reward per_robot --scenario density --robots 10 --worlds 512 --updates 1200 &
+gpu_train quad-odd-8 "${recipe[@]}" --robots 8 --dynamics quadrotor --odd --worlds 128 --updates 150 --eval-every 25 \
   --eval-episodes 50 &
 wait
 tar czf "$OUT/runs.tgz" runs

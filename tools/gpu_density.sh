@@ -8,20 +8,14 @@
 #   TRAIN=1 (default) trains the variants below for at most LIMIT s each; BENCH=1 measures both physics modes; SUITE="--robots ... flags" runs the suite
 #   with those extra flags (policies: every trained run plus POLICIES). runs.tgz carried from an earlier call is
 #   unpacked first, so a second call can fly without training.
-source "$(dirname "$0")/gpu_env.sh"  # OUT, the wheels, PYTHONPATH, versions.txt
+source "$(dirname "$0")/gpu_env.sh"  # OUT, the wheels, PYTHONPATH, versions.txt, gpu_train
 export XLA_PYTHON_CLIENT_MEM_FRACTION=0.2  # four processes share the card
 LIMIT=${LIMIT:-300}
 UPDATES=${UPDATES:-800}
 WORLDS=${WORLDS:-512}
 mkdir -p runs
 [ -f runs.tgz ] && tar xzf runs.tgz
-train() {  # name, then swarm-sim train flags
-  local name=$1; shift
-  /usr/bin/time -v timeout "$LIMIT" python3 -m swarm_sim.cli train --worlds "$WORLDS" --updates "$UPDATES" --no-record \
-    --out "runs/$name" "$@" > "/tmp/$name.log" 2>&1
-  echo "== $name (exit $?)"; tail -c 3000 "/tmp/$name.log" | tr '\r' '\n' | tail -n 12 > "$OUT/$name.log"
-  grep -E "trained|held-out|best|error|Maximum resident" "$OUT/$name.log" | head -6
-}
+train() { gpu_train "$1" --worlds "$WORLDS" --updates "$UPDATES" "${@:2}"; }  # name, then swarm-sim train flags
 if [ "${TRAIN:-1}" = 1 ]; then
   common=(--algo gppo --reward per_robot --scenario density --k 6 --proximity inverse --odd)
   # ORCA labels on the host (RVO2, ~70 us per 16-robot world-step): its runs take fewer worlds than the GPU could

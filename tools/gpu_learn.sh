@@ -4,19 +4,14 @@
 # every policy flies the density benchmark's scenarios zero-shot. Installs the carried wheels (.whl: mujoco,
 # mujoco-core, mujoco-mjx, trimesh, glfw, pyopengl, pyrvo for Python 3.12). Results land in $OUT:
 # runs.tgz (every run folder), train.log, flights.jsonl, versions.txt. TRAIN=0 FLY=1 with runs.tgz carried flies only.
-source "$(dirname "$0")/gpu_env.sh"  # OUT, the wheels, PYTHONPATH, versions.txt
+source "$(dirname "$0")/gpu_env.sh"  # OUT, the wheels, PYTHONPATH, versions.txt, gpu_train
 export XLA_PYTHON_CLIENT_MEM_FRACTION=0.15
 LIMIT=${LIMIT:-330}  # seconds per training process; all run at once, sharing the GPU
 UPDATES=${UPDATES:-400}
 WORLDS=${WORLDS:-512}
 mkdir -p runs
 [ -f runs.tgz ] && tar xzf runs.tgz  # carried from an earlier call: fly without training again
-train() {  # name, then swarm-sim train flags
-  local name=$1; shift
-  timeout "$LIMIT" python3 -m swarm_sim.cli train --worlds "$WORLDS" --updates "$UPDATES" --no-record --out "runs/$name" "$@" \
-    > "/tmp/$name.log" 2>&1
-  echo "== $name (exit $?)"; tail -n 4 "/tmp/$name.log"
-}
+train() { gpu_train "$1" --worlds "$WORLDS" --updates "$UPDATES" "${@:2}"; }  # name, then swarm-sim train flags
 if [ "${TRAIN:-1}" = 1 ]; then
 common=(--scenario density --robots 10)
 train gppo-robot-10 --algo gppo --reward per_robot "${common[@]}" &
