@@ -25,6 +25,12 @@ class ScaleConfig:
     """Robots per step whose k nearest neighbours lie outside their cell block, searched in the 5^dim block around."""
     loners: int = 16
     """Robots per step whose k nearest neighbours lie outside even that block, searched by brute force over all N."""
+    list_size: int = 24
+    """Candidates per robot in the Verlet list a knn graph reads between rebuilds (0: read the cell block every step)."""
+    list_every: int = 6
+    """Control steps between rebuilds of the Verlet list from the cell block (robots fly at most 0.14 m a step)."""
+    relisted: int = 32
+    """Robots per step whose list may be stale (a neighbour could have come from beyond it), searched in their block."""
     partners: int = 8
     """Robots each robot's ever-collided set holds (the sparse `ever_collided`)."""
     step_partners: int = 4

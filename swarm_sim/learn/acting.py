@@ -47,7 +47,8 @@ def unroll(
     """Run `steps` control steps of one world under `lax.scan`: (final state, observe(...) stacked per step).
 
     Step t draws its policy key from split(key, steps)[t]. With `limit` (a traced int), steps from `limit` on leave
-    the state unchanged (observe still runs; mask what it returns with `state.t < limit` where that matters).
+    the state unchanged but for its step count `t` (observe still runs; mask what it returns with `state.t < limit`
+    where that matters).
     """
 
     def body(state: EnvState, k: Array):
@@ -56,6 +57,9 @@ def unroll(
         if limit is not None:
             active = state.t < limit
             nxt = jax.tree_util.tree_map(lambda new, old: jnp.where(active, new, old), nxt, state)
+            # t counts on past the limit, so that worlds of one batch share it (unbatched under vmap): the sparse
+            # path's periodic list rebuild then stays a real branch rather than a select of both
+            nxt = nxt.replace(t=state.t + 1)
         return nxt, observe(state, action, nxt)
 
     return jax.lax.scan(body, state, jax.random.split(key, steps))

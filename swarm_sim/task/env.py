@@ -58,6 +58,7 @@ class EnvState:
     formation_step: Array  # () first step with every robot at its goal, -1 if none yet
     t: Array  # () control steps taken
     load: dict[str, Array] = struct.field(default_factory=dict)  # sparse: largest counts seen (neighbours.py); dense: {}
+    near: Any = ()  # sparse knn graphs: the Verlet list of the last rebuild (neighbours.NeighbourList); () otherwise
 
 
 @dataclass(frozen=True, eq=False)

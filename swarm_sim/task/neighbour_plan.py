@@ -22,6 +22,10 @@ CELL_QUANTILES = (0.5, 0.75, 0.9, 0.95, 0.99, 0.999)
 """Cells tried: each covers the k-th neighbour distance of this share of robots in the start and goal layouts."""
 MARGIN = 1.5
 """Capacities are this many times what the layouts need (robots bunch up in flight), rounded up (`cell_slots`, `pow2`)."""
+LISTED_CELL_MARGIN = 3.0
+"""The cell capacity's margin where a Verlet list reads the cell block only once per rebuild: room is cheap there,
+and a flight that outgrows its cells is flown again (robots crossing a 10,000-robot field bunched to 3x the fullest
+cell of either layout, docs/scale.md)."""
 
 
 def pow2(x: float) -> int:
@@ -40,27 +44,36 @@ def cell_slots(x: float) -> int:
 def plan(starts: np.ndarray, goals: np.ndarray, swarm: SwarmConfig, base: ScaleConfig = ScaleConfig()) -> ScaleConfig:
     """`base` with the cell and capacities sized for a flight from `starts` to `goals` ((N, dim) each).
 
-    The cell is the candidate (a quantile of the layouts' k-th neighbour distances) of least work per step: N 3^dim
-    cells read at the capacity they need, plus the stragglers' 5^dim cells and the loners' N distances each.
+    The cell is the candidate (a quantile of the layouts' k-th neighbour distances, plus a Verlet list's skin) of
+    least work per step: the cell block read by every robot (once per list rebuild with a list), the rows a list
+    may have gone stale for, the stragglers' 5^dim cells and the loners' N distances each.
     """
     n = len(starts)
     if n < base.sparse_from or n < 3:
         return base
-    g, delta = swarm.graph, swarm.task.delta
-    k = min(g.k, n - 1) if g.kind == "knn" else 1
-    dim = starts.shape[1]
+    g, delta, dim = swarm.graph, swarm.task.delta, starts.shape[1]
+    k = min(max(g.k, base.step_partners + 1), n - 1) if g.kind == "knn" else min(base.step_partners + 1, n - 1)
+    listed = g.kind == "knn" and base.list_size > 0
+    # a listed robot's neighbours stay exact while it and every other robot moved less than half this in all
+    skin = 2 * base.list_every * swarm.drone.v_max * math.sqrt(dim) * swarm.drone.control_dt if listed else 0.0
     kth = np.concatenate([cKDTree(p).query(p, k=k + 1)[0][:, -1] for p in (starts, goals)])
     floor = max(delta, g.radius if g.kind == "radius" else 0.0)
-    cells = [base.cell] if base.cell else sorted({max(floor, float(np.quantile(kth, q))) for q in CELL_QUANTILES})
+    cells = [base.cell] if base.cell else sorted({max(floor, float(np.quantile(kth, q)) + skin) for q in CELL_QUANTILES})
+    beyond = lambda r: MARGIN * max(np.sum(kth[:n] > r), np.sum(kth[n:] > r))  # noqa: E731  (robots, either layout)
     best = None
     for cell in cells:
         fullest = max(int(np.unique(np.floor(p / cell), axis=0, return_counts=True)[1].max()) for p in (starts, goals))
-        capacity = max(base.cell_capacity, cell_slots(MARGIN * fullest))
-        stragglers = min(n, max(base.stragglers, pow2(MARGIN * max(np.sum(kth[:n] > cell), np.sum(kth[n:] > cell)))))
-        loners = min(n, max(base.loners, pow2(MARGIN * max(np.sum(kth[:n] > 2 * cell), np.sum(kth[n:] > 2 * cell)))))
-        work = n * 3**dim * capacity + stragglers * 5**dim * capacity + loners * n
+        capacity = max(base.cell_capacity, cell_slots((LISTED_CELL_MARGIN if listed else MARGIN) * fullest))
+        stragglers = min(n, max(base.stragglers, pow2(beyond(cell))))
+        loners = min(n, max(base.loners, pow2(beyond(2 * cell))))
+        relisted = min(n, max(base.relisted, stragglers, pow2(beyond(cell - skin)))) if listed else base.relisted
+        block = n * 3**dim * capacity
+        if listed:
+            block = block / base.list_every + n * base.list_size + relisted * 3**dim * capacity
+        work = block + stragglers * 5**dim * capacity + loners * n
         if best is None or work < best[0]:
-            best = (work, dataclasses.replace(base, cell=cell, cell_capacity=capacity, stragglers=stragglers, loners=loners))
+            sizes = dict(cell=cell, cell_capacity=capacity, stragglers=stragglers, loners=loners, relisted=relisted)
+            best = (work, dataclasses.replace(base, **sizes))
     return best[1]
 
 
@@ -70,6 +83,7 @@ CAPACITY_FIELDS = {
     "partners": "partners",
     "hits": "step_partners",
     "loners": "loners",
+    "relisted": "relisted",
     "radius": "radius_capacity",
 }
 
@@ -84,5 +98,5 @@ def grow(scale: ScaleConfig, load: dict[str, int], robots: int) -> ScaleConfig:
             size = max(old + CAPACITY_STEP, cell_slots(MARGIN * needed))
         else:
             size = max(old * 2, pow2(MARGIN * needed))
-        changes[name] = min(size, robots) if key in ("stragglers", "loners") else size
+        changes[name] = min(size, robots) if key in ("stragglers", "loners", "relisted") else size
     return dataclasses.replace(scale, **changes)

@@ -84,37 +84,43 @@ def distance(a: Array, b: Array) -> Array:
 
 @struct.dataclass
 class CellTable:
-    """Robots sorted by bucket, one row each: [position, cell, index] (cell coordinates and indices are exact in
-    float32 below 2^24), so a cell's robots are contiguous rows and a block's candidates one gather."""
+    """Robots sorted by bucket, one row each: [position, index] (indices are exact in float32 below 2^24), so a
+    cell's robots are contiguous rows and a block's candidates one gather of dim + 1 floats each."""
 
-    rows: Array  # (N, 2 dim + 1) in bucket order
-    own: Array  # (N, 2 dim + 1) the same rows in robot order
+    rows: Array  # (N, dim + 1) in bucket order
+    pos: Array  # (N, dim) positions in robot order
+    coord: Array  # (N, dim) int32 cell of every robot, in robot order
     start: Array  # (buckets,) first row of each bucket
     count: Array  # (buckets,) robots in each bucket
 
 
+def cell_of(pos: Array, grid: CellGrid) -> Array:
+    """(..., dim) int32 cell coordinates: one expression, so a robot's cell is the same wherever it is computed."""
+    return jnp.floor(pos / grid.cell).astype(jnp.int32)
+
+
 def cell_table(pos: Array, grid: CellGrid) -> CellTable:
     n = pos.shape[0]
-    coord = jnp.floor(pos / grid.cell).astype(jnp.int32)
+    coord = cell_of(pos, grid)
     key = bucket_of(coord, grid.buckets)
     count = jnp.zeros(grid.buckets, jnp.int32).at[key].add(1)
-    packed = jnp.concatenate([pos, coord.astype(pos.dtype), jnp.arange(n, dtype=pos.dtype)[:, None]], axis=1)
-    return CellTable(packed[jnp.argsort(key)], packed, jnp.cumsum(count) - count, count)
+    packed = jnp.concatenate([pos, jnp.arange(n, dtype=pos.dtype)[:, None]], axis=1)
+    return CellTable(packed[jnp.argsort(key)], pos, coord, jnp.cumsum(count) - count, count)
 
 
 def block_candidates(table: CellTable, who: Array, grid: CellGrid, reach: int = 1) -> Candidates:
     """Candidates of robots `who` (M,) from the (2 reach + 1)^dim cells around theirs."""
-    n, dim = table.rows.shape[0], (table.rows.shape[1] - 1) // 2
-    me = table.own[who]
-    query = me[:, None, dim : 2 * dim].astype(jnp.int32) + jnp.asarray(block_offsets(dim, reach))[None]  # (M, B, dim)
+    n, dim = table.rows.shape[0], table.rows.shape[1] - 1
+    me = table.pos[who]
+    query = table.coord[who][:, None, :] + jnp.asarray(block_offsets(dim, reach))[None]  # (M, B, dim)
     qkey = bucket_of(query, grid.buckets)
     qstart, qcount = table.start[qkey], table.count[qkey]  # (M, B)
     slot = jnp.arange(grid.capacity, dtype=jnp.int32)
-    rows = table.rows[jnp.minimum(qstart[..., None] + slot, n - 1)]  # (M, B, P, 2 dim + 1)
+    rows = table.rows[jnp.minimum(qstart[..., None] + slot, n - 1)]  # (M, B, P, dim + 1)
     j = rows[..., -1].astype(jnp.int32)
     # Only robots of the queried cell itself: drops strangers sharing the bucket, and a bucket two block cells share
     # is not read twice.
-    same_cell = jnp.all(rows[..., dim : 2 * dim] == query[:, :, None, :].astype(rows.dtype), axis=-1)
+    same_cell = jnp.all(cell_of(rows[..., :dim], grid) == query[:, :, None, :], axis=-1)
     valid = (slot < qcount[..., None]) & same_cell & (j != who[:, None, None])
     m = who.shape[0]
     idx, valid = j.reshape(m, -1), valid.reshape(m, -1)
@@ -148,30 +154,80 @@ def _knn_rows(cand: Candidates, k: int) -> tuple[Array, Array]:
     return smallest(cand.dist, jnp.where(cand.valid, cand.idx, -1), k)
 
 
-def nearest(pos: Array, table: CellTable, cand: Candidates, k: int, grid: CellGrid) -> tuple[Array, Array, Array, Array]:
-    """Exact k nearest neighbours of every robot: (indices (N, k), distances (N, k), stragglers (), loners ()).
+def nearest(
+    pos: Array, table: CellTable, first: Candidates, k: int, grid: CellGrid, bound: Array | None = None, relisted: int = 0
+) -> tuple[Array, Array, dict[str, Array]]:
+    """Exact k nearest neighbours of every robot: (indices (N, k), distances (N, k), robots beyond each tier).
 
-    Three tiers, each exact where the k-th neighbour lies within what it searched: the cell block (within `cell`),
-    for up to `grid.stragglers` robots the block of 5^dim cells (within 2 `cell`), and for up to `grid.loners` of
-    those all N robots by brute force. The counts beyond each tier are returned: over the capacities, some rows are
-    not exact and the caller reruns with more.
+    Tiers, each exact where the k-th neighbour lies within what it searched: `first`'s candidates (the cell block,
+    exact within `cell`; or a `NeighbourList`'s, exact within `bound` (N,)), then for up to `relisted` robots (a
+    list's stale rows) the cell block, for up to `grid.stragglers` robots the block of 5^dim cells (within 2 `cell`),
+    and for up to `grid.loners` of those all N robots by brute force. The robots left for each tier are counted
+    ({"relisted"?, "stragglers", "loners"}): over a tier's capacity, some rows are not exact and the caller reruns
+    with more.
     """
     n = pos.shape[0]
-    idx, dist = _knn_rows(cand, k)
-    inexact = ~(dist[:, -1] <= grid.cell)  # also catches inf: fewer than k candidates
-    (far,) = jnp.nonzero(inexact, size=grid.stragglers, fill_value=n)
-    ring = block_candidates(table, jnp.minimum(far, n - 1), grid, reach=2)
-    idx_far, dist_far = _knn_rows(ring, k)
-    lost = ~(dist_far[:, -1] <= 2 * grid.cell) & (far < n)
-    (loner,) = jnp.nonzero(lost, size=grid.loners, fill_value=grid.stragglers)
-    rows = jnp.minimum(far[jnp.minimum(loner, grid.stragglers - 1)], n - 1)
+    idx, dist = _knn_rows(first, k)
+    inexact = ~(dist[:, -1] <= (grid.cell if bound is None else bound))  # also catches inf: fewer than k candidates
+    tiers = [("relisted", 1, grid.cell, relisted)] if bound is not None else []
+    tiers.append(("stragglers", 2, 2 * grid.cell, grid.stragglers))
+    counts = {}
+    for name, reach, radius, size in tiers:
+        counts[name] = jnp.sum(inexact).astype(jnp.int32)
+        (who,) = jnp.nonzero(inexact, size=size, fill_value=n)
+        idx_w, dist_w = _knn_rows(block_candidates(table, jnp.minimum(who, n - 1), grid, reach), k)
+        idx, dist = idx.at[who].set(idx_w, mode="drop"), dist.at[who].set(dist_w, mode="drop")
+        # the next tier takes the rows this one searched and missed (rows beyond its capacity are counted above)
+        inexact = jnp.zeros(n, bool).at[who].set(~(dist_w[:, -1] <= radius), mode="drop")
+    counts["loners"] = jnp.sum(inexact).astype(jnp.int32)
+    (loner,) = jnp.nonzero(inexact, size=grid.loners, fill_value=n)
+    rows = jnp.minimum(loner, n - 1)
     d_all = jnp.where(jnp.arange(n)[None, :] == rows[:, None], jnp.inf, distance(pos[rows][:, None, :], pos[None, :, :]))
     idx_all, d_k = smallest(d_all, jnp.broadcast_to(jnp.arange(n, dtype=jnp.int32), d_all.shape), k)
-    idx_far = idx_far.at[loner].set(idx_all, mode="drop")
-    dist_far = dist_far.at[loner].set(d_k, mode="drop")
-    idx = idx.at[far].set(idx_far, mode="drop")
-    dist = dist.at[far].set(dist_far, mode="drop")
-    return idx, dist, jnp.sum(inexact).astype(jnp.int32), jnp.sum(lost).astype(jnp.int32)
+    return idx.at[loner].set(idx_all, mode="drop"), dist.at[loner].set(d_k, mode="drop"), counts
+
+
+@struct.dataclass
+class NeighbourList:
+    """A Verlet list: every robot's `size` nearest cell-block candidates at the last rebuild, read for a few steps
+    instead of the whole block. A robot j missing from i's list was at least `reach[i]` from i at the rebuild (the
+    farthest listed distance, at most `cell`), so it
+    is at least reach[i] - moved[i] - max(moved) from i now: i's k nearest from the list are exact while the k-th is
+    nearer than that (`listed_candidates`' bound); rows that are not go to the cell block (`nearest`)."""
+
+    idx: Array  # (N, M) robot indices; invalid slots hold 0
+    valid: Array  # (N, M) bool
+    ref: Array  # (N, dim) positions at the rebuild, m
+    reach: Array  # (N,) m: every robot closer than this to i at the rebuild is in i's row
+
+    @staticmethod
+    def build(pos: Array, cand: Candidates, size: int, cell: float) -> NeighbourList:
+        """The `size` nearest of cell-block candidates `cand` (which hold everyone within `cell`) at positions `pos`."""
+        if size >= cand.dist.shape[1]:  # the whole block fits: everyone within `cell` is listed
+            return NeighbourList(cand.idx, cand.valid, pos, jnp.full(pos.shape[0], cell, pos.dtype))
+        vals, at = jax.lax.top_k(-cand.dist, size)  # (N, size): never sliced, which XLA's CPU backend runs 5x slower
+        valid = jnp.isfinite(vals)
+        idx = jnp.where(valid, jnp.take_along_axis(cand.idx, at, axis=1), 0)
+        # not listed: at least as far as the farthest listed (inf if the block had fewer), or outside the block
+        return NeighbourList(idx, valid, pos, jnp.minimum(-jnp.min(vals, axis=1), cell))
+
+
+LIST_SLACK = 1e-4
+"""m taken off a list's bound: float rounding of the distances it compares is far below this."""
+
+
+def listed_candidates(pos: Array, near: NeighbourList) -> tuple[Candidates, Array]:
+    """(candidates from the list at positions `pos`, bound (N,) m within which row i's k nearest are exact)."""
+    dist = jnp.where(near.valid, distance(pos[:, None, :], pos[near.idx]), jnp.inf)
+    moved = jnp.sqrt(jnp.sum((pos - near.ref) ** 2, axis=-1))
+    bound = near.reach - moved - jnp.max(moved) - LIST_SLACK
+    return Candidates(near.idx, near.valid, dist, jnp.array(0, jnp.int32)), bound
+
+
+def nearest_as_candidates(idx: Array, dist: Array) -> Candidates:
+    """Exact k nearest (`nearest`) as candidates: every robot within the k-th distance of i is among them, so pairs
+    closer than delta are complete while fewer than k of them are (`PartnerSet.add`'s `hits` says so)."""
+    return Candidates(idx, jnp.ones(idx.shape, bool), dist, jnp.array(0, jnp.int32))
 
 
 def within(cand: Candidates, radius: float, capacity: int) -> tuple[Array, Array, Array]:

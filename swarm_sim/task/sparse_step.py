@@ -8,13 +8,14 @@ from __future__ import annotations
 
 from collections.abc import Callable
 
+import jax
 import jax.numpy as jnp
 
 from swarm_sim.config import SwarmConfig
 from swarm_sim.scale import ScaleConfig
 from swarm_sim.task import metrics, neighbours, sparse_graph
 from swarm_sim.task.graph import proximity_weight_fn
-from swarm_sim.task.neighbours import CellGrid, PartnerSet
+from swarm_sim.task.neighbours import CellGrid, NeighbourList, PartnerSet
 from swarm_sim.task.sparse_graph import NeighbourGraph
 from swarm_sim.types import Array
 
@@ -39,44 +40,75 @@ class SparseView:
         self.robots, self.cfg, self.scale = robots, cfg, scale
         self.grid = cell_grid(robots, cfg, scale)
         self.k = min(cfg.graph.k, robots - 1) if cfg.graph.kind == "knn" else 1
+        # nearest neighbours found per robot: the graph's k, and one more than a step's colliding partners, so that
+        # a robot in more pairs than those is seen (`hits`), never cut off
+        self.near = min(max(self.k, scale.step_partners + 1), robots - 1)
+        self.relisted = min(scale.relisted, robots)
         self.proximity = proximity_weight_fn(cfg.graph)
 
     def capacity(self) -> dict[str, int]:
         """The capacity each `load` entry is checked against."""
         out = {"cell": self.grid.capacity, "stragglers": self.grid.stragglers, "partners": self.scale.partners}
         out.update(hits=self.scale.step_partners, loners=self.grid.loners)
+        if self.listed:
+            out["relisted"] = self.relisted
         return {**out, "radius": self.scale.radius_capacity} if self.cfg.graph.kind == "radius" else out
 
-    def measure(self, pos: Array, goals: Array, graph: NeighbourGraph | None = None):
-        """(candidates, graph, metrics, load) at positions `pos`; a given `graph` is kept (a static graph)."""
+    @property
+    def listed(self) -> bool:
+        """A knn graph reads a Verlet list between rebuilds (a radius graph needs the whole block every step)."""
+        return self.cfg.graph.kind == "knn" and self.scale.list_size > 0
+
+    def rebuild(self, pos: Array, table: neighbours.CellTable) -> tuple[NeighbourList, Array]:
+        """(the Verlet list at `pos`, the largest cell read)."""
+        cand = neighbours.block_candidates(table, jnp.arange(self.robots), self.grid)
+        return NeighbourList.build(pos, cand, min(self.scale.list_size, self.robots - 1), self.grid.cell), cand.load
+
+    def measure(self, pos: Array, goals: Array, graph: NeighbourGraph | None = None, near=None, refresh=True):
+        """(Verlet list or (), graph, metrics, load) at positions `pos`; a given `graph` is kept (a static graph).
+
+        With a Verlet list (knn graphs), `refresh` (a traced bool, or True) rebuilds `near` from the cell block first.
+        Collisions, the minimum separation and the ever-collided partners come from the exact nearest `self.near`
+        neighbours, which hold every pair closer than delta while a robot has fewer (`hits` checks it).
+        """
         g, task = self.cfg.graph, self.cfg.task
         table = neighbours.cell_table(pos, self.grid)
-        cand = neighbours.block_candidates(table, jnp.arange(self.robots), self.grid)
-        nbr, nd, stragglers, loners = neighbours.nearest(pos, table, cand, self.k, self.grid)
-        load = {"cell": cand.load, "stragglers": stragglers, "loners": loners}
+        if self.listed:
+            if near is None or refresh is True:
+                near, cell_load = self.rebuild(pos, table)
+            else:
+                keep = lambda: (near, jnp.array(0, jnp.int32))  # noqa: E731
+                near, cell_load = jax.lax.cond(refresh, lambda: self.rebuild(pos, table), keep)
+            first, bound = neighbours.listed_candidates(pos, near)
+        else:
+            first, bound, near = neighbours.block_candidates(table, jnp.arange(self.robots), self.grid), None, ()
+            cell_load = first.load
+        nbr, nd, counts = neighbours.nearest(pos, table, first, self.near, self.grid, bound, self.relisted)
+        load = {"cell": cell_load, **counts}
         if graph is None and g.kind == "knn":
-            graph = NeighbourGraph(nbr.astype(jnp.int32), jnp.ones(nbr.shape, bool))
+            graph = NeighbourGraph(nbr[:, : self.k].astype(jnp.int32), jnp.ones((self.robots, self.k), bool))
         elif graph is None:
-            idx, mask, load["radius"] = neighbours.within(cand, _just_above(g.radius), self.scale.radius_capacity)
+            idx, mask, load["radius"] = neighbours.within(first, _just_above(g.radius), self.scale.radius_capacity)
             graph = NeighbourGraph(idx.astype(jnp.int32), mask, listed_both_ways=True)
+        pairs = neighbours.nearest_as_candidates(nbr, nd)
         to_goal = jnp.linalg.norm(pos - goals, axis=-1)
         m = {
-            "collisions": neighbours.collision_pairs(cand, task.delta),
+            "collisions": neighbours.collision_pairs(pairs, task.delta),
             "min_separation": jnp.min(nd[:, 0]),
             "mean_dist": jnp.mean(to_goal),
             "max_dist": jnp.max(to_goal),
             "at_goal": jnp.sum(to_goal <= task.epsilon),
             "sum_dist": jnp.sum(to_goal),
         }
-        return cand, graph, m, load
+        return (near, pairs), graph, m, load
 
     def observe(self, pos: Array, vel: Array, goals: Array, graph: NeighbourGraph, features: Features) -> Array:
         return features(pos, vel, goals, sparse_graph.neighbour_offsets(pos, graph, self.proximity))
 
     def reset(self, data, starts: Array, goals: Array, features: Features) -> dict:
         """The fields of the first `env.EnvState` (the env builds it: it imports this module, not the other way)."""
-        cand, graph, m, load = self.measure(starts, goals)
-        ever = PartnerSet.empty(self.robots, self.scale.partners).add(cand, self.cfg.task.delta, self.scale.step_partners)
+        (near, pairs), graph, m, load = self.measure(starts, goals)
+        ever = PartnerSet.empty(self.robots, self.scale.partners).add(pairs, self.cfg.task.delta, self.scale.step_partners)
         zeros = jnp.zeros_like(starts)
         return dict(
             data=data,
@@ -87,14 +119,18 @@ class SparseView:
             adjacency=graph,
             obs=self.observe(starts, zeros, goals, graph, features),
             ever_collided=ever,
+            near=near,
             **metrics.first_progress(m, self.robots, self.cfg.task.beta),
             load={**load, "partners": ever.load, "hits": ever.hits},
         )
 
     def step(self, state, data, cmd: Array, pos: Array, vel: Array, features: Features):
         """The state after a physics step landed at (pos, vel): the dense `SwarmEnv.step`'s bookkeeping."""
-        cand, graph, m, load = self.measure(pos, state.goals, None if self.cfg.graph.dynamic else state.adjacency)
-        ever = state.ever_collided.add(cand, self.cfg.task.delta, self.scale.step_partners)
+        # the step count is the same in every world (not batched under vmap), so this is a real branch, not a select
+        refresh = (state.t + 1) % self.scale.list_every == 0
+        graph = None if self.cfg.graph.dynamic else state.adjacency
+        (near, pairs), graph, m, load = self.measure(pos, state.goals, graph, state.near, refresh)
+        ever = state.ever_collided.add(pairs, self.cfg.task.delta, self.scale.step_partners)
         load = {**load, "partners": ever.load, "hits": ever.hits}
         return state.replace(
             data=data,
@@ -104,6 +140,7 @@ class SparseView:
             adjacency=graph,
             obs=self.observe(pos, vel, state.goals, graph, features),
             ever_collided=ever,
+            near=near,
             **metrics.next_progress(state, m, self.robots, self.cfg.task.beta),
             load={key: jnp.maximum(state.load[key], v) for key, v in load.items()},
         )

@@ -21,7 +21,7 @@ from swarm_sim.task.scenarios import fixed_scenario_fn
 
 ROBOTS, STEPS = 150, 40
 SPARSE = ScaleConfig(
-    sparse_from=1, linear_from=10**9, cell=1.5, cell_capacity=32, stragglers=ROBOTS, loners=ROBOTS
+    sparse_from=1, linear_from=10**9, cell=1.5, cell_capacity=32, stragglers=ROBOTS, loners=ROBOTS, relisted=ROBOTS
 )  # MJX physics on both
 
 
@@ -76,6 +76,21 @@ def test_sparse_flight_summary_equals_the_dense_one(shipped):
     for key in ("collisions", "safe_robots", "robots_at_goal", "min_separation_m"):
         assert float(sum_s[key]) == pytest.approx(float(sum_d[key]), abs=1e-5), key
     assert int(sum_d["collisions"]) > 0
+
+
+def test_the_verlet_list_is_rebuilt_in_a_branch_of_batched_flights(shipped):
+    """Flights of different lengths in one program share the step count, so the list's periodic rebuild is a real
+    branch (`cond`), not a select that would rebuild it at every step; and such a flight equals its dense twin."""
+    policy, swarm, scn, dense, sparse = shipped
+    starts, goals = (jnp.asarray(np.stack([p, p]), jnp.float32) for p in (scn.starts, scn.goals))
+    args = (starts, goals, jnp.asarray([9, 15]), jnp.stack([jax.random.PRNGKey(0)] * 2))
+    params = None
+    run = acting.flights_fn(sparse, lambda _: policy)
+    assert "cond[" in str(jax.make_jaxpr(run, static_argnums=5)(params, *args, 15))
+    (got, _), (want, _) = run(params, *args, 15), acting.flights_fn(dense, lambda _: policy)(params, *args, 15)
+    for key in ("collisions", "robots_at_goal"):
+        np.testing.assert_array_equal(np.asarray(got[key]), np.asarray(want[key]))
+    np.testing.assert_allclose(np.asarray(got["min_separation_m"]), np.asarray(want["min_separation_m"]), atol=1e-5)
 
 
 def test_sparse_policy_is_permutation_equivariant(shipped):

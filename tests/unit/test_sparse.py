@@ -60,7 +60,7 @@ def test_cell_list_finds_every_collision_and_the_min_separation(n):
     assert expected > n // 10  # the layout really is crowded, border pairs included
     assert int(neighbours.collision_pairs(cand, DELTA)) == expected
     np.testing.assert_array_equal(np.asarray(neighbours.colliding(cand, DELTA)), np.any(d < DELTA, axis=1))
-    _, nd, _, _ = neighbours.nearest(jnp.asarray(pos), table, cand, 1, grid)
+    _, nd, _ = neighbours.nearest(jnp.asarray(pos), table, cand, 1, grid)
     assert float(jnp.min(nd)) == float(d.min())
 
 
@@ -80,7 +80,8 @@ def test_knn_graph_equals_the_dense_one_stragglers_included(k):
     grid = CellGrid(1.0, 16, 1024, n // 4, n // 8)
     table = neighbours.cell_table(pos, grid)
     cand = neighbours.block_candidates(table, jnp.arange(n), grid)
-    nbr, _, stragglers, loners = neighbours.nearest(pos, table, cand, k, grid)
+    nbr, _, counts = neighbours.nearest(pos, table, cand, k, grid)
+    stragglers, loners = counts["stragglers"], counts["loners"]
     assert int(stragglers) <= grid.stragglers and int(loners) <= grid.loners and int(cand.load) <= grid.capacity
     assert 0 < int(loners) < int(stragglers)  # all three tiers at work
     g = sparse_graph.NeighbourGraph(nbr, jnp.ones(nbr.shape, bool))
@@ -89,13 +90,42 @@ def test_knn_graph_equals_the_dense_one_stragglers_included(k):
     np.testing.assert_allclose(np.asarray(g.degree()), np.asarray(dense.sum(axis=1)))
 
 
+def test_a_verlet_list_keeps_the_knn_exact_as_robots_move():
+    """A list built at one layout, read at a later one: rows it may have gone stale for (a robot moved far) are
+    searched again in the cell block, so the k nearest equal brute force's while most rows come from the list."""
+    n, k = 600, 3
+    rng = np.random.default_rng(4)
+    before = rng.uniform(0, 30, (n, 2)).astype(np.float32)
+    after = before + rng.uniform(-0.1, 0.1, (n, 2)).astype(np.float32)  # a few steps of flight
+    jumpers = rng.choice(n, 30, replace=False)
+    turn = rng.uniform(0, 2 * np.pi, 30)
+    after[jumpers] = before[jumpers] + 1.2 * np.stack([np.cos(turn), np.sin(turn)], 1)  # farther than the rest
+    grid = CellGrid(4.0, 32, 2048, n, n)
+    near = neighbours.NeighbourList.build(jnp.asarray(before), neighbours.candidates(jnp.asarray(before), grid), 16, grid.cell)
+    pos = jnp.asarray(after)
+    first, bound = neighbours.listed_candidates(pos, near)
+    table = neighbours.cell_table(pos, grid)
+    nbr, dist, counts = neighbours.nearest(pos, table, first, k, grid, bound, relisted=n)
+    assert 0 < int(counts["relisted"]) < n // 2, counts  # rows the list may have missed a neighbour in; not all
+    expected = np.sort(brute_distances(after), axis=1)[:, :k]
+    np.testing.assert_array_equal(np.sort(np.asarray(dist), axis=1), expected)
+    _, list_only = neighbours.smallest(first.dist, jnp.where(first.valid, first.idx, -1), k)
+    assert np.any(np.asarray(list_only) != expected)  # the list alone had gone stale in places: the block fixed them
+    dense = graph.knn_adjacency(metrics.pairwise_distances(pos), k)
+    got = sparse_graph.to_dense(sparse_graph.NeighbourGraph(nbr, jnp.ones(nbr.shape, bool)))
+    np.testing.assert_array_equal(np.asarray(got), np.asarray(dense))
+    # too small a relisted capacity is counted, not hidden
+    _, _, few = neighbours.nearest(pos, table, first, k, grid, bound, relisted=4)
+    assert int(few["relisted"]) > 4
+
+
 def random_graphs(n: int = 300, seed: int = 0):
     """(positions, knn NeighbourGraph, radius NeighbourGraph) of a random layout, and the dense adjacencies."""
     pos = jnp.asarray(sparse_layout(n, seed))
     grid = CellGrid(3.0, 64, 1024, n)
     table = neighbours.cell_table(pos, grid)
     cand = neighbours.block_candidates(table, jnp.arange(n), grid)
-    nbr, _, _, _ = neighbours.nearest(pos, table, cand, 2, grid)
+    nbr, _, _ = neighbours.nearest(pos, table, cand, 2, grid)
     knn = sparse_graph.NeighbourGraph(nbr, jnp.ones(nbr.shape, bool))
     idx, mask, most = neighbours.within(cand, 1.5, 48)
     assert int(most) <= 48
@@ -153,8 +183,8 @@ def test_overflow_is_reported_not_dropped():
     lone, grid = jnp.asarray(sparse_layout(400, 0)), CellGrid(1.0, 16, 1024, 4, 2)
     table = neighbours.cell_table(lone, grid)
     cand = neighbours.block_candidates(table, jnp.arange(400), grid)
-    _, _, stragglers, loners = neighbours.nearest(lone, table, cand, 2, grid)
-    assert int(stragglers) > 4 and int(loners) > 2  # more robots beyond each tier than its capacity: reported
+    _, _, counts = neighbours.nearest(lone, table, cand, 2, grid)
+    assert int(counts["stragglers"]) > 4 and int(counts["loners"]) > 2  # more robots beyond each tier than its capacity: reported
     grown = neighbour_plan.grow(ScaleConfig(cell_capacity=2, stragglers=4), {"cell": 19, "stragglers": 30, "loners": 9}, 400)
     assert grown.cell_capacity >= 19 and grown.stragglers >= 30 and grown.loners >= 9
     # a cell's capacity grows to the margin over what it needed, in steps of 8 (1.5 x 28 = 42 -> 48), not to 64
