@@ -11,6 +11,8 @@ import time
 from pathlib import Path
 from typing import Any
 
+import jax
+import jax.numpy as jnp
 import numpy as np
 
 from swarm_sim.config import SwarmConfig
@@ -19,7 +21,7 @@ from swarm_sim.learn import acting
 from swarm_sim.learn.controllers import DEFAULT_POLICY, load_controller
 from swarm_sim.limits import MAX_RECORDED_ROBOT_STEPS
 from swarm_sim.scale import ScaleConfig
-from swarm_sim.task import neighbour_plan
+from swarm_sim.task import neighbour_plan, scenarios, sparse_step
 from swarm_sim.task.env import SwarmEnv
 from swarm_sim.task.formations import Scenario, build_scenario, episode_steps
 from swarm_sim.task.neighbours import CapacityOverflow
@@ -39,9 +41,10 @@ def fly(
     duration: float | None = None,
     keep_trajectory: bool = False,
     dynamics: str | None = None,
+    progress: bool = False,
 ) -> tuple[dict[str, Any], dict[str, np.ndarray] | None]:
     """Fly one episode; returns the summary and, if asked, the per-step trajectory as NumPy arrays."""
-    summaries, trajectory = fly_many([scn], controller, policy_path, cfg, duration, keep_trajectory, dynamics)
+    summaries, trajectory = fly_many([scn], controller, policy_path, cfg, duration, keep_trajectory, dynamics, progress)
     return summaries[0], trajectory
 
 
@@ -53,11 +56,13 @@ def fly_many(
     duration: float | None = None,
     keep_trajectory: bool = False,
     dynamics: str | None = None,
+    progress: bool = False,
 ) -> tuple[list[dict[str, Any]], dict[str, np.ndarray] | None]:
     """Fly scenarios of one swarm size as parallel worlds in one program, each for the longest one's steps.
 
     With keep_trajectory, the first scenario's per-step trajectory comes back as NumPy arrays. `dynamics` flies the
-    controller on that physics mode (default: a learned policy's own, `cfg`'s for goto and reactive).
+    controller on that physics mode (default: a learned policy's own, `cfg`'s for goto and reactive). `progress`: a
+    bar over a sparse flight's segments (large swarms).
     """
     robots = len(scns[0].starts)
     policy_of, params, swarm, label = load_controller(controller, policy_path, cfg, robots, dynamics)
@@ -68,7 +73,7 @@ def fly_many(
             "one recording holds: lower --duration or --robots, or fly without --record, --video and --plot"
         )
     t0 = time.perf_counter()
-    numbers, traj = fly_scenarios(policy_of, params, scns, swarm, steps, keep_trajectory)
+    numbers, traj = fly_scenarios(policy_of, params, scns, swarm, steps, keep_trajectory, progress=progress)
     wall = time.perf_counter() - t0
     summaries = [
         {
@@ -89,6 +94,11 @@ def fly_many(
     return summaries, traj
 
 
+SEGMENT_STEPS = 300
+"""Sparse flights run in segments of this many control steps: a segment that overflows its cell list is flown again
+from its own start with more room, not the whole flight."""
+
+
 def fly_scenarios(
     policy_of: PolicyOf,
     params,
@@ -97,33 +107,83 @@ def fly_scenarios(
     steps: int,
     keep_trajectory: bool = False,
     scale: ScaleConfig = ScaleConfig(),
+    progress: bool = False,
 ):
     """(numbers per scenario as `fly` prints them, first scenario's trajectory or None): every scenario flies `steps`.
 
-    On the sparse path the cell list is sized from the layouts (`scale` gives the modes and the least capacities); a
-    flight that overflows it flies again with room for what it needed."""
+    On the sparse path the cell list is sized from the layouts (`scale` gives the modes and the least capacities)
+    and the flight runs in segments (`fly_in_segments`); `progress` shows a bar over them."""
     robots = len(scns[0].starts)
     scenario_fn = fixed_scenario_fn(scns[0].starts, scns[0].goals, swarm.drone.dim, swarm.drone.altitude)
     scale = neighbour_plan.plan(np.concatenate([s.starts for s in scns]), np.concatenate([s.goals for s in scns]), swarm, scale)
-    dynamics = None  # built by the first env, shared by any rerun
-    for _ in range(MAX_CAPACITY_RERUNS + 1):
-        env = SwarmEnv(robots, scenario_fn, swarm, dynamics, scale=scale)
-        dynamics = env.dynamics
-        run = acting.flights_fn(env, policy_of, keep_trajectory)
-        try:
-            numbers, traj = acting.fly_batch(
-                run, params, [s.starts for s in scns], [s.goals for s in scns], [steps] * len(scns),
-                [s.seed for s in scns], swarm, cap=len(scns), step_bucket=1,
-            )  # fmt: skip
-        except CapacityOverflow as exc:  # outside jit: fly it again with room for what it needed
-            last = exc
-            scale = neighbour_plan.grow(scale, exc.load, robots)
-            continue
-        return [fly_numbers(n) for n in numbers], traj
-    raise UserError(
-        f"the neighbour search overflowed {MAX_CAPACITY_RERUNS + 1} times ({last}): the robots bunch up more than "
-        "a cell list holds; lower --robots or raise --spacing"
-    )
+    env = SwarmEnv(robots, scenario_fn, swarm, scale=scale)
+    if env.sparse:
+        return fly_in_segments(env, policy_of, params, scns, steps, keep_trajectory, progress)
+    run = acting.flights_fn(env, policy_of, keep_trajectory)
+    numbers, traj = acting.fly_batch(
+        run, params, [s.starts for s in scns], [s.goals for s in scns], [steps] * len(scns),
+        [s.seed for s in scns], swarm, cap=len(scns), step_bucket=1,
+    )  # fmt: skip
+    return [fly_numbers(n) for n in numbers], traj
+
+
+def fly_in_segments(env: SwarmEnv, policy_of: PolicyOf, params, scns: list[Scenario], steps: int, keep: bool, progress: bool):
+    """A sparse flight (scenarios as parallel worlds) in segments of SEGMENT_STEPS: after each, the host checks the
+    cell list's loads; a segment over capacity is flown again from its start with room for what it needed
+    (`neighbour_plan.grow`), at most MAX_CAPACITY_RERUNS times. Step t of flight f draws split(PRNGKey(seed_f),
+    steps)[t], as in one program."""
+    from tqdm import tqdm
+
+    swarm, robots = env.cfg, env.robots
+    lift = lambda pts: scenarios.lift(jnp.asarray(np.stack(pts), jnp.float32), swarm.drone.dim, swarm.drone.altitude)  # noqa: E731
+    limits = jnp.full(len(scns), steps, jnp.int32)
+    seg = min(SEGMENT_STEPS, steps)
+    keys = jnp.stack([jax.random.split(jax.random.PRNGKey(s.seed), steps) for s in scns])
+    keys = jnp.concatenate([keys, jnp.repeat(keys[:, -1:], -steps % seg, axis=1)], axis=1)  # past the limit: unused
+    parts = segment_program(env, policy_of, keep)
+    carry = parts.start(lift([s.starts for s in scns]), lift([s.goals for s in scns]))
+    first = (np.asarray(carry.state.pos[0]), np.asarray(carry.state.goals[0]))
+    records = []
+    with tqdm(total=steps, disable=not progress, desc=f"flying {robots:,} robots", unit="step", dynamic_ncols=True) as bar:
+        for lo in range(0, steps, seg):
+            for _ in range(MAX_CAPACITY_RERUNS + 1):
+                nxt, record = parts.advance(params, carry, keys[:, lo : lo + seg], limits)
+                try:  # outside jit: the segment again with room for what it needed
+                    acting.check_capacity({"load": nxt.state.load, "capacity": env.sparse_view.capacity()})
+                    break
+                except CapacityOverflow as exc:
+                    last = exc
+                    scale = neighbour_plan.grow(env.scale, exc.load, robots)
+                    env = SwarmEnv(robots, env.scenario_fn, swarm, env.dynamics, scale=scale)
+                    parts = segment_program(env, policy_of, keep)
+                    carry = carry.replace(state=sparse_step.resized(carry.state, scale))
+            else:
+                raise UserError(
+                    f"the neighbour search overflowed {MAX_CAPACITY_RERUNS + 1} times ({last}): the robots bunch up more "
+                    "than a cell list holds; lower --robots or raise --spacing"
+                )
+            carry = nxt
+            if keep:
+                records.append(jax.tree_util.tree_map(lambda x: np.asarray(x[0]), record))
+            bar.update(min(seg, steps - lo))
+    summ = jax.tree_util.tree_map(np.asarray, parts.finish(carry, limits))
+    numbers = [fly_numbers(acting.flight_numbers(summ, j)) for j in range(len(scns))]
+    if not keep:
+        return numbers, None
+    per_step = jax.tree_util.tree_map(lambda *x: np.concatenate(x), *records)
+    return numbers, acting.plain_trajectory((per_step, *first), steps, swarm)
+
+
+def segment_program(env: SwarmEnv, policy_of: PolicyOf, keep: bool) -> acting.FlightProgram:
+    """The flight program's parts vmapped over flights and compiled (one compilation per cell-list size)."""
+    parts = acting.flight_program(env, policy_of, keep)
+
+    def advance(params, carry, keys, limits):
+        t = carry.state.t[0]  # every flight's step count is the same: unbatched, the list's rebuild stays a branch
+        one = lambda c, k, limit: parts.advance(params, c.replace(state=c.state.replace(t=t)), k, limit)  # noqa: E731
+        return jax.vmap(one)(carry, keys, limits)
+
+    return acting.FlightProgram(jax.jit(jax.vmap(parts.start)), jax.jit(advance), jax.jit(jax.vmap(parts.finish)))
 
 
 def fly_numbers(numbers: dict[str, Any]) -> dict[str, Any]:

@@ -190,7 +190,10 @@ def cmd_fly(args) -> int:
     from swarm_sim.apps.fly import fly
 
     keep = record is not None or bool(pictures)
-    summary, traj = fly(scn, args.controller, args.policy, duration=args.duration, keep_trajectory=keep, dynamics=args.dynamics)
+    summary, traj = fly(
+        scn, args.controller, args.policy, duration=args.duration, keep_trajectory=keep, dynamics=args.dynamics,
+        progress=not args.json,
+    )  # fmt: skip
     if record is not None:
         from swarm_sim.apps.record import write_flight
 

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
+from dataclasses import dataclass
 from typing import Any
 
 import jax
@@ -50,6 +51,13 @@ def unroll(
     the state unchanged but for its step count `t` (observe still runs; mask what it returns with `state.t < limit`
     where that matters).
     """
+    return unroll_keys(env, policy_fn, state, jax.random.split(key, steps), observe, limit)
+
+
+def unroll_keys(
+    env: SwarmEnv, policy_fn: PolicyFn, state: EnvState, keys: Array, observe: Observe = next_reward, limit: Array | None = None
+) -> tuple[EnvState, Any]:
+    """`unroll` with the policy keys given, one per step (S, 2): a flight run in segments passes each its slice."""
 
     def body(state: EnvState, k: Array):
         action = policy_fn(state, k)
@@ -62,7 +70,7 @@ def unroll(
             nxt = nxt.replace(t=state.t + 1)
         return nxt, observe(state, action, nxt)
 
-    return jax.lax.scan(body, state, jax.random.split(key, steps))
+    return jax.lax.scan(body, state, keys)
 
 
 # ---------------------------------------------------------------------------- training collection
@@ -178,6 +186,73 @@ def recorded_degree(g: GraphConfig, robots: int) -> int:
     return min(robots - 1, 2 * g.k if g.kind == "knn" else 12) if robots > 1 else 1
 
 
+@struct.dataclass
+class FlightCarry:
+    """One flight between segments of its program: the world and the running totals of its summary."""
+
+    state: EnvState
+    reward: Array  # () sum of the rewards of the steps before the flight's limit
+    training: Array  # () the same of the training reward (training_delta), else 0
+    flown: Array  # () metres flown by all robots so far
+    straight: Array  # () metres from every start to its goal, summed
+
+
+@dataclass(frozen=True)
+class FlightProgram:
+    """The flight program in three pure parts over ONE flight (vmap them over flights):
+
+    start(starts (N, dim), goals (N, dim)) -> carry; advance(params, carry, keys (S, 2), limit) -> (carry, per-step
+    record or ()), one call per segment of S steps (step t of the flight draws keys[t]); finish(carry, limit) -> the
+    summary. `flights_fn` runs them as one program; `fly` runs sparse flights segment by segment."""
+
+    start: Callable
+    advance: Callable
+    finish: Callable
+
+
+def flight_program(env: SwarmEnv, policy_of: PolicyOf, keep_trajectory: bool = False, training_delta: float | None = None):
+    """The parts of `flights_fn`'s program (see there); a per-step record is kept with `keep_trajectory`."""
+    sparse_view = getattr(env, "sparse_view", None)
+    observer = flight_observer(env.cfg, recorded_degree(env.cfg.graph, env.robots), sparse_view) if keep_trajectory else None
+    if sparse_view is not None and training_delta is not None:
+        raise ValueError("training_delta rewards need the dense path: fly fewer robots than ScaleConfig.sparse_from")
+    task = env.cfg.task
+
+    def rewards(state: EnvState, action: Array, nxt: EnvState, limit: Array):
+        """(reward, training reward or 0, metres flown by all robots) of one step; zeros past the flight's limit."""
+        active = state.t < limit
+        kept = jnp.where(active, nxt.reward, 0.0)
+        flown = jnp.where(active, jnp.sum(jnp.linalg.norm(nxt.pos - state.pos, axis=-1)), 0.0)
+        if training_delta is None:
+            return kept, jnp.zeros(()), flown
+        m = metrics.step_metrics(nxt.pos, nxt.goals, metrics.pairwise_distances(nxt.pos), training_delta, task.epsilon)
+        return kept, jnp.where(active, metrics.reward(m, task.beta), 0.0), flown
+
+    def start(starts, goals) -> FlightCarry:
+        first = env.reset_to(starts, goals)
+        zero = jnp.zeros(())
+        return FlightCarry(first, zero, zero, zero, jnp.sum(jnp.linalg.norm(first.goals - first.pos, axis=-1)))
+
+    def advance(params, carry: FlightCarry, keys, limit):
+        observe = lambda s, a, n: (rewards(s, a, n, limit), observer(s, a, n) if observer else ())  # noqa: E731
+        final, ((kept, training, flown), record) = unroll_keys(env, policy_of(params), carry.state, keys, observe, limit)
+        totals = dict(reward=running_sum(kept, carry.reward), training=running_sum(training, carry.training))
+        return FlightCarry(final, flown=carry.flown + jnp.sum(flown), straight=carry.straight, **totals), record
+
+    def finish(carry: FlightCarry, limit) -> dict[str, Array]:
+        summary = episode_summary(carry.state, env.robots, env.cfg.drone.control_dt)
+        summary["mean_reward"] = carry.reward / limit
+        # total metres flown over total straight-line metres: 1 is every robot flying straight to its goal
+        summary["path_ratio"] = jnp.where(carry.straight > 0, carry.flown / carry.straight, jnp.nan)
+        if sparse_view is not None:
+            summary["capacity"] = {key: jnp.array(v, jnp.int32) for key, v in sparse_view.capacity().items()}
+        if training_delta is not None:
+            summary["mean_training_reward"] = carry.training / limit
+        return summary
+
+    return FlightProgram(start, advance, finish)
+
+
 def flights_fn(
     env: SwarmEnv,
     policy_of: PolicyOf,
@@ -193,35 +268,12 @@ def flights_fn(
     (several controllers in one program) instead of one for all. With `keep_trajectory`, the first flight's
     per-step record (flight_observer) and its first state come back; else None.
     """
-    sparse_view = getattr(env, "sparse_view", None)
-    observer = flight_observer(env.cfg, recorded_degree(env.cfg.graph, env.robots), sparse_view) if keep_trajectory else None
-    if sparse_view is not None and training_delta is not None:
-        raise ValueError("training_delta rewards need the dense path: fly fewer robots than ScaleConfig.sparse_from")
-    task = env.cfg.task
-
-    def rewards(state: EnvState, action: Array, nxt: EnvState, limit: Array):
-        """(reward, training reward or (), metres flown by all robots) of one step; zeros past the flight's limit."""
-        active = state.t < limit
-        kept = jnp.where(active, nxt.reward, 0.0)
-        flown = jnp.where(active, jnp.sum(jnp.linalg.norm(nxt.pos - state.pos, axis=-1)), 0.0)
-        if training_delta is None:
-            return kept, (), flown
-        m = metrics.step_metrics(nxt.pos, nxt.goals, metrics.pairwise_distances(nxt.pos), training_delta, task.epsilon)
-        return kept, jnp.where(active, metrics.reward(m, task.beta), 0.0), flown
+    program = flight_program(env, policy_of, keep_trajectory, training_delta)
 
     def one(params, starts, goals, limit, key, steps):
-        first = env.reset_to(starts, goals)
-        observe = lambda s, a, n: (rewards(s, a, n, limit), observer(s, a, n) if observer else ())  # noqa: E731
-        final, ((kept, kept_training, flown), traj) = unroll(env, policy_of(params), first, key, steps, observe, limit)
-        summary = {**episode_summary(final, env.robots, env.cfg.drone.control_dt), "mean_reward": running_sum(kept) / limit}
-        # total metres flown over total straight-line metres: 1 is every robot flying straight to its goal
-        straight = jnp.sum(jnp.linalg.norm(first.goals - first.pos, axis=-1))
-        summary["path_ratio"] = jnp.where(straight > 0, jnp.sum(flown) / straight, jnp.nan)
-        if sparse_view is not None:
-            summary["capacity"] = {key: jnp.array(v, jnp.int32) for key, v in sparse_view.capacity().items()}
-        if training_delta is not None:
-            summary["mean_training_reward"] = running_sum(kept_training) / limit
-        return summary, traj, first
+        first = program.start(starts, goals)
+        final, record = program.advance(params, first, jax.random.split(key, steps), limit)
+        return program.finish(final, limit), record, first.state
 
     def run(params, starts, goals, limits, keys, steps):
         in_axes = (0 if batched_params else None, 0, 0, 0, 0, None)
@@ -233,9 +285,11 @@ def flights_fn(
     return jax.jit(run, static_argnames="steps")
 
 
-def running_sum(values: Array) -> Array:
-    """Sum over the first axis in order, one addition per step (the total a step-by-step loop would keep)."""
-    return jax.lax.scan(lambda total, v: (total + v, None), jnp.zeros((), values.dtype), values)[0]
+def running_sum(values: Array, total: Array | None = None) -> Array:
+    """`total` (default 0) plus the values of the first axis in order, one addition per step (the total a
+    step-by-step loop would keep, so segments add up to the same float as one run)."""
+    total = jnp.zeros((), values.dtype) if total is None else total.astype(values.dtype)
+    return jax.lax.scan(lambda acc, v: (acc + v, None), total, values)[0]
 
 
 FLIGHT_MEMORY_ENTRIES = 1 << 24  # worlds x N^2 per flight batch: bounds the dense distance matrices' memory

@@ -157,3 +157,19 @@ class SparseView:
 def _just_above(radius: float) -> float:
     """`dist <= radius` (the dense radius graph) as the strict `<` that `neighbours.within` tests."""
     return float(jnp.nextafter(jnp.float32(radius), jnp.float32(jnp.inf)))
+
+
+def resized(state, scale: ScaleConfig):
+    """A sparse state (batched or not) carried into an env of larger capacities (`neighbour_plan.grow`): the
+    partner sets and a radius graph's lists padded with empty slots; every other shape is set by N and k."""
+
+    def pad(x: Array, width: int, fill) -> Array:
+        extra = width - x.shape[-1]
+        return x if extra <= 0 else jnp.pad(x, [(0, 0)] * (x.ndim - 1) + [(0, extra)], constant_values=fill)
+
+    ever = state.ever_collided
+    ever = ever.replace(partners=pad(ever.partners, scale.partners, ever.partners.shape[-2]))
+    graph = state.adjacency
+    if graph.listed_both_ways:  # a radius graph: its lists are radius_capacity wide
+        graph = graph.replace(nbr=pad(graph.nbr, scale.radius_capacity, 0), mask=pad(graph.mask, scale.radius_capacity, False))
+    return state.replace(ever_collided=ever, adjacency=graph)

@@ -10,6 +10,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
+from swarm_sim.apps import fly as fly_module
 from swarm_sim.apps.fly import fly_scenarios
 from swarm_sim.learn import acting
 from swarm_sim.learn.controllers import PAPER_POLICY, load_controller
@@ -104,8 +105,10 @@ def test_sparse_policy_is_permutation_equivariant(shipped):
     np.testing.assert_allclose(np.asarray(permuted.obs), np.asarray(state.obs)[perm], atol=1e-5)
 
 
-def test_an_overflowing_flight_is_detected_and_flown_again():
-    # goto through a swap: every robot crosses the centre, so cells hold far more than the start layout did
+def test_an_overflowing_flight_is_detected_and_flown_again(monkeypatch):
+    # goto through a swap: every robot crosses the centre, so cells hold far more than the start layout did. In
+    # segments of 40 steps the overflow comes mid-flight: only that segment is flown again, from its own start.
+    monkeypatch.setattr(fly_module, "SEGMENT_STEPS", 40)
     policy_of, params, swarm, _ = load_controller("goto", None, __import__("swarm_sim").config.SwarmConfig(), 40)
     scn = build_scenario(40, "swap", seed=0)
     fn = fixed_scenario_fn(scn.starts, scn.goals, swarm.drone.dim, swarm.drone.altitude)
