@@ -29,8 +29,8 @@ from swarm_sim.task.scenarios import fixed_scenario_fn
 from swarm_sim.types import PolicyOf
 
 MAX_CAPACITY_RERUNS = 3
-"""Flights run again at most this many times with a larger cell list after an overflow (each time sized from what
-the overflowing run needed, so one rerun is the usual case)."""
+"""A sparse flight's segment runs again at most this many times with a larger cell list after an overflow (each time
+sized from what the overflowing run needed, so one rerun is the usual case)."""
 
 
 def fly(

@@ -3,8 +3,8 @@
 The cell list's shapes are static, so its sizes are chosen from what the host knows: the start and goal layouts.
 The cell is made wide enough that most robots have their k nearest neighbours in their cell block (the rest are
 stragglers, searched by brute force), capacities hold the fullest cell of either layout with a margin. A flight
-that still overflows anywhere (robots bunch up on the way) is flown again with `grow`'s larger sizes: never a
-silent drop.
+segment that still overflows anywhere (robots bunch up on the way) is flown again with `grow`'s larger sizes:
+never a silent drop.
 """
 
 from __future__ import annotations
@@ -24,7 +24,7 @@ MARGIN = 1.5
 """Capacities are this many times what the layouts need (robots bunch up in flight), rounded up (`cell_slots`, `pow2`)."""
 LISTED_CELL_MARGIN = 3.0
 """The cell capacity's margin where a Verlet list reads the cell block only once per rebuild: room is cheap there,
-and a flight that outgrows its cells is flown again (robots crossing a 10,000-robot field bunched to 3x the fullest
+and a flight segment that outgrows its cells is flown again (robots crossing a 10,000-robot field bunched to 3x the fullest
 cell of either layout, docs/scale.md)."""
 
 
