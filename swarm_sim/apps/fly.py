@@ -21,7 +21,7 @@ from swarm_sim.learn import acting
 from swarm_sim.learn.controllers import DEFAULT_POLICY, load_controller
 from swarm_sim.limits import MAX_RECORDED_ROBOT_STEPS
 from swarm_sim.scale import ScaleConfig
-from swarm_sim.task import neighbour_plan, scenarios, sparse_step
+from swarm_sim.task import neighbour_plan, sparse_step
 from swarm_sim.task.env import SwarmEnv
 from swarm_sim.task.formations import Scenario, build_scenario, episode_steps
 from swarm_sim.task.neighbours import CapacityOverflow
@@ -135,14 +135,13 @@ def fly_in_segments(env: SwarmEnv, policy_of: PolicyOf, params, scns: list[Scena
     from tqdm import tqdm
 
     swarm, robots = env.cfg, env.robots
-    lift = lambda pts: scenarios.lift(jnp.asarray(np.stack(pts), jnp.float32), swarm.drone.dim, swarm.drone.altitude)  # noqa: E731
     limits = jnp.full(len(scns), steps, jnp.int32)
     seg = min(SEGMENT_STEPS, steps)
     keys = jnp.stack([jax.random.split(jax.random.PRNGKey(s.seed), steps) for s in scns])
     keys = jnp.concatenate([keys, jnp.repeat(keys[:, -1:], -steps % seg, axis=1)], axis=1)  # past the limit: unused
     parts = segment_program(env, policy_of, keep)
-    carry = parts.start(lift([s.starts for s in scns]), lift([s.goals for s in scns]))
-    first = (np.asarray(carry.state.pos[0]), np.asarray(carry.state.goals[0]))
+    starts, goals = (acting.lift_layouts(layouts, swarm) for layouts in ([s.starts for s in scns], [s.goals for s in scns]))
+    carry = parts.start(starts, goals)
     records = []
     with tqdm(total=steps, disable=not progress, desc=f"flying {robots:,} robots", unit="step", dynamic_ncols=True) as bar:
         for lo in range(0, steps, seg):
@@ -171,7 +170,7 @@ def fly_in_segments(env: SwarmEnv, policy_of: PolicyOf, params, scns: list[Scena
     if not keep:
         return numbers, None
     per_step = jax.tree_util.tree_map(lambda *x: np.concatenate(x), *records)
-    return numbers, acting.plain_trajectory((per_step, *first), steps, swarm)
+    return numbers, acting.plain_trajectory((per_step, starts[0], goals[0]), steps, swarm)
 
 
 def segment_program(env: SwarmEnv, policy_of: PolicyOf, keep: bool) -> acting.FlightProgram:

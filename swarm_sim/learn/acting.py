@@ -324,9 +324,6 @@ def fly_batch(
     out: list[dict | None] = [None] * count
     trajectory = None
 
-    def lift(points: list) -> Array:
-        return scenarios.lift(jnp.asarray(np.stack(points), jnp.float32), swarm.drone.dim, swarm.drone.altitude)
-
     for lo in range(0, count, chunk):
         idx = order[lo : lo + chunk]
         idx = idx + [idx[-1]] * (chunk - len(idx))  # pad with a repeat: one program for every chunk
@@ -337,8 +334,8 @@ def fly_batch(
         summ, traj = jax.block_until_ready(
             run(
                 chunk_params,
-                lift([starts[i] for i in idx]),
-                lift([goals[i] for i in idx]),
+                lift_layouts([starts[i] for i in idx], swarm),
+                lift_layouts([goals[i] for i in idx], swarm),
                 jnp.asarray([limits[i] for i in idx], jnp.int32),
                 jnp.stack([jax.random.PRNGKey(seeds[i]) for i in idx]),
                 steps,
@@ -353,6 +350,11 @@ def fly_batch(
         if bar is not None:
             bar.update(min(chunk, count - lo))
     return out, trajectory
+
+
+def lift_layouts(points: list, swarm: SwarmConfig) -> Array:
+    """NumPy layouts (each (N, 2) or (N, dim)) as one float32 batch (F, N, dim) at the swarm's altitude."""
+    return scenarios.lift(jnp.asarray(np.stack(points), jnp.float32), swarm.drone.dim, swarm.drone.altitude)
 
 
 def check_capacity(summ: dict) -> None:

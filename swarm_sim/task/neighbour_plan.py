@@ -17,6 +17,7 @@ from scipy.spatial import cKDTree
 
 from swarm_sim.config import SwarmConfig
 from swarm_sim.scale import ScaleConfig
+from swarm_sim.task import sparse_step
 
 CELL_QUANTILES = (0.5, 0.75, 0.9, 0.95, 0.99, 0.999)
 """Cells tried: each covers the k-th neighbour distance of this share of robots in the start and goal layouts."""
@@ -52,8 +53,7 @@ def plan(starts: np.ndarray, goals: np.ndarray, swarm: SwarmConfig, base: ScaleC
     if n < base.sparse_from or n < 3:
         return base
     g, delta, dim = swarm.graph, swarm.task.delta, starts.shape[1]
-    k = min(max(g.k, base.step_partners + 1), n - 1) if g.kind == "knn" else min(base.step_partners + 1, n - 1)
-    listed = g.kind == "knn" and base.list_size > 0
+    k, listed = sparse_step.nearest_count(g, n, base), sparse_step.lists_neighbours(g, base)
     # a listed robot's neighbours stay exact while it and every other robot moved less than half this in all
     skin = 2 * base.list_every * swarm.drone.v_max * math.sqrt(dim) * swarm.drone.control_dt if listed else 0.0
     kth = np.concatenate([cKDTree(p).query(p, k=k + 1)[0][:, -1] for p in (starts, goals)])

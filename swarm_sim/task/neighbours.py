@@ -191,9 +191,9 @@ def nearest(
 class NeighbourList:
     """A Verlet list: every robot's `size` nearest cell-block candidates at the last rebuild, read for a few steps
     instead of the whole block. A robot j missing from i's list was at least `reach[i]` from i at the rebuild (the
-    farthest listed distance, at most `cell`), so it
-    is at least reach[i] - moved[i] - max(moved) from i now: i's k nearest from the list are exact while the k-th is
-    nearer than that (`listed_candidates`' bound); rows that are not go to the cell block (`nearest`)."""
+    farthest listed distance, at most `cell`), so it is at least reach[i] - moved[i] - max(moved) from i now: i's k
+    nearest from the list are exact while the k-th is nearer than that (`listed_candidates`' bound); rows that are
+    not go to the cell block (`nearest`)."""
 
     idx: Array  # (N, M) robot indices; invalid slots hold 0
     valid: Array  # (N, M) bool

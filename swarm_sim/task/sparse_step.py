@@ -11,7 +11,7 @@ from collections.abc import Callable
 import jax
 import jax.numpy as jnp
 
-from swarm_sim.config import SwarmConfig
+from swarm_sim.config import GraphConfig, SwarmConfig
 from swarm_sim.scale import ScaleConfig
 from swarm_sim.task import metrics, neighbours, sparse_graph
 from swarm_sim.task.graph import proximity_weight_fn
@@ -31,6 +31,18 @@ def cell_grid(robots: int, cfg: SwarmConfig, scale: ScaleConfig) -> CellGrid:
     return CellGrid(cell, scale.cell_capacity, buckets, min(scale.stragglers, robots), min(scale.loners, robots))
 
 
+def lists_neighbours(graph: GraphConfig, scale: ScaleConfig) -> bool:
+    """A knn graph reads a Verlet list between rebuilds (a radius graph needs the whole block every step)."""
+    return graph.kind == "knn" and scale.list_size > 0
+
+
+def nearest_count(graph: GraphConfig, robots: int, scale: ScaleConfig) -> int:
+    """Nearest neighbours found per robot: the knn graph's k, and one more than a step's colliding partners, so that
+    a robot in more pairs than those is seen (`hits`), never cut off."""
+    k = min(graph.k, robots - 1) if graph.kind == "knn" else 1
+    return min(max(k, scale.step_partners + 1), robots - 1)
+
+
 class SparseView:
     """Per-step measurements of one world from positions, for a swarm size and config fixed when it is built."""
 
@@ -40,9 +52,7 @@ class SparseView:
         self.robots, self.cfg, self.scale = robots, cfg, scale
         self.grid = cell_grid(robots, cfg, scale)
         self.k = min(cfg.graph.k, robots - 1) if cfg.graph.kind == "knn" else 1
-        # nearest neighbours found per robot: the graph's k, and one more than a step's colliding partners, so that
-        # a robot in more pairs than those is seen (`hits`), never cut off
-        self.near = min(max(self.k, scale.step_partners + 1), robots - 1)
+        self.near = nearest_count(cfg.graph, robots, scale)
         self.relisted = min(scale.relisted, robots)
         self.proximity = proximity_weight_fn(cfg.graph)
 
@@ -56,25 +66,26 @@ class SparseView:
 
     @property
     def listed(self) -> bool:
-        """A knn graph reads a Verlet list between rebuilds (a radius graph needs the whole block every step)."""
-        return self.cfg.graph.kind == "knn" and self.scale.list_size > 0
+        return lists_neighbours(self.cfg.graph, self.scale)
 
     def rebuild(self, pos: Array, table: neighbours.CellTable) -> tuple[NeighbourList, Array]:
         """(the Verlet list at `pos`, the largest cell read)."""
         cand = neighbours.block_candidates(table, jnp.arange(self.robots), self.grid)
         return NeighbourList.build(pos, cand, min(self.scale.list_size, self.robots - 1), self.grid.cell), cand.load
 
-    def measure(self, pos: Array, goals: Array, graph: NeighbourGraph | None = None, near=None, refresh=True):
-        """(Verlet list or (), graph, metrics, load) at positions `pos`; a given `graph` is kept (a static graph).
+    def measure(self, pos: Array, goals: Array, graph: NeighbourGraph | None = None, near=None, refresh=None):
+        """((Verlet list or (), nearest as candidates), graph, metrics, load) at positions `pos`; a given `graph` is
+        kept (a static graph).
 
-        With a Verlet list (knn graphs), `refresh` (a traced bool, or True) rebuilds `near` from the cell block first.
+        With a Verlet list (knn graphs): without `near` it is built here; with it, `refresh` (a traced bool) rebuilds
+        it from the cell block first.
         Collisions, the minimum separation and the ever-collided partners come from the exact nearest `self.near`
         neighbours, which hold every pair closer than delta while a robot has fewer (`hits` checks it).
         """
         g, task = self.cfg.graph, self.cfg.task
         table = neighbours.cell_table(pos, self.grid)
         if self.listed:
-            if near is None or refresh is True:
+            if near is None:
                 near, cell_load = self.rebuild(pos, table)
             else:
                 keep = lambda: (near, jnp.array(0, jnp.int32))  # noqa: E731
