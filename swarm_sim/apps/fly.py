@@ -21,7 +21,7 @@ from swarm_sim.learn import acting
 from swarm_sim.learn.controllers import DEFAULT_POLICY, load_controller
 from swarm_sim.limits import MAX_RECORDED_ROBOT_STEPS
 from swarm_sim.scale import ScaleConfig
-from swarm_sim.task import neighbour_plan, sparse_step
+from swarm_sim.task import neighbour_plan, scenarios, sparse_step
 from swarm_sim.task.env import SwarmEnv
 from swarm_sim.task.formations import Scenario, build_scenario, episode_steps
 from swarm_sim.task.neighbours import CapacityOverflow
@@ -140,7 +140,8 @@ def fly_in_segments(env: SwarmEnv, policy_of: PolicyOf, params, scns: list[Scena
     keys = jnp.stack([jax.random.split(jax.random.PRNGKey(s.seed), steps) for s in scns])
     keys = jnp.concatenate([keys, jnp.repeat(keys[:, -1:], -steps % seg, axis=1)], axis=1)  # past the limit: unused
     parts = segment_program(env, policy_of, keep)
-    starts, goals = (acting.lift_layouts(layouts, swarm) for layouts in ([s.starts for s in scns], [s.goals for s in scns]))
+    d = swarm.drone
+    starts, goals = (scenarios.lift_layouts([getattr(s, f) for s in scns], d.dim, d.altitude) for f in ("starts", "goals"))
     carry = parts.start(starts, goals)
     records = []
     with tqdm(total=steps, disable=not progress, desc=f"flying {robots:,} robots", unit="step", dynamic_ncols=True) as bar:

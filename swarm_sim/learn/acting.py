@@ -334,8 +334,8 @@ def fly_batch(
         summ, traj = jax.block_until_ready(
             run(
                 chunk_params,
-                lift_layouts([starts[i] for i in idx], swarm),
-                lift_layouts([goals[i] for i in idx], swarm),
+                scenarios.lift_layouts([starts[i] for i in idx], swarm.drone.dim, swarm.drone.altitude),
+                scenarios.lift_layouts([goals[i] for i in idx], swarm.drone.dim, swarm.drone.altitude),
                 jnp.asarray([limits[i] for i in idx], jnp.int32),
                 jnp.stack([jax.random.PRNGKey(seeds[i]) for i in idx]),
                 steps,
@@ -350,11 +350,6 @@ def fly_batch(
         if bar is not None:
             bar.update(min(chunk, count - lo))
     return out, trajectory
-
-
-def lift_layouts(points: list, swarm: SwarmConfig) -> Array:
-    """NumPy layouts (each (N, 2) or (N, dim)) as one float32 batch (F, N, dim) at the swarm's altitude."""
-    return scenarios.lift(jnp.asarray(np.stack(points), jnp.float32), swarm.drone.dim, swarm.drone.altitude)
 
 
 def check_capacity(summ: dict) -> None:

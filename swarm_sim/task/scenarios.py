@@ -69,6 +69,11 @@ def lift(points: Array, dim: int, altitude: float) -> Array:
     return jnp.concatenate([points, jnp.full(points.shape[:-1] + (1,), altitude, points.dtype)], axis=-1)
 
 
+def lift_layouts(points: list, dim: int, altitude: float) -> Array:
+    """NumPy layouts (each (N, 2) or (N, dim)) as one float32 batch (F, N, dim) at `altitude` (`lift`)."""
+    return lift(jnp.asarray(np.stack(points), jnp.float32), dim, altitude)
+
+
 def jittered_grid(key: Array, n: int, area_per_robot: float, gap: float) -> Array:
     """n points of a square grid with `area_per_robot` m^2 per cell, each jittered within its cell so that any two
     stay at least `gap` apart, the grid's cells chosen at random when it has more cells than n."""
