@@ -27,8 +27,9 @@ class ScaleConfig:
     """Robots per step whose k nearest neighbours lie outside even that block, searched by brute force over all N."""
     list_size: int = 24
     """Candidates per robot in the Verlet list a knn graph reads between rebuilds (0: read the cell block every step)."""
-    list_every: int = 6
-    """Control steps between rebuilds of the Verlet list from the cell block (robots fly at most 0.14 m a step)."""
+    list_skin_steps: int = 6
+    """The Verlet list's skin in control steps at full speed: it is rebuilt from the cell block once a robot has
+    moved farther than these steps can take it (0.14 m a step at most), and never while the swarm is at rest."""
     relisted: int = 32
     """Robots per step whose list may be stale (a neighbour could have come from beyond it), searched in their block."""
     partners: int = 8

@@ -26,6 +26,7 @@ from swarm_sim.task.env import SwarmEnv
 from swarm_sim.task.formations import Scenario, build_scenario, episode_steps
 from swarm_sim.task.neighbours import CapacityOverflow
 from swarm_sim.task.scenarios import fixed_scenario_fn
+from swarm_sim.task.worlds import WORLDS
 from swarm_sim.types import PolicyOf
 
 MAX_CAPACITY_RERUNS = 3
@@ -179,9 +180,7 @@ def segment_program(env: SwarmEnv, policy_of: PolicyOf, keep: bool) -> acting.Fl
     parts = acting.flight_program(env, policy_of, keep)
 
     def advance(params, carry, keys, limits):
-        t = carry.state.t[0]  # every flight's step count is the same: unbatched, the list's rebuild stays a branch
-        one = lambda c, k, limit: parts.advance(params, c.replace(state=c.state.replace(t=t)), k, limit)  # noqa: E731
-        return jax.vmap(one)(carry, keys, limits)
+        return jax.vmap(lambda c, k, limit: parts.advance(params, c, k, limit), axis_name=WORLDS)(carry, keys, limits)
 
     return acting.FlightProgram(jax.jit(jax.vmap(parts.start)), jax.jit(advance), jax.jit(jax.vmap(parts.finish)))
 

@@ -26,6 +26,7 @@ from swarm_sim.config import GraphConfig, SwarmConfig
 from swarm_sim.task import graph, metrics, scenarios
 from swarm_sim.task.env import EnvState, SwarmEnv
 from swarm_sim.task.neighbours import CapacityOverflow, PartnerSet
+from swarm_sim.task.worlds import WORLDS
 from swarm_sim.types import Array, PolicyFn, PolicyOf
 
 Observe = Callable[[EnvState, Array, EnvState], Any]
@@ -65,9 +66,6 @@ def unroll_keys(
         if limit is not None:
             active = state.t < limit
             nxt = jax.tree_util.tree_map(lambda new, old: jnp.where(active, new, old), nxt, state)
-            # t counts on past the limit, so that worlds of one batch share it (unbatched under vmap): the sparse
-            # path's periodic list rebuild then stays a real branch rather than a select of both
-            nxt = nxt.replace(t=state.t + 1)
         return nxt, observe(state, action, nxt)
 
     return jax.lax.scan(body, state, keys)
@@ -110,7 +108,7 @@ def collect(
         k_reset, k_run = jax.random.split(key)
         return unroll(env, policy_fn, env.reset(k_reset), k_run, horizon, record)[1]
 
-    out = jax.vmap(one, out_axes=1)(shard(jax.random.split(key, worlds)))
+    out = jax.vmap(one, out_axes=1, axis_name=WORLDS)(shard(jax.random.split(key, worlds)))
     return Transitions(**out)
 
 
@@ -142,7 +140,7 @@ def evaluate_fn(env: SwarmEnv, policy_of: PolicyOf, steps: int, shard: Callable 
         state, rewards = unroll(env, policy_of(params), env.reset(k_reset), k_run, steps)
         return {**episode_summary(state, env.robots, env.cfg.drone.control_dt), "mean_reward": jnp.mean(rewards)}
 
-    return jax.jit(lambda params, keys: jax.vmap(one, in_axes=(None, 0))(params, shard(keys)))
+    return jax.jit(lambda params, keys: jax.vmap(one, in_axes=(None, 0), axis_name=WORLDS)(params, shard(keys)))
 
 
 def eval_stats(summary: dict[str, Array], prefix: str = "eval_") -> dict[str, float]:
@@ -277,7 +275,7 @@ def flights_fn(
 
     def run(params, starts, goals, limits, keys, steps):
         in_axes = (0 if batched_params else None, 0, 0, 0, 0, None)
-        summ, traj, first = jax.vmap(one, in_axes=in_axes)(params, starts, goals, limits, keys, steps)
+        summ, traj, first = jax.vmap(one, in_axes=in_axes, axis_name=WORLDS)(params, starts, goals, limits, keys, steps)
         if not keep_trajectory:
             return summ, None
         return summ, (jax.tree_util.tree_map(lambda x: x[0], traj), first.pos[0], first.goals[0])

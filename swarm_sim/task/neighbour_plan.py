@@ -55,7 +55,7 @@ def plan(starts: np.ndarray, goals: np.ndarray, swarm: SwarmConfig, base: ScaleC
     g, delta, dim = swarm.graph, swarm.task.delta, starts.shape[1]
     k, listed = sparse_step.nearest_count(g, n, base), sparse_step.lists_neighbours(g, base)
     # a listed robot's neighbours stay exact while it and every other robot moved less than half this in all
-    skin = 2 * base.list_every * swarm.drone.v_max * math.sqrt(dim) * swarm.drone.control_dt if listed else 0.0
+    skin = 2 * sparse_step.list_skin(swarm, base) if listed else 0.0
     kth = np.concatenate([cKDTree(p).query(p, k=k + 1)[0][:, -1] for p in (starts, goals)])
     floor = max(delta, g.radius if g.kind == "radius" else 0.0)
     cells = [base.cell] if base.cell else sorted({max(floor, float(np.quantile(kth, q)) + skin) for q in CELL_QUANTILES})
@@ -69,7 +69,7 @@ def plan(starts: np.ndarray, goals: np.ndarray, swarm: SwarmConfig, base: ScaleC
         relisted = min(n, max(base.relisted, stragglers, pow2(beyond(cell - skin)))) if listed else base.relisted
         block = n * 3**dim * capacity
         if listed:
-            block = block / base.list_every + n * base.list_size + relisted * 3**dim * capacity
+            block = block / base.list_skin_steps + n * base.list_size + relisted * 3**dim * capacity
         work = block + stragglers * 5**dim * capacity + loners * n
         if best is None or work < best[0]:
             sizes = dict(cell=cell, cell_capacity=capacity, stragglers=stragglers, loners=loners, relisted=relisted)

@@ -128,6 +128,11 @@ def block_candidates(table: CellTable, who: Array, grid: CellGrid, reach: int = 
     return Candidates(jnp.where(valid, idx, 0), valid, dist, jnp.max(qcount))
 
 
+def fullest_bucket(table: CellTable) -> Array:
+    """() int32: the most robots in one bucket, the largest load a block read can meet (every robot reads its own)."""
+    return jnp.max(table.count)
+
+
 def candidates(pos: Array, grid: CellGrid) -> Candidates:
     """The cell-block candidates of every robot, (N, 3^dim x capacity) of them."""
     return block_candidates(cell_table(pos, grid), jnp.arange(pos.shape[0]), grid)
@@ -216,11 +221,16 @@ LIST_SLACK = 1e-4
 """m taken off a list's bound: float rounding of the distances it compares is far below this."""
 
 
+def moved(pos: Array, near: NeighbourList) -> Array:
+    """(N,) m every robot moved since the list was built."""
+    return jnp.sqrt(jnp.sum((pos - near.ref) ** 2, axis=-1))
+
+
 def listed_candidates(pos: Array, near: NeighbourList) -> tuple[Candidates, Array]:
     """(candidates from the list at positions `pos`, bound (N,) m within which row i's k nearest are exact)."""
     dist = jnp.where(near.valid, distance(pos[:, None, :], pos[near.idx]), jnp.inf)
-    moved = jnp.sqrt(jnp.sum((pos - near.ref) ** 2, axis=-1))
-    bound = near.reach - moved - jnp.max(moved) - LIST_SLACK
+    gone = moved(pos, near)
+    bound = near.reach - gone - jnp.max(gone) - LIST_SLACK
     return Candidates(near.idx, near.valid, dist, jnp.array(0, jnp.int32)), bound
 
 

@@ -6,6 +6,7 @@ from per-robot candidate lists in O(N k) time and memory: no (N, N) array is eve
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 
 import jax
@@ -17,6 +18,7 @@ from swarm_sim.task import metrics, neighbours, sparse_graph
 from swarm_sim.task.graph import proximity_weight_fn
 from swarm_sim.task.neighbours import CellGrid, NeighbourList, PartnerSet
 from swarm_sim.task.sparse_graph import NeighbourGraph
+from swarm_sim.task.worlds import in_any_world
 from swarm_sim.types import Array
 
 Features = Callable[[Array, Array, Array, Array], Array]
@@ -34,6 +36,12 @@ def cell_grid(robots: int, cfg: SwarmConfig, scale: ScaleConfig) -> CellGrid:
 def lists_neighbours(graph: GraphConfig, scale: ScaleConfig) -> bool:
     """A knn graph reads a Verlet list between rebuilds (a radius graph needs the whole block every step)."""
     return graph.kind == "knn" and scale.list_size > 0
+
+
+def list_skin(swarm: SwarmConfig, scale: ScaleConfig) -> float:
+    """m a robot may move from where a Verlet list was built before it is built again: what `scale.list_skin_steps`
+    control steps at full speed cover (each axis at v_max)."""
+    return scale.list_skin_steps * swarm.drone.v_max * math.sqrt(swarm.drone.dim) * swarm.drone.control_dt
 
 
 def nearest_count(graph: GraphConfig, robots: int, scale: ScaleConfig) -> int:
@@ -54,48 +62,50 @@ class SparseView:
         self.k = min(cfg.graph.k, robots - 1) if cfg.graph.kind == "knn" else 1
         self.near = nearest_count(cfg.graph, robots, scale)
         self.relisted = min(scale.relisted, robots)
+        self.skin = list_skin(cfg, scale)
         self.proximity = proximity_weight_fn(cfg.graph)
 
     def capacity(self) -> dict[str, int]:
         """The capacity each `load` entry is checked against."""
         out = {"cell": self.grid.capacity, "stragglers": self.grid.stragglers, "partners": self.scale.partners}
         out.update(hits=self.scale.step_partners, loners=self.grid.loners)
-        if self.listed:
+        if self.lists:
             out["relisted"] = self.relisted
         return {**out, "radius": self.scale.radius_capacity} if self.cfg.graph.kind == "radius" else out
 
     @property
-    def listed(self) -> bool:
+    def lists(self) -> bool:
         return lists_neighbours(self.cfg.graph, self.scale)
 
-    def rebuild(self, pos: Array, table: neighbours.CellTable) -> tuple[NeighbourList, Array]:
-        """(the Verlet list at `pos`, the largest cell read)."""
+    def rebuild(self, pos: Array, table: neighbours.CellTable) -> NeighbourList:
+        """The Verlet list at `pos`."""
         cand = neighbours.block_candidates(table, jnp.arange(self.robots), self.grid)
-        return NeighbourList.build(pos, cand, min(self.scale.list_size, self.robots - 1), self.grid.cell), cand.load
+        return NeighbourList.build(pos, cand, min(self.scale.list_size, self.robots - 1), self.grid.cell)
 
-    def measure(self, pos: Array, goals: Array, graph: NeighbourGraph | None = None, near=None, refresh=None):
+    def verlet_list(self, pos: Array, table: neighbours.CellTable, near: NeighbourList | None) -> NeighbourList:
+        """The Verlet list to read at `pos`: `near`, or a new one where there is none or a robot of any world of the
+        batch has moved more than the skin since `near` was built (robots at rest never rebuild it)."""
+        if near is None:
+            return self.rebuild(pos, table)
+        stale = in_any_world(jnp.max(neighbours.moved(pos, near)) > self.skin)
+        return jax.lax.cond(stale, lambda: self.rebuild(pos, table), lambda: near)
+
+    def measure(self, pos: Array, goals: Array, graph: NeighbourGraph | None = None, near=None):
         """((Verlet list or (), nearest as candidates), graph, metrics, load) at positions `pos`; a given `graph` is
-        kept (a static graph).
-
-        With a Verlet list (knn graphs): without `near` it is built here; with it, `refresh` (a traced bool) rebuilds
-        it from the cell block first.
+        kept (a static graph); a knn graph's Verlet list `near` is kept or rebuilt (`verlet_list`).
         Collisions, the minimum separation and the ever-collided partners come from the exact nearest `self.near`
         neighbours, which hold every pair closer than delta while a robot has fewer (`hits` checks it).
         """
         g, task = self.cfg.graph, self.cfg.task
         table = neighbours.cell_table(pos, self.grid)
-        if self.listed:
-            if near is None:
-                near, cell_load = self.rebuild(pos, table)
-            else:
-                keep = lambda: (near, jnp.array(0, jnp.int32))  # noqa: E731
-                near, cell_load = jax.lax.cond(refresh, lambda: self.rebuild(pos, table), keep)
+        if self.lists:
+            near = self.verlet_list(pos, table, near)
             first, bound = neighbours.listed_candidates(pos, near)
         else:
             first, bound, near = neighbours.block_candidates(table, jnp.arange(self.robots), self.grid), None, ()
-            cell_load = first.load
         nbr, nd, counts = neighbours.nearest(pos, table, first, self.near, self.grid, bound, self.relisted)
-        load = {"cell": cell_load, **counts}
+        # every step, not only where a block was read: the tiers read blocks between a list's rebuilds
+        load = {"cell": neighbours.fullest_bucket(table), **counts}
         if graph is None and g.kind == "knn":
             graph = NeighbourGraph(nbr[:, : self.k].astype(jnp.int32), jnp.ones((self.robots, self.k), bool))
         elif graph is None:
@@ -137,10 +147,8 @@ class SparseView:
 
     def step(self, state, data, cmd: Array, pos: Array, vel: Array, features: Features):
         """The state after a physics step landed at (pos, vel): the dense `SwarmEnv.step`'s bookkeeping."""
-        # the step count is the same in every world (not batched under vmap), so this is a real branch, not a select
-        refresh = (state.t + 1) % self.scale.list_every == 0
         graph = None if self.cfg.graph.dynamic else state.adjacency
-        (near, pairs), graph, m, load = self.measure(pos, state.goals, graph, state.near, refresh)
+        (near, pairs), graph, m, load = self.measure(pos, state.goals, graph, state.near)
         ever = state.ever_collided.add(pairs, self.cfg.task.delta, self.scale.step_partners)
         load = {**load, "partners": ever.load, "hits": ever.hits}
         return state.replace(

@@ -80,8 +80,9 @@ def test_sparse_flight_summary_equals_the_dense_one(shipped):
 
 
 def test_the_verlet_list_is_rebuilt_in_a_branch_of_batched_flights(shipped):
-    """Flights of different lengths in one program share the step count, so the list's periodic rebuild is a real
-    branch (`cond`), not a select that would rebuild it at every step; and such a flight equals its dense twin."""
+    """The worlds of a batch rebuild the list together (a robot of any world moved past the skin), so the rebuild is
+    a real branch (`cond`), not a select that would rebuild it at every step; and such a flight equals its dense
+    twin."""
     policy, swarm, scn, dense, sparse = shipped
     starts, goals = (jnp.asarray(np.stack([p, p]), jnp.float32) for p in (scn.starts, scn.goals))
     args = (starts, goals, jnp.asarray([9, 15]), jnp.stack([jax.random.PRNGKey(0)] * 2))

@@ -1,4 +1,4 @@
-"""The one unroll: a per-world `limit` freezes the state (but its step count); collect's shapes; the flight numbers."""
+"""The one unroll: a per-world `limit` freezes the state; collect's shapes; the flight numbers."""
 
 from __future__ import annotations
 
@@ -43,10 +43,10 @@ def test_unroll_with_a_limit_freezes_the_state_after_it(env):
     exact, (exact_pos, _) = jax.jit(lambda s, k: acting.unroll(env, lambda s, _: noisy_goto(s, keys[s.t]), s, k, limit, observe))(
         state, key
     )
-    leaves_equal(final.replace(t=exact.t), exact)  # every field of the state, bit for bit, but the step count
-    assert int(final.t) == steps  # which counts on, the same in every world of a batch
+    leaves_equal(final, exact)  # every field of the state, bit for bit
+    assert int(final.t) == limit
     np.testing.assert_array_equal(np.asarray(pos)[:limit], np.asarray(exact_pos))
-    np.testing.assert_array_equal(np.asarray(t), range(1, steps + 1))
+    np.testing.assert_array_equal(np.asarray(t), [*range(1, limit + 1)] + [limit] * (steps - limit))
     np.testing.assert_array_equal(np.asarray(pos)[limit:], np.broadcast_to(np.asarray(exact.pos), (steps - limit, 3, 2)))
 
 

@@ -14,7 +14,7 @@ import pytest
 from swarm_sim.config import GraphConfig, SwarmConfig
 from swarm_sim.learn import networks
 from swarm_sim.scale import ScaleConfig
-from swarm_sim.task import graph, metrics, neighbour_plan, neighbours, sparse_graph
+from swarm_sim.task import graph, metrics, neighbour_plan, neighbours, sparse_graph, sparse_step
 from swarm_sim.task.neighbours import CellGrid, PartnerSet
 
 DELTA = 0.3
@@ -117,6 +117,29 @@ def test_a_verlet_list_keeps_the_knn_exact_as_robots_move():
     # too small a relisted capacity is counted, not hidden
     _, _, few = neighbours.nearest(pos, table, first, k, grid, bound, relisted=4)
     assert int(few["relisted"]) > 4
+
+
+def test_the_verlet_list_is_kept_until_a_robot_moves_past_its_skin():
+    """At rest or with every move inside the skin the list is kept (no rebuild); one robot past it rebuilds the list.
+    Between rebuilds the cell load is still that of the robots' current cells: an overflow is never missed."""
+    n, cfg = 400, SwarmConfig(graph=GraphConfig(k=3))
+    scale = ScaleConfig(cell=4.0, cell_capacity=4, stragglers=n, loners=n, relisted=n)
+    view, skin = sparse_step.SparseView(n, cfg, scale), sparse_step.list_skin(cfg, scale)
+    every = np.stack(np.meshgrid(np.arange(20), np.arange(20)), -1).reshape(-1, 2)
+    before = ((2 * every + 0.5) * 4.0).astype(np.float32)  # one robot in every other 4 m cell, e.g. cell (10, 10)
+    before[1:5] = [[39.9, 40.5 + 0.1 * i] for i in range(4)]  # four in cell (9, 10), just across its border
+    goals = jnp.zeros((n, 2))
+    (near, _), _, _, load = view.measure(jnp.asarray(before), goals)
+    assert int(load["cell"]) == 4  # the fullest cell: robots 1-4
+    inside = before.copy()
+    inside[1:5, 0] += 0.2  # into cell (10, 10), well inside the skin: five robots there now
+    (kept, _), _, _, load = view.measure(jnp.asarray(inside), goals, near=near)
+    np.testing.assert_array_equal(np.asarray(kept.ref), before)  # not rebuilt
+    assert int(load["cell"]) >= 5 > scale.cell_capacity  # seen without a rebuild (its bucket may hold other cells too)
+    past = inside.copy()
+    past[7] += np.float32([1.01 * skin, 0.0])
+    (rebuilt, _), _, _, _ = view.measure(jnp.asarray(past), goals, near=kept)
+    np.testing.assert_array_equal(np.asarray(rebuilt.ref), past)
 
 
 def random_graphs(n: int = 300, seed: int = 0):
