@@ -3,13 +3,38 @@
 from __future__ import annotations
 
 import os
+import shutil
 import subprocess
 import sys
+import tempfile
 from pathlib import Path
 
 import pytest
 
 ROOT = Path(__file__).resolve().parent.parent
+CACHE_ENV = "JAX_COMPILATION_CACHE_DIR"
+
+
+def pytest_configure(config):
+    """A persistent compilation cache for this test process and every process it starts, one per xdist worker, made
+    empty here and deleted at the end: a program compiled once (the 11-robot flight, the 3-robot training step) is
+    read back by later tests and their subprocesses instead of compiled again. It changes wall time, never results
+    (an entry is the executable of the same program). A worker runs one test at a time, so no two processes write
+    one entry at once; tests that start processes side by side turn it off (`NO_CACHE`)."""
+    worker = getattr(config, "workerinput", {}).get("workerid", "main")
+    config.swarm_sim_cache = tempfile.mkdtemp(prefix=f"swarm-sim-test-cache-{worker}-")
+    os.environ[CACHE_ENV] = config.swarm_sim_cache
+    import jax  # noqa: PLC0415  (after the variable is set: jax reads it when imported)
+
+    jax.config.update("jax_compilation_cache_dir", config.swarm_sim_cache)
+
+
+def pytest_unconfigure(config):
+    shutil.rmtree(getattr(config, "swarm_sim_cache", ""), ignore_errors=True)
+
+
+NO_CACHE = {"JAX_ENABLE_COMPILATION_CACHE": "false"}
+"""The environment entries that turn the test cache off in a process (for processes run side by side)."""
 
 
 def subprocess_env(**extra: str) -> dict[str, str]:

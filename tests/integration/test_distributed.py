@@ -19,7 +19,7 @@ import numpy as np
 import pytest
 from flax import serialization
 
-from tests.conftest import ROOT, assert_user_error
+from tests.conftest import NO_CACHE, ROOT, assert_user_error
 
 pytestmark = pytest.mark.slow
 
@@ -61,6 +61,7 @@ def launch(tmp: Path, name: str, args: list[str], devices: int, spy: bool = Fals
         JAX_PLATFORMS="cpu",
         PYTHONPATH=str(ROOT),
         PYTHONUNBUFFERED="1",
+        **NO_CACHE,  # the processes compile side by side
     )
     command = [sys.executable, "-c", SPY] if spy else [sys.executable, "-m", "swarm_sim.cli"]
     with open(logs / f"{name}.out", "w") as out, open(logs / f"{name}.err", "w") as err:

@@ -20,7 +20,7 @@ pytestmark = pytest.mark.slow  # every test here uses the trained tiny matrix
 
 TINY = [
     "--quick",
-    "--algorithms", "gpg,vpg,ppo",
+    "--algorithms", "gpg,ppo",  # vpg trains, resumes and flies in tests/cli/test_train.py
     "--seeds", "0,1",
     "--robots-train", "3",
     "--updates", "2",
@@ -142,7 +142,7 @@ def test_json_tables_follow_from_the_raw_numbers(tiny_results):
     out, res, _, _ = tiny_results
     # training table: final reward from each run's metrics.jsonl, equal env-step budgets across algorithms
     training = {(r[0], r[1]): r for r in next(t for t in res["tables"] if t["id"] == "training")["rows"]}
-    for algo in ("gpg", "vpg", "ppo"):
+    for algo in ("gpg", "ppo"):
         runs = [r for r in res["runs"] if r["algo"] == algo and r["robots"] == 3 and r["dynamic"] and r["hops"] in (0, 2)]
         assert sorted(r["seed"] for r in runs) == [0, 1]
         finals, held_out = [], []
