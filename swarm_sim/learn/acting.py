@@ -49,7 +49,7 @@ def unroll(
     """Run `steps` control steps of one world under `lax.scan`: (final state, observe(...) stacked per step).
 
     Step t draws its policy key from split(key, steps)[t]. With `limit` (a traced int), steps from `limit` on leave
-    the state unchanged but for its step count `t` (observe still runs; mask what it returns with `state.t < limit`
+    the state unchanged, its step count `t` too (observe still runs; mask what it returns with `state.t < limit`
     where that matters).
     """
     return unroll_keys(env, policy_fn, state, jax.random.split(key, steps), observe, limit)
