@@ -44,11 +44,15 @@ def list_skin(swarm: SwarmConfig, scale: ScaleConfig) -> float:
     return scale.list_skin_steps * swarm.drone.v_max * math.sqrt(swarm.drone.dim) * swarm.drone.control_dt
 
 
+def graph_k(graph: GraphConfig, robots: int) -> int:
+    """Neighbours per robot a knn graph lists (its k, at most the other robots); 1 for a radius graph."""
+    return min(graph.k, robots - 1) if graph.kind == "knn" else 1
+
+
 def nearest_count(graph: GraphConfig, robots: int, scale: ScaleConfig) -> int:
     """Nearest neighbours found per robot: the knn graph's k, and one more than a step's colliding partners, so that
     a robot in more pairs than those is seen (`hits`), never cut off."""
-    k = min(graph.k, robots - 1) if graph.kind == "knn" else 1
-    return min(max(k, scale.step_partners + 1), robots - 1)
+    return min(max(graph_k(graph, robots), scale.step_partners + 1), robots - 1)
 
 
 class SparseView:
@@ -59,7 +63,7 @@ class SparseView:
             raise ValueError(f"unknown graph kind {cfg.graph.kind!r}: use 'knn' or 'radius'")
         self.robots, self.cfg, self.scale = robots, cfg, scale
         self.grid = cell_grid(robots, cfg, scale)
-        self.k = min(cfg.graph.k, robots - 1) if cfg.graph.kind == "knn" else 1
+        self.k = graph_k(cfg.graph, robots)
         self.near = nearest_count(cfg.graph, robots, scale)
         self.relisted = min(scale.relisted, robots)
         self.skin = list_skin(cfg, scale)
