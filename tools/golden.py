@@ -1,18 +1,23 @@
-"""Bit-for-bit behaviour check through the command line: record numbers once, check them after a change.
+"""Behaviour check through the command line: record numbers once, check them after a change.
 
     python tools/golden.py record docs/data/golden.json   # before a refactor
-    python tools/golden.py check docs/data/golden.json    # after it: every number must be identical
+    python tools/golden.py check docs/data/golden.json    # after it: every number must be the same
 
 What it runs (every command seeded, on the CPU): a tiny GPG training run (every metrics.jsonl row and the held-out
 summary), flights of the shipped policy, go-to-goal and that tiny run through `swarm-sim fly --json`, and a tiny
 `swarm-sim eval` matrix with GPG, VPG and PPO (every run's per-update rewards and held-out numbers, the reference
-controllers and every transfer flight at full precision). Wall times and paths are dropped; everything else is
-compared exactly. tests/integration/test_reproducible.py checks the training and flight part in the test suite.
+controllers and every transfer flight at full precision). Wall times and paths are dropped. Integers, strings and
+booleans are compared exactly; floats to float32 rounding (FLOAT_RTOL), and numbers `fly --json` prints rounded to
+one unit of their last printed digit (PRINTED_ATOL). XLA's CPU code rounds the last bits differently on different CPU
+models: on the AMD EPYC of 2026-12-18 the losses and rewards differed from the record by 1e-7 relative, with every
+count and success the same. On one machine the numbers are identical run after run.
+tests/integration/test_reproducible.py checks the training and flight part in the test suite.
 """
 
 from __future__ import annotations
 
 import json
+import math
 import os
 import subprocess
 import sys
@@ -87,6 +92,18 @@ ROUNDED_SINCE_RECORDED = {"mean_dist_m": 4}
 before holds them at full precision, so the check rounds the recorded value the same way: the rest is exact."""
 
 
+FLOAT_RTOL = 1e-5
+"""Relative difference two floats may have: about 100 float32 ulps, far below what any change of behaviour moves."""
+PRINTED_ATOL = 1.5e-4
+"""Absolute difference allowed for floats of the flights, which `fly --json` prints to 4 decimals: one unit of the last
+digit, where a last-bit difference rounds the other way."""
+
+
+def same_number(want: float, got: float, path: str) -> bool:
+    atol = PRINTED_ATOL if path.startswith(".flights") else 0.0
+    return math.isclose(want, got, rel_tol=FLOAT_RTOL, abs_tol=atol)
+
+
 def diff(want, got, path: str = "") -> list[str]:
     key = path.rsplit(".", 1)[-1]
     if path.startswith(".flights") and key in ROUNDED_SINCE_RECORDED and isinstance(want, float):
@@ -98,7 +115,8 @@ def diff(want, got, path: str = "") -> list[str]:
         if len(want) != len(got):
             return [f"{path}: {len(want)} items recorded, {len(got)} now"]
         return [d for i, (a, b) in enumerate(zip(want, got, strict=True)) for d in diff(a, b, f"{path}[{i}]")]
-    return [] if want == got else [f"{path}: recorded {want!r}, now {got!r}"]
+    floats = isinstance(want, float) and isinstance(got, float)
+    return [] if want == got or (floats and same_number(want, got, path)) else [f"{path}: recorded {want!r}, now {got!r}"]
 
 
 def main() -> int:

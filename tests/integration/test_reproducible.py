@@ -1,5 +1,6 @@
-"""Bit-for-bit behaviour: a tiny training run and four flights through the CLI give exactly the numbers recorded in
-docs/data/golden.json before the package was reorganised (tools/golden.py; its `check` also covers a tiny eval)."""
+"""Pinned behaviour: a tiny training run and four flights through the CLI give the numbers recorded in
+docs/data/golden.json before the package was reorganised: counts exactly, floats to float32 rounding, which differs in
+the last bits between CPU models (tools/golden.py; its `check` also covers a tiny eval)."""
 
 from __future__ import annotations
 
@@ -19,9 +20,19 @@ def golden_tool():
 
 
 @pytest.mark.slow
-def test_training_and_flights_are_bit_for_bit_as_recorded(tmp_path):
+def test_training_and_flights_are_as_recorded(tmp_path):
     golden = golden_tool()
     recorded = json.loads((ROOT / "docs" / "data" / "golden.json").read_text())
     got = golden.training_and_flights(tmp_path)
     assert got["train_rows"] and got["flights"]
     assert golden.diff({k: recorded[k] for k in got}, got) == []
+
+
+def test_the_check_tolerates_last_bits_and_nothing_more():
+    golden = golden_tool()
+    want = {"train_rows": [{"loss": 0.03951885923743248, "update": 1}], "flights": [{"min_separation_m": 1.1673}]}
+    last_bits = {"train_rows": [{"loss": 0.03951886668801308, "update": 1}], "flights": [{"min_separation_m": 1.1674}]}
+    assert golden.diff(want, last_bits) == []  # what another CPU model gave (2026-12-18)
+    moved = {"train_rows": [{"loss": 0.0395, "update": 1}], "flights": [{"min_separation_m": 1.1676}]}
+    assert len(golden.diff(want, moved)) == 2
+    assert golden.diff(want, {"train_rows": [{"loss": 0.03951885923743248, "update": 2}], "flights": want["flights"]})
