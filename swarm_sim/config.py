@@ -194,6 +194,11 @@ class GraphConfig:
     """Weight of a neighbour at distance d in that channel (PROXIMITY): 'linear' 1 - d / sense_radius (the shipped
     policies'), or 'inverse' 1/d - 1/sense_radius, where the nearest neighbour dominates the sum as it closes in.
     Checkpoints written before this field existed used 'linear' and load so."""
+    closing_velocity: bool = False
+    """Add a relative-velocity channel to the observation: sum over graph neighbours of w(d) (v_i - v_j) / v_max, with
+    the position channel's weight w, so a robot sees how fast the nearest close in, not only where they are. The GCN
+    sees neighbours' velocities otherwise only through S's unweighted differences. Checkpoints written before this
+    field existed had no such channel and load so."""
 
     def __post_init__(self):
         if self.proximity not in PROXIMITY:
@@ -263,6 +268,10 @@ class TrainConfig:
     scenario: str = "training"
     """Training scenarios (task/scenarios.py): 'training' (swaps and lines of goals, the paper-style set) or 'density'
     (jittered-grid starts and goals at 4 m^2 per robot with crossing paths, plus swaps: the density flights fly at)."""
+    area_per_robot: float = 4.0
+    """Scenario 'density' only: m^2 per robot of its grid layouts (the density flights fly at 4). Less packs the training
+    worlds tighter, so crossings meet the crowds that long flights at 256+ robots meet in their middle. Checkpoints
+    written before this field existed trained at 4 and load so."""
     curriculum: tuple[int, ...] = ()
     """Swarm sizes to train on in turn (each for an equal share of the updates, smallest first); empty: `robots`
     throughout. Algorithms whose networks serve any N only (gpg, vpg, gppo)."""
@@ -286,6 +295,12 @@ class SwarmConfig:
     def __post_init__(self):
         if self.dynamics not in DYNAMICS:
             raise ValueError(f"unknown dynamics {self.dynamics!r}: choose one of {', '.join(DYNAMICS)}")
+
+    @property
+    def obs_dim(self) -> int:
+        """Width of a robot's observation (task/env.py `observe`): goal offset, velocity and neighbour offsets, plus
+        neighbours' relative velocities with graph.closing_velocity; `dim` numbers each."""
+        return (4 if self.graph.closing_velocity else 3) * self.drone.dim
 
     def with_dynamics(self, dynamics: str | None) -> SwarmConfig:
         """This swarm flown with another physics mode (None keeps its own)."""

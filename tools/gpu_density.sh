@@ -1,29 +1,31 @@
 #!/usr/bin/env bash
-# Issues 11 and 13 on one GPU in one device call: train graph-PPO variants at once (sharing the GPU: the default
-# policy's recipe with the odd actor, with ORCA or the reactive rule as teacher, a longer horizon, one on the
-# quadrotor), then fly them and the
-# classical controllers through `swarm-sim eval --suite density`. Installs the carried wheels (.whl: mujoco,
-# mujoco-core, mujoco-mjx, trimesh, glfw, pyopengl, pyrvo for Python 3.12). Results land in $OUT: runs.tgz, *.log,
-# density/ (the suite's results folder), versions.txt.
+# Issue 11 on one GPU in one device call: train graph-PPO variants of the default policy's recipe at once (sharing the
+# GPU; ORCA's labels on the host's cores), then, in a later call, fly them and the classical controllers through
+# `swarm-sim eval --suite density`. Installs the carried wheels (.whl: mujoco, mujoco-core, mujoco-mjx, trimesh, glfw,
+# pyopengl, pyrvo, msgpack, tqdm for Python 3.12). Results land in $OUT: runs.tgz, *.log, density.tgz (the suite's
+# results folder), versions.txt.
 #   TRAIN=1 (default) trains the variants below for at most LIMIT s each; BENCH=1 measures both physics modes; SUITE="--robots ... flags" runs the suite
 #   with those extra flags (policies: every trained run plus POLICIES). runs.tgz carried from an earlier call is
 #   unpacked first, so a second call can fly without training.
 source "$(dirname "$0")/gpu_env.sh"  # OUT, the wheels, PYTHONPATH, versions.txt, gpu_train
-export XLA_PYTHON_CLIENT_MEM_FRACTION=0.2  # four processes share the card
-LIMIT=${LIMIT:-300}
-UPDATES=${UPDATES:-800}
-WORLDS=${WORLDS:-512}
+export XLA_PYTHON_CLIENT_MEM_FRACTION=0.1  # eight processes share the card
+LIMIT=${LIMIT:-450}
 mkdir -p runs
 [ -f runs.tgz ] && tar xzf runs.tgz
-train() { gpu_train "$1" --worlds "$WORLDS" --updates "$UPDATES" "${@:2}"; }  # name, then swarm-sim train flags
 if [ "${TRAIN:-1}" = 1 ]; then
-  common=(--algo gppo --reward per_robot --scenario density --k 6 --proximity inverse --odd)
-  # ORCA labels on the host (RVO2, ~70 us per 16-robot world-step): its runs take fewer worlds than the GPU could
-  orca=(--teacher orca --robots 16 --eval-every 25 --eval-episodes 50)
-  train orca-16 "${common[@]}" "${orca[@]}" --worlds 128 --updates 300 &
-  train orca-16-h200 "${common[@]}" "${orca[@]}" --worlds 64 --updates 200 --horizon 200 &
-  train reactive-16 "${common[@]}" --teacher reactive --robots 16 &
-  train orca-quad-16 "${common[@]}" "${orca[@]}" --worlds 64 --updates 200 --dynamics quadrotor &
+  # the command of policies/gppo_16robots.msgpack (ORCA teacher, inverse channel), then one change or two each:
+  # a longer horizon, the teacher kept on for the whole run, a larger collision penalty, neighbours' relative velocities
+  # observed (--closing-velocity); tighter layouts (--area-per-robot 2.5) were worse on the CPU (docs/learning.md)
+  recipe=(--algo gppo --reward per_robot --scenario density --robots 16 --k 6 --proximity inverse --teacher orca
+    --worlds 64 --updates 200 --eval-every 25 --eval-episodes 50)
+  gpu_train base "${recipe[@]}" &
+  gpu_train h200 "${recipe[@]}" --horizon 200 &
+  gpu_train teach-all "${recipe[@]}" --teacher-share 1.0 &
+  gpu_train pen20 "${recipe[@]}" --collision-penalty 20 &
+  gpu_train cv "${recipe[@]}" --closing-velocity &
+  gpu_train cv-h200 "${recipe[@]}" --closing-velocity --horizon 200 &
+  gpu_train cv-pen20 "${recipe[@]}" --closing-velocity --collision-penalty 20 &
+  gpu_train cv-teach-all "${recipe[@]}" --closing-velocity --teacher-share 1.0 &
   wait
   tar czf "$OUT/runs.tgz" runs
 fi

@@ -34,6 +34,7 @@ RUN_SETTINGS = {
     "static_graph": ("train", "static_graph"),
     "reward": ("train", "reward"),
     "scenario": ("train", "scenario"),
+    "area_per_robot": ("train", "area_per_robot"),
     "curriculum": ("train", "curriculum"),
     "hops": ("policy", "hops"),
     "hidden": ("policy", "hidden"),
@@ -44,7 +45,9 @@ RUN_SETTINGS = {
     "radius": ("graph", "radius"),
     "shift": ("graph", "shift"),
     "proximity": ("graph", "proximity"),
+    "closing_velocity": ("graph", "closing_velocity"),
     "dynamics": ("swarm", "dynamics"),
+    "collision_penalty": ("task", "collision_penalty"),
     "randomise_mass": ("randomise", "mass"),
     "randomise_tau": ("randomise", "time_constant"),
     "latency": ("randomise", "latency"),
@@ -128,6 +131,8 @@ def add_train(sub) -> None:
 
 def add_scenario_flags(t, tc) -> None:
     """What training worlds look like: scenarios, reward, sizes, the graph kept or rebuilt."""
+    from swarm_sim.config import TaskConfig
+
     swaps = f"share of training worlds that are antipodal swaps (default {tc.swap_fraction})"
     t.add_argument("--swap-fraction", type=argtypes.fraction, help=swaps)
     t.add_argument(
@@ -139,9 +144,22 @@ def add_scenario_flags(t, tc) -> None:
     )
     t.add_argument("--reward", choices=("team", "per_robot"), help=f"training reward (default {tc.reward})")
     t.add_argument(
+        "--collision-penalty",
+        type=argtypes.float_in(0.0, 1000.0),
+        metavar="P",
+        help=f"--reward per_robot: subtracted on each step a robot is too close to another (default "
+        f"{TaskConfig().collision_penalty})",
+    )
+    t.add_argument(
         "--scenario",
         choices=("training", "density"),
-        help=f"training scenarios: swaps and lines of goals, or constant density at 4 m^2 per robot (default {tc.scenario})",
+        help=f"training scenarios: swaps and lines of goals, or constant density (default {tc.scenario})",
+    )
+    t.add_argument(
+        "--area-per-robot",
+        type=argtypes.float_in(1.0, 100.0),
+        metavar="M2",
+        help=f"--scenario density: m^2 per robot of its grid layouts; less packs them tighter (default {tc.area_per_robot})",
     )
     t.add_argument(
         "--curriculum",
@@ -194,6 +212,12 @@ def add_graph_flags(t) -> None:
         "--proximity",
         choices=("linear", "inverse"),
         help=f"weight of a neighbour at distance d in the observation: 1 - d/R or 1/d - 1/R (default {gc.proximity})",
+    )
+    t.add_argument(
+        "--closing-velocity",
+        action="store_true",
+        default=None,
+        help="add neighbours' relative velocities to the observation, weighted as their offsets (default off)",
     )
 
 
@@ -271,7 +295,7 @@ def train_settings(args, writer: bool = True):
     """(algorithm, TrainConfig, PolicyConfig, SwarmConfig, agent config, run folder) from the flags and the config
     defaults, or from the checkpoint of the run given to --resume. Only the `writer` process checks that a new run
     folder can be created (the others write nothing)."""
-    from swarm_sim.config import GraphConfig, PolicyConfig, RandomisationConfig, SwarmConfig, TrainConfig
+    from swarm_sim.config import GraphConfig, PolicyConfig, RandomisationConfig, SwarmConfig, TaskConfig, TrainConfig
     from swarm_sim.io_utils import creatable_folder
 
     flags = given(args)
@@ -281,18 +305,20 @@ def train_settings(args, writer: bool = True):
     registry.check_algorithm(algo)  # an unknown name is a one-line error before anything is built
     fields = {
         section: {f: flags[d] for d, (s, f) in RUN_SETTINGS.items() if s == section and d in flags}
-        for section in ("train", "policy", "graph", "swarm", "randomise", "agent")
+        for section in ("train", "policy", "graph", "swarm", "task", "randomise", "agent")
     }
     updates = {"updates": flags["updates"]} if "updates" in flags else {}
     tc = TrainConfig(**fields["train"], **updates, randomise=RandomisationConfig(**fields["randomise"]))
     check_sizes(tc)
     pc = PolicyConfig(**fields["policy"])
-    swarm = SwarmConfig(graph=GraphConfig(**fields["graph"]), **fields["swarm"])
+    swarm = SwarmConfig(graph=GraphConfig(**fields["graph"]), task=TaskConfig(**fields["task"]), **fields["swarm"])
     agent_cls = registry.ALGORITHMS[algo].config
     if fields["agent"] and algo != "gppo":
         raise UserError(
             f"--teacher, --teacher-share and --teacher-coef are graph PPO's: use --algo gppo, or drop them for --algo {algo}"
         )
+    if fields["task"] and tc.reward != "per_robot":
+        raise UserError("--collision-penalty weighs the per-robot reward: add --reward per_robot (gppo), or drop it")
     if pc.odd and not registry.ALGORITHMS[algo].gcn_actor:
         gcn = " and ".join(a.name for a in registry.ALGORITHMS.values() if a.gcn_actor)
         raise UserError(f"--odd shapes the GCN actor of {gcn}: drop it for --algo {algo}")
@@ -332,6 +358,7 @@ def resumed_settings(args, flags: dict):
     sections = {"": {"algorithm": blob["algorithm"]}, "train": vars(blob["train"]), "policy": vars(blob["policy"])}
     sections["graph"] = vars(blob["swarm"].graph)
     sections["swarm"] = {"dynamics": blob["swarm"].dynamics}
+    sections["task"] = vars(blob["swarm"].task)
     sections["randomise"] = vars(blob["train"].randomise)
     sections["agent"] = vars(blob["agent"]) if blob["agent"] is not None else {}
     conflicts = [

@@ -27,8 +27,8 @@ from swarm_sim.errors import UserError
 
 SCENARIOS = ("swap", "random", "arrowhead", "circle", "figure8", "grid")
 DEFAULT_POLICIES = (
+    "policies/gppo_closing_16robots.msgpack",
     "policies/gppo_16robots.msgpack",
-    "policies/gppo_10robots.msgpack",
     "policies/gcn_3robots.msgpack",
 )
 

@@ -16,7 +16,7 @@ from swarm_sim.learn import checkpoint
 from swarm_sim.learn.trainer import BEST
 
 POLICY_DIR = Path(__file__).resolve().parents[2] / "policies"
-DEFAULT_POLICY = POLICY_DIR / "gppo_16robots.msgpack"  # graph PPO (docs/learning.md)
+DEFAULT_POLICY = POLICY_DIR / "gppo_closing_16robots.msgpack"  # graph PPO with the closing-velocity channel (docs/learning.md)
 PAPER_POLICY = POLICY_DIR / "gcn_3robots.msgpack"  # the paper's GPG reproduction: fly it with --policy
 
 

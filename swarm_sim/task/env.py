@@ -50,7 +50,7 @@ class EnvState:
     pos: Array  # (robots, dim) positions, m
     vel: Array  # (robots, dim) velocities, m/s
     adjacency: Array | NeighbourGraph  # the graph the policy sees: (robots, robots), or neighbour lists (sparse)
-    obs: Array  # (robots, 3 * dim) goal offset, velocity, neighbour offsets (see `observe`)
+    obs: Array  # (robots, obs_dim) goal offset, velocity, neighbour offsets[, relative velocities] (see `observe`)
     reward: Array  # () reward of the last step
     metrics: dict[str, Array]  # per-step scalars (metrics.step_metrics)
     ever_collided: Array | PartnerSet  # pairs that were closer than delta at any step: (robots, robots) bool or sets
@@ -83,7 +83,8 @@ class SwarmEnv:
             object.__setattr__(self, "dynamics", dynamics_for(self.cfg, linear))
         if self.dynamics.name != self.cfg.dynamics:
             raise ValueError(f"dynamics {self.dynamics.name!r} given for a {self.cfg.dynamics!r} swarm")
-        object.__setattr__(self, "proximity", graph.proximity_weight_fn(self.cfg.graph))  # chosen here, not when traced
+        neighbour_features = graph.neighbour_features_fn(self.cfg.graph, self.cfg.drone.v_max)  # chosen here, not traced
+        object.__setattr__(self, "neighbour_features", neighbour_features)
         if self.sparse:
             object.__setattr__(self, "sparse_view", sparse_step.SparseView(self.robots, self.cfg, self.scale))
 
@@ -103,7 +104,7 @@ class SwarmEnv:
 
     @property
     def obs_dim(self) -> int:
-        return 3 * self.dim
+        return self.cfg.obs_dim
 
     def reset(self, key: Array) -> EnvState:
         if not self.randomise.enabled:
@@ -183,14 +184,14 @@ class SwarmEnv:
         return seen_pos, seen_vel, seen_dist, rand
 
     def observe(self, pos: Array, vel: Array, goals: Array, dist: Array, adjacency: Array) -> Array:
-        """Per-robot features: [goal offset saturated at goal_clip / goal_clip, velocity / v_max, neighbour offsets].
+        """Per-robot features: [goal offset saturated at goal_clip / goal_clip, velocity / v_max, neighbour offsets,
+        and with GraphConfig.closing_velocity neighbours' relative velocities / v_max].
 
         Saturating the goal offset makes a goal 100 m away look like a goal
         goal_clip away in the direction of travel: the regime the policy was
         trained in.
         """
-        near = graph.neighbour_offsets(pos, dist, adjacency, self.proximity)
-        return self._features(pos, vel, goals, near)
+        return self._features(pos, vel, goals, self.neighbour_features(pos, vel, dist, adjacency))
 
     def _features(self, pos: Array, vel: Array, goals: Array, near: Array) -> Array:
         """The observation from its parts; both paths share it (the sparse one computes `near` from lists)."""

@@ -99,6 +99,25 @@ def neighbour_offsets(pos: Array, dist: Array, adjacency: Array, weight: Callabl
     return jnp.sum(w, axis=-1, keepdims=True) * pos - w @ pos
 
 
+def neighbour_velocities(vel: Array, dist: Array, adjacency: Array, weight: Callable[[Array], Array]) -> Array:
+    """(N, dim) sum_j a_ij w(d_ij) (v_i - v_j): neighbours' relative velocities, weighted as `neighbour_offsets`
+    weighs their positions (GraphConfig.closing_velocity)."""
+    finite = jnp.where(jnp.isfinite(dist), dist, 1.0)
+    w = adjacency * weight(finite)
+    return jnp.sum(w, axis=-1, keepdims=True) * vel - w @ vel
+
+
+def neighbour_features_fn(cfg: GraphConfig, v_max: float) -> Callable[[Array, Array, Array, Array], Array]:
+    """(pos, vel, dist, adjacency) -> the observation's neighbour channels: the offsets (N, dim), then, with
+    cfg.closing_velocity, the relative velocities / v_max (N, 2 dim). Chosen when the env is built."""
+    weight = proximity_weight_fn(cfg)
+    if not cfg.closing_velocity:
+        return lambda pos, vel, dist, a: neighbour_offsets(pos, dist, a, weight)
+    return lambda pos, vel, dist, a: jnp.concatenate(
+        [neighbour_offsets(pos, dist, a, weight), neighbour_velocities(vel, dist, a, weight) / v_max], axis=-1
+    )
+
+
 def edge_list(adjacency: Array, dist: Array, max_degree: int) -> tuple[Array, Array]:
     """Up to `max_degree` neighbours per robot, nearest first: indices (N, M) and a validity mask (N, M).
 

@@ -89,12 +89,23 @@ SPARSE_SHIFTS: dict[str, Callable[[NeighbourGraph], EdgeShift]] = {
 }
 
 
-def neighbour_offsets(pos: Array, g: NeighbourGraph, weight: Callable[[Array], Array]) -> Array:
-    """`graph.neighbour_offsets` on the neighbour lists: sum over edges of w(d_ij) (p_i - p_j) / d_ij."""
+def _weighted_edges(pos: Array, g: NeighbourGraph, weight: Callable[[Array], Array]):
+    """(recv, send, w(d) on valid edges else 0, d), (E,) each."""
     recv, send, valid = g.edges()
     d = distance(pos[recv], pos[send])
-    w = valid * weight(jnp.where(valid, d, 1.0)) / d
-    return jax.ops.segment_sum(w[:, None] * (pos[recv] - pos[send]), recv, num_segments=pos.shape[0])
+    return recv, send, valid * weight(jnp.where(valid, d, 1.0)), d
+
+
+def neighbour_offsets(pos: Array, g: NeighbourGraph, weight: Callable[[Array], Array]) -> Array:
+    """`graph.neighbour_offsets` on the neighbour lists: sum over edges of w(d_ij) (p_i - p_j) / d_ij."""
+    recv, send, w, d = _weighted_edges(pos, g, weight)
+    return jax.ops.segment_sum((w / d)[:, None] * (pos[recv] - pos[send]), recv, num_segments=pos.shape[0])
+
+
+def neighbour_velocities(pos: Array, vel: Array, g: NeighbourGraph, weight: Callable[[Array], Array]) -> Array:
+    """`graph.neighbour_velocities` on the neighbour lists: sum over edges of w(d_ij) (v_i - v_j)."""
+    recv, send, w, _ = _weighted_edges(pos, g, weight)
+    return jax.ops.segment_sum(w[:, None] * (vel[recv] - vel[send]), recv, num_segments=pos.shape[0])
 
 
 def to_dense(g: NeighbourGraph) -> Array:
@@ -102,3 +113,12 @@ def to_dense(g: NeighbourGraph) -> Array:
     recv, send, valid = g.edges()
     n = g.nbr.shape[0]
     return jnp.zeros((n, n)).at[recv, send].max(valid.astype(jnp.float32))
+
+
+def neighbour_features_fn(closing_velocity: bool, weight: Callable[[Array], Array], v_max: float):
+    """`graph.neighbour_features_fn` on the neighbour lists: (pos, vel, g) -> (N, dim) or (N, 2 dim)."""
+    if not closing_velocity:
+        return lambda pos, vel, g: neighbour_offsets(pos, g, weight)
+    return lambda pos, vel, g: jnp.concatenate(
+        [neighbour_offsets(pos, g, weight), neighbour_velocities(pos, vel, g, weight) / v_max], axis=-1
+    )

@@ -67,7 +67,8 @@ class SparseView:
         self.near = nearest_count(cfg.graph, robots, scale)
         self.relisted = min(scale.relisted, robots)
         self.skin = list_skin(cfg, scale)
-        self.proximity = proximity_weight_fn(cfg.graph)
+        weight = proximity_weight_fn(cfg.graph)
+        self.neighbour_features = sparse_graph.neighbour_features_fn(cfg.graph.closing_velocity, weight, cfg.drone.v_max)
 
     def capacity(self) -> dict[str, int]:
         """The capacity each `load` entry is checked against."""
@@ -128,7 +129,7 @@ class SparseView:
         return (near, pairs), graph, m, load
 
     def observe(self, pos: Array, vel: Array, goals: Array, graph: NeighbourGraph, features: Features) -> Array:
-        return features(pos, vel, goals, sparse_graph.neighbour_offsets(pos, graph, self.proximity))
+        return features(pos, vel, goals, self.neighbour_features(pos, vel, graph))
 
     def reset(self, data, starts: Array, goals: Array, features: Features) -> dict:
         """The fields of the first `env.EnvState` (the env builds it: it imports this module, not the other way)."""

@@ -13,6 +13,7 @@ import msgpack
 import pytest
 
 from swarm_sim import registry
+from swarm_sim.errors import UserError
 from swarm_sim.learn import checkpoint
 from tests.conftest import ROOT, assert_user_error, run_cli, subprocess_env
 
@@ -147,15 +148,26 @@ def test_odd_actor_belongs_to_the_gcn_algorithms(tmp_path):
     assert not run.exists()
 
 
-def test_collision_margin_and_odd_reach_the_run_settings(tmp_path):
+def test_margin_odd_area_and_penalty_reach_the_run_settings(tmp_path):
     from swarm_sim.cli.main import build_parser
     from swarm_sim.cli.train import train_settings
 
-    argv = ["train", "--algo", "gppo", "--collision-margin", "0.4", "--odd", "--out", str(tmp_path / "run")]
-    _, tc, pc, *_ = train_settings(build_parser().parse_args(argv))
-    assert tc.collision_margin == 0.4 and pc.odd
-    _, tc, pc, *_ = train_settings(build_parser().parse_args(["train", "--out", str(tmp_path / "other")]))
-    assert tc.collision_margin == 0.2 and not pc.odd
+    argv = ["train", "--algo", "gppo", "--collision-margin", "0.4", "--odd", "--scenario", "density"]
+    argv += ["--area-per-robot", "2.5", "--reward", "per_robot", "--collision-penalty", "20", "--out", str(tmp_path / "run")]
+    _, tc, pc, swarm, *_ = train_settings(build_parser().parse_args(argv))
+    assert tc.collision_margin == 0.4 and pc.odd and tc.area_per_robot == 2.5 and swarm.task.collision_penalty == 20
+    _, tc, pc, swarm, *_ = train_settings(build_parser().parse_args(["train", "--out", str(tmp_path / "other")]))
+    assert tc.collision_margin == 0.2 and not pc.odd and tc.area_per_robot == 4.0 and swarm.task.collision_penalty == 5
+    with pytest.raises(UserError, match="--collision-penalty weighs the per-robot reward"):
+        train_settings(build_parser().parse_args(["train", "--collision-penalty", "9", "--out", str(tmp_path / "x")]))
+
+
+def test_area_per_robot_belongs_to_the_density_scenario(tmp_path):
+    run = tmp_path / "run"
+    proc = run_cli("train", "--area-per-robot", "2", *TINY, "--out", str(run), "--no-record")
+    assert_user_error(proc, "--area-per-robot sets the density scenario's layouts", "--scenario density")
+    assert not run.exists()
+    assert_user_error(run_cli("train", "--area-per-robot", "0.5", *TINY), "--area-per-robot", "from 1 to 100")
 
 
 def test_resume_of_a_folder_without_a_checkpoint(tmp_path):

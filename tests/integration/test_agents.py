@@ -124,13 +124,14 @@ def test_shipped_policy_flies_arrowhead_without_collisions():
     assert swap_gcn[0]["collisions"] < swap_goto[0]["collisions"]
 
 
-def test_shipped_graph_ppo_policy_flies_the_16_robot_swap_without_collisions():
-    """policies/gppo_16robots (trained with the reactive teacher and the inverse-distance channel) crosses the swap
-    cleanly, where go-to-goal collides."""
+@pytest.mark.parametrize("name", ["gppo_closing_16robots", "gppo_16robots"])
+def test_shipped_graph_ppo_policies_fly_the_16_robot_swap_without_collisions(name):
+    """The shipped graph-PPO policies (ORCA teacher, inverse-distance channel; the default with the closing-velocity
+    channel too) cross the swap cleanly, where go-to-goal collides."""
     from swarm_sim.apps.fly import build_scenario, fly_many
 
     scenario = [build_scenario(16, "swap", "circle", 0)]
-    policy = Path(__file__).resolve().parents[2] / "policies" / "gppo_16robots.msgpack"
+    policy = Path(__file__).resolve().parents[2] / "policies" / f"{name}.msgpack"
     learned, _ = fly_many(scenario, "gcn", str(policy))
     goto, _ = fly_many(scenario, "goto")
     assert learned[0]["robots_at_goal"] == 16 and learned[0]["collisions"] == 0, learned

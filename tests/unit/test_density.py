@@ -42,3 +42,19 @@ def test_verdict_counts_equal_success_with_a_shorter_makespan_as_beating():
     slower = [_row("p", True, 5.0), _row("reactive", True, 4.0)]
     (v,) = verdict(DensitySuite(robots=(4,), scenarios=("swap",), controllers=("reactive",)), ["p"], groups(slower))
     assert v["matches_all"] and not v["beats_all"]
+
+
+def test_training_layouts_pack_tighter_with_less_area_per_robot_and_keep_1m_apart():
+    import jax
+
+    from swarm_sim.task.scenarios import density_scenario_fn
+
+    def grid_spread(area):  # swap_fraction 0: every world a grid layout
+        starts, goals = density_scenario_fn(16, swap_fraction=0.0, area_per_robot=area)(jax.random.PRNGKey(3))
+        for pts in (np.asarray(starts), np.asarray(goals)):
+            d = np.linalg.norm(pts[:, None] - pts[None], axis=-1) + np.eye(16) * 1e9
+            assert d.min() >= 1.0 - 1e-5
+        return np.ptp(np.asarray(starts), axis=0).max()
+
+    wide, tight = grid_spread(4.0), grid_spread(1.5)
+    assert tight < 0.75 * wide  # side of the layout grows as sqrt(area): sqrt(1.5 / 4) = 0.61

@@ -22,3 +22,21 @@ def test_action_clipping_and_velocity_limit():
     state = step(state, jnp.full((2, 2), -50.0))
     assert np.allclose(np.asarray(state.cmd), cfg.drone.v_max - cfg.drone.dv_max)
     assert int(state.t) == 6
+
+
+def test_closing_velocity_channel_is_observed_the_same_on_the_dense_and_sparse_paths():
+    from swarm_sim.config import GraphConfig
+    from swarm_sim.scale import ScaleConfig
+    from swarm_sim.task.scenarios import density_scenario_fn
+
+    cfg = SwarmConfig(graph=GraphConfig(k=3, proximity="inverse", closing_velocity=True))
+    scn = density_scenario_fn(24, swap_fraction=0.0, area_per_robot=1.5)
+    dense = SwarmEnv(24, scn, cfg)
+    sparse = SwarmEnv(24, scn, cfg, dense.dynamics, scale=ScaleConfig(sparse_from=1, linear_from=10**9))
+    assert dense.obs_dim == sparse.obs_dim == 8 and not dense.sparse and sparse.sparse
+    action = jax.random.uniform(jax.random.PRNGKey(1), (24, 2), minval=-1.0, maxval=1.0)
+    a, b = dense.reset(jax.random.PRNGKey(0)), sparse.reset(jax.random.PRNGKey(0))
+    for _ in range(3):
+        a, b = jax.jit(dense.step)(a, action), jax.jit(sparse.step)(b, action)
+    assert a.obs.shape == (24, 8) and float(jnp.max(jnp.abs(a.obs[:, 6:]))) > 0.01  # robots 1 m apart close in
+    np.testing.assert_allclose(np.asarray(b.obs), np.asarray(a.obs), atol=1e-4)

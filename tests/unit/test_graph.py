@@ -47,3 +47,19 @@ def test_inverse_proximity_lets_the_nearest_neighbour_dominate():
         off = graph.neighbour_offsets(pos, dist, adj, graph.proximity_weight_fn(GraphConfig(proximity=proximity)))
         ratio[proximity] = -float(off[0, 0])  # net push to the left, away from the close one
     assert ratio["inverse"] > 2.0 * ratio["linear"] > 0
+
+
+def test_closing_velocity_channel_says_how_fast_the_nearest_close_in():
+    pos = jnp.array([[0.0, 0.0], [0.5, 0.0], [-1.2, 0.0], [10.0, 0.0]])
+    vel = jnp.array([[1.0, 0.0], [-1.0, 0.0], [1.0, 0.0], [0.0, 1.0]])  # 0 and 1 head-on; 2 follows 0; 3 far away
+    dist = metrics.pairwise_distances(pos)
+    adj = jnp.ones((4, 4)) - jnp.eye(4)
+    cfg = GraphConfig(proximity="inverse", closing_velocity=True)
+    near = graph.neighbour_features_fn(cfg, v_max=2.0)(pos, vel, dist, adj)
+    assert near.shape == (4, 4)
+    np.testing.assert_allclose(near[:, :2], graph.neighbour_offsets(pos, dist, adj, graph.proximity_weight_fn(cfg)))
+    # robot 0: w(0.5) (v0 - v1) / v_max from the head-on one (2 m/s apart), nothing from the one at its speed
+    np.testing.assert_allclose(near[0, 2:], [(1 / 0.5 - 1 / 1.5) * 2.0 / 2.0, 0.0], rtol=1e-5)
+    np.testing.assert_allclose(near[3, 2:], 0.0)  # beyond the sense radius
+    off = graph.neighbour_features_fn(GraphConfig(proximity="inverse"), v_max=2.0)(pos, vel, dist, adj)
+    np.testing.assert_array_equal(off, near[:, :2])  # without the channel: the offsets alone

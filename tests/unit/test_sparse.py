@@ -171,6 +171,11 @@ def test_shift_operators_and_neighbour_offsets_equal_the_dense_ones(shift, proxi
         # the dense form sums w_ij p_i - w_ij p_j with |p| up to 200 m: its own rounding is ~1e-4 there (relative, for
         # the larger inverse weights)
         np.testing.assert_allclose(np.asarray(got), np.asarray(want), atol=5e-4, rtol=1e-4)
+        vel = jax.random.normal(jax.random.PRNGKey(2), pos.shape)
+        want = graph.neighbour_velocities(vel, metrics.pairwise_distances(pos), dense, weight)
+        got = sparse_graph.neighbour_velocities(pos, vel, sparse, weight)
+        assert float(jnp.max(jnp.abs(want))) > 0.1  # neighbours within the sense radius move relative to each other
+        np.testing.assert_allclose(np.asarray(got), np.asarray(want), atol=1e-4, rtol=1e-4)
 
 
 def test_gcn_on_the_sparse_graph_equals_the_dense_gcn():

@@ -80,10 +80,12 @@ def training_envs(tc: TrainConfig, swarm: SwarmConfig) -> tuple[SwarmEnv, SwarmE
 def scenario_fn(tc: TrainConfig, robots: int, swarm: SwarmConfig):
     """The training scenario sampler TrainConfig.scenario names, for `robots` robots."""
     d = swarm.drone
+    if tc.scenario != "density" and tc.area_per_robot != TrainConfig.area_per_robot:
+        raise UserError("--area-per-robot sets the density scenario's layouts: add --scenario density, or drop it")
     if tc.scenario == "training":
         return training_scenario_fn(robots, d.dim, d.altitude, swap_fraction=tc.swap_fraction)
     if tc.scenario == "density":
-        return density_scenario_fn(robots, d.dim, d.altitude, swap_fraction=tc.swap_fraction)
+        return density_scenario_fn(robots, d.dim, d.altitude, tc.swap_fraction, tc.area_per_robot)
     raise UserError(f"unknown training scenario {tc.scenario!r}: choose one of {', '.join(SCENARIOS)}")
 
 
