@@ -7,8 +7,8 @@ What it runs (every command seeded, on the CPU): a tiny GPG training run (every 
 summary), flights of the shipped policy, go-to-goal and that tiny run through `swarm-sim fly --json`, and a tiny
 `swarm-sim eval` matrix with GPG, VPG and PPO (every run's per-update rewards and held-out numbers, the reference
 controllers and every transfer flight at full precision). Wall times and paths are dropped. Integers, strings and
-booleans are compared exactly; floats to float32 rounding (FLOAT_RTOL), and numbers `fly --json` prints rounded to
-one unit of their last printed digit (PRINTED_ATOL). XLA's CPU code rounds the last bits differently on different CPU
+booleans are compared exactly; floats to float32 rounding (FLOAT_RTOL, FLOAT_ATOL), and numbers `fly --json` prints
+rounded to one unit of their last printed digit (PRINTED_ATOL). XLA's CPU code rounds the last bits differently on different CPU
 models: on the AMD EPYC of 2026-12-18 the losses and rewards differed from the record by 1e-7 relative, with every
 count and success the same. On one machine the numbers are identical run after run.
 tests/integration/test_reproducible.py checks the training and flight part in the test suite.
@@ -94,13 +94,16 @@ before holds them at full precision, so the check rounds the recorded value the 
 
 FLOAT_RTOL = 1e-5
 """Relative difference two floats may have: about 100 float32 ulps, far below what any change of behaviour moves."""
+FLOAT_ATOL = 1e-5
+"""Absolute difference any float may have: long flights amplify last-bit differences (on 2026-12-18 a 6 mm minimum
+separation of a tiny eval's transfer flight came out 4 um from the record)."""
 PRINTED_ATOL = 1.5e-4
 """Absolute difference allowed for floats of the flights, which `fly --json` prints to 4 decimals: one unit of the last
 digit, where a last-bit difference rounds the other way."""
 
 
 def same_number(want: float, got: float, path: str) -> bool:
-    atol = PRINTED_ATOL if path.startswith(".flights") else 0.0
+    atol = PRINTED_ATOL if path.startswith(".flights") else FLOAT_ATOL
     return math.isclose(want, got, rel_tol=FLOAT_RTOL, abs_tol=atol)
 
 
