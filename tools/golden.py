@@ -135,7 +135,7 @@ def main() -> int:
     problems = diff(json.loads(path.read_text()), got)
     for p in problems[:40]:
         print(p)
-    print("identical" if not problems else f"{len(problems)} differences")
+    print("as recorded" if not problems else f"{len(problems)} differences")
     return 1 if problems else 0
 
 
