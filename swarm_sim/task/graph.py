@@ -94,17 +94,26 @@ def neighbour_offsets(pos: Array, dist: Array, adjacency: Array, weight: Callabl
     positions, so invariant to where the swarm is. It is what a robot measures of its neighbours with relative
     sensing; the goal-relative states alone say nothing about where neighbours are.
     """
-    finite = jnp.where(jnp.isfinite(dist), dist, 1.0)
-    w = adjacency * weight(finite) / finite
-    return jnp.sum(w, axis=-1, keepdims=True) * pos - w @ pos
+    aw, finite = _proximity_weighted(dist, adjacency, weight)
+    return _weighted_differences(aw / finite, pos)
 
 
 def neighbour_velocities(vel: Array, dist: Array, adjacency: Array, weight: Callable[[Array], Array]) -> Array:
     """(N, dim) sum_j a_ij w(d_ij) (v_i - v_j): neighbours' relative velocities, weighted as `neighbour_offsets`
     weighs their positions (GraphConfig.closing_velocity)."""
+    aw, _ = _proximity_weighted(dist, adjacency, weight)
+    return _weighted_differences(aw, vel)
+
+
+def _proximity_weighted(dist: Array, adjacency: Array, weight: Callable[[Array], Array]) -> tuple[Array, Array]:
+    """(a_ij w(d_ij), the distances with +inf replaced by 1), both (N, N)."""
     finite = jnp.where(jnp.isfinite(dist), dist, 1.0)
-    w = adjacency * weight(finite)
-    return jnp.sum(w, axis=-1, keepdims=True) * vel - w @ vel
+    return adjacency * weight(finite), finite
+
+
+def _weighted_differences(w: Array, x: Array) -> Array:
+    """(N, F) sum_j w_ij (x_i - x_j): a weighted graph Laplacian applied to x."""
+    return jnp.sum(w, axis=-1, keepdims=True) * x - w @ x
 
 
 def neighbour_features_fn(cfg: GraphConfig, v_max: float) -> Callable[[Array, Array, Array, Array], Array]:
@@ -113,9 +122,12 @@ def neighbour_features_fn(cfg: GraphConfig, v_max: float) -> Callable[[Array, Ar
     weight = proximity_weight_fn(cfg)
     if not cfg.closing_velocity:
         return lambda pos, vel, dist, a: neighbour_offsets(pos, dist, a, weight)
-    return lambda pos, vel, dist, a: jnp.concatenate(
-        [neighbour_offsets(pos, dist, a, weight), neighbour_velocities(vel, dist, a, weight) / v_max], axis=-1
-    )
+
+    def both(pos: Array, vel: Array, dist: Array, a: Array) -> Array:
+        aw, finite = _proximity_weighted(dist, a, weight)  # once for both channels
+        return jnp.concatenate([_weighted_differences(aw / finite, pos), _weighted_differences(aw, vel) / v_max], axis=-1)
+
+    return both
 
 
 def edge_list(adjacency: Array, dist: Array, max_degree: int) -> tuple[Array, Array]:

@@ -99,13 +99,25 @@ def _weighted_edges(pos: Array, g: NeighbourGraph, weight: Callable[[Array], Arr
 def neighbour_offsets(pos: Array, g: NeighbourGraph, weight: Callable[[Array], Array]) -> Array:
     """`graph.neighbour_offsets` on the neighbour lists: sum over edges of w(d_ij) (p_i - p_j) / d_ij."""
     recv, send, w, d = _weighted_edges(pos, g, weight)
-    return jax.ops.segment_sum((w / d)[:, None] * (pos[recv] - pos[send]), recv, num_segments=pos.shape[0])
+    return _edge_differences(w / d, pos, recv, send)
 
 
 def neighbour_velocities(pos: Array, vel: Array, g: NeighbourGraph, weight: Callable[[Array], Array]) -> Array:
     """`graph.neighbour_velocities` on the neighbour lists: sum over edges of w(d_ij) (v_i - v_j)."""
     recv, send, w, _ = _weighted_edges(pos, g, weight)
-    return jax.ops.segment_sum(w[:, None] * (vel[recv] - vel[send]), recv, num_segments=pos.shape[0])
+    return _edge_differences(w, vel, recv, send)
+
+
+def _weighted_edges(pos: Array, g: NeighbourGraph, weight: Callable[[Array], Array]):
+    """(recv, send, w(d) on valid edges else 0, d), (E,) each."""
+    recv, send, valid = g.edges()
+    d = distance(pos[recv], pos[send])
+    return recv, send, valid * weight(jnp.where(valid, d, 1.0)), d
+
+
+def _edge_differences(coeff: Array, x: Array, recv: Array, send: Array) -> Array:
+    """(N, F) sum over the edges into each robot of coeff_e (x_recv - x_send)."""
+    return jax.ops.segment_sum(coeff[:, None] * (x[recv] - x[send]), recv, num_segments=x.shape[0])
 
 
 def to_dense(g: NeighbourGraph) -> Array:
@@ -119,6 +131,10 @@ def neighbour_features_fn(closing_velocity: bool, weight: Callable[[Array], Arra
     """`graph.neighbour_features_fn` on the neighbour lists: (pos, vel, g) -> (N, dim) or (N, 2 dim)."""
     if not closing_velocity:
         return lambda pos, vel, g: neighbour_offsets(pos, g, weight)
-    return lambda pos, vel, g: jnp.concatenate(
-        [neighbour_offsets(pos, g, weight), neighbour_velocities(pos, vel, g, weight) / v_max], axis=-1
-    )
+
+    def both(pos: Array, vel: Array, g: NeighbourGraph) -> Array:
+        recv, send, w, d = _weighted_edges(pos, g, weight)  # the edges and their weights once for both channels
+        offsets = _edge_differences(w / d, pos, recv, send)
+        return jnp.concatenate([offsets, _edge_differences(w, vel, recv, send) / v_max], axis=-1)
+
+    return both
