@@ -5,7 +5,7 @@
 #   PARTS: ;-separated suite flags, one part each (default: 256 robots, 20 seeds, every scenario; then 1,024 robots,
 #   4 seeds, swap and random). LIMITS: seconds per part, space-separated. Results: $OUT/density-<i>.tgz, suite-<i>.log.
 source "$(dirname "$0")/gpu_env.sh"  # OUT, the wheels, PYTHONPATH, versions.txt
-POLICIES=${POLICIES:-policies/gppo_16robots.msgpack}
+POLICIES=${POLICIES:-policies/gppo_closing_16robots.msgpack}
 PARTS=${PARTS:-"--robots 256 --flight-seeds 20 --controllers goto,reactive,orca;--robots 1024 --flight-seeds 4 --scenarios random,swap --controllers reactive,orca"}
 read -ra limits <<< "${LIMITS:-330 230}"
 IFS=';' read -ra parts <<< "$PARTS"
