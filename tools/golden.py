@@ -8,9 +8,9 @@ summary), flights of the shipped policy, go-to-goal and that tiny run through `s
 `swarm-sim eval` matrix with GPG, VPG and PPO (every run's per-update rewards and held-out numbers, the reference
 controllers and every transfer flight at full precision). Wall times and paths are dropped. Integers, strings and
 booleans are compared exactly; floats to float32 rounding (FLOAT_RTOL, FLOAT_ATOL), and numbers `fly --json` prints
-rounded to one unit of their last printed digit (PRINTED_ATOL). XLA's CPU code rounds the last bits differently on different CPU
-models: on the AMD EPYC of 2026-12-18 the losses and rewards differed from the record by 1e-7 relative, with every
-count and success the same. On one machine the numbers are identical run after run.
+rounded to one unit of their last printed digit (PRINTED_ATOL). XLA's CPU code rounds the last bits differently on
+different CPU models: on the AMD EPYC of 2026-12-18 the losses and rewards differed from the record by 1e-7 relative,
+with every count and success the same. On one machine the numbers are identical run after run.
 tests/integration/test_reproducible.py checks the training and flight part in the test suite.
 """
 
@@ -102,14 +102,19 @@ PRINTED_ATOL = 1.5e-4
 digit, where a last-bit difference rounds the other way."""
 
 
+def printed(path: str) -> bool:
+    """A number of the `fly --json` flights, which it prints rounded."""
+    return path.startswith(".flights")
+
+
 def same_number(want: float, got: float, path: str) -> bool:
-    atol = PRINTED_ATOL if path.startswith(".flights") else FLOAT_ATOL
+    atol = PRINTED_ATOL if printed(path) else FLOAT_ATOL
     return math.isclose(want, got, rel_tol=FLOAT_RTOL, abs_tol=atol)
 
 
 def diff(want, got, path: str = "") -> list[str]:
     key = path.rsplit(".", 1)[-1]
-    if path.startswith(".flights") and key in ROUNDED_SINCE_RECORDED and isinstance(want, float):
+    if printed(path) and key in ROUNDED_SINCE_RECORDED and isinstance(want, float):
         want = round(want, ROUNDED_SINCE_RECORDED[key])
     if isinstance(want, dict) and isinstance(got, dict):
         out = [f"{path}.{k}: missing" for k in want if k not in got]
