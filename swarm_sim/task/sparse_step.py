@@ -1,6 +1,6 @@
 """The env's sparse path: graph, observations, metrics and collision bookkeeping of a step from the cell list.
 
-The same quantities as `env.SwarmEnv`'s dense path (tests/unit/test_sparse.py checks them against it), built
+The same quantities as `env.SwarmEnv`'s dense path (tests/integration/test_sparse_lists.py checks them against it), built
 from per-robot candidate lists in O(N k) time and memory: no (N, N) array is ever formed.
 """
 

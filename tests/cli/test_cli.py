@@ -11,6 +11,7 @@ from swarm_sim.limits import MAX_ROBOTS
 from tests.conftest import assert_user_error, run_cli
 
 
+@pytest.mark.fast
 def test_help_lists_subcommands():
     proc = run_cli("--help")
     assert proc.returncode == 0
@@ -18,11 +19,13 @@ def test_help_lists_subcommands():
         assert cmd in proc.stdout
 
 
+@pytest.mark.fast
 def test_unknown_command():
     proc = run_cli("nope")
     assert_user_error(proc, "invalid choice: 'nope'")
 
 
+@pytest.mark.fast
 def test_scene_writes_loadable_mjcf_with_mesh(tmp_path):
     out = tmp_path / "scene.xml"
     proc = run_cli("scene", "--robots", "11", "-o", str(out))
@@ -36,6 +39,7 @@ def test_scene_writes_loadable_mjcf_with_mesh(tmp_path):
     assert mx.nu == 22
 
 
+@pytest.mark.fast
 @pytest.mark.parametrize("value, shown", [("0", "0"), ("-3", "-3"), ("abc", "'abc'")])
 def test_bad_robot_counts_are_refused_by_the_parser(value, shown, tmp_path):
     """argparse's own message, exactly: the flag, what it expects, what it got, where help is."""
@@ -54,6 +58,7 @@ def test_bad_robot_counts_are_refused_by_the_parser(value, shown, tmp_path):
     assert proc.returncode == 2 and not out.exists()
 
 
+@pytest.mark.fast
 def test_a_robot_count_the_parser_accepts_but_the_goals_cannot_serve(tmp_path):
     """Past argparse: --robots 3 is a valid number, but the goal file has 2 points; the error names the fix."""
     short = tmp_path / "short.csv"
@@ -63,10 +68,12 @@ def test_a_robot_count_the_parser_accepts_but_the_goals_cannot_serve(tmp_path):
     assert proc.stdout == ""
 
 
+@pytest.mark.fast
 def test_unknown_formation():
     assert_user_error(run_cli("fly", "--robots", "3", "--formation", "hexagon", "--controller", "goto"), "unknown formation")
 
 
+@pytest.mark.fast
 def test_formation_file_errors(tmp_path):
     missing = tmp_path / "nope.csv"
     assert_user_error(run_cli("fly", "--robots", "3", "--formation", str(missing), "--controller", "goto"), "not found")
@@ -75,6 +82,7 @@ def test_formation_file_errors(tmp_path):
     assert_user_error(run_cli("fly", "--robots", "3", "--formation", str(bad), "--controller", "goto"), "malformed")
 
 
+@pytest.mark.fast
 def test_unwritable_scene_output(tmp_path):
     assert_user_error(run_cli("scene", "--robots", "3", "-o", str(tmp_path / "missing" / "s.xml")), "does not exist")
     assert_user_error(run_cli("scene", "--robots", "3", "-o", str(tmp_path)), "folder")
@@ -107,6 +115,7 @@ def test_fly_reactive_passes_head_on(tmp_path):
     assert out["min_separation_m"] > 0.3  # never closer than the collision distance
 
 
+@pytest.mark.fast
 def test_fly_unknown_controller():
     proc = run_cli("fly", "--robots", "3", "--controller", "nope")
     assert_user_error(proc, "unknown controller 'nope'", "gcn", "goto", "reactive")

@@ -34,6 +34,7 @@ def test_tiny_density_suite_writes_its_results(tmp_path):
         assert (out / name).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
 
+@pytest.mark.fast
 @pytest.mark.parametrize(
     "args, words",
     [

@@ -7,6 +7,7 @@ import pytest
 from tests.conftest import assert_user_error, run_cli
 
 
+@pytest.mark.fast
 @pytest.mark.parametrize(
     "args, words",
     [

@@ -27,6 +27,7 @@ def test_fly_on_the_quadrotor(tmp_path):
     assert summary["min_separation_m"] > 0
 
 
+@pytest.mark.fast
 @pytest.mark.parametrize(
     "args, words",
     [

@@ -14,6 +14,7 @@ from tests.conftest import assert_user_error, run_cli
 HELP = "(see 'swarm-sim eval --help')"
 
 
+@pytest.mark.fast
 @pytest.mark.parametrize(
     "flag, value, message",
     [
@@ -34,6 +35,7 @@ def test_bad_flag_values_are_refused_by_the_parser(tmp_path, flag, value, messag
     assert not out.exists()
 
 
+@pytest.mark.fast
 def test_eval_refuses_bad_input_past_the_parser(tmp_path):
     full = tmp_path / "full"
     full.mkdir()
@@ -52,6 +54,7 @@ def test_eval_refuses_bad_input_past_the_parser(tmp_path):
     assert sorted(p.name for p in tmp_path.iterdir()) == ["file", "full"]
 
 
+@pytest.mark.fast
 def test_help_states_the_matrix_sizes():
     proc = run_cli("eval", "--help")
     assert proc.returncode == 0

@@ -266,6 +266,7 @@ def sweep(tmp_path_factory):
     return folder, json.loads(results.read_text())
 
 
+@pytest.mark.fast
 @pytest.mark.parametrize("name", list(CASES))
 def test_hostile_input_is_a_one_line_error_that_changes_nothing(sweep, name):
     _, results = sweep
@@ -279,6 +280,7 @@ def test_hostile_input_is_a_one_line_error_that_changes_nothing(sweep, name):
     assert result["changed"] == [], result["changed"]
 
 
+@pytest.mark.fast
 def test_the_driver_sees_what_a_user_sees(sweep):
     """The same cases through `python -m swarm_sim.cli`: the same line and exit code, one parse error and one later."""
     folder, results = sweep
@@ -290,6 +292,7 @@ def test_the_driver_sees_what_a_user_sees(sweep):
         assert proc.stderr == results[name]["stderr"]
 
 
+@pytest.mark.fast
 def test_the_user_files_beside_a_refused_scene_are_untouched(sweep):
     folder, _ = sweep
     assert (folder / "m1" / "s.xml").read_text() == "<mujoco/> <!-- the user's own scene -->\n"

@@ -7,6 +7,8 @@ import os
 import subprocess
 import sys
 
+import pytest
+
 from tests.conftest import ROOT, assert_user_error, run_cli
 
 
@@ -17,6 +19,7 @@ def test_fly_orca_json():
     assert out["controller"] == "orca" and out["robots"] == 5
 
 
+@pytest.mark.fast
 def test_orca_without_its_package_is_a_one_line_error(tmp_path):
     (tmp_path / "pyrvo.py").write_text("raise ImportError('simulated: no compatible binary')\n")
     env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(tmp_path), str(ROOT)]))

@@ -46,6 +46,7 @@ def test_cli_recording_passes_rerun_verify(recorded):
     assert verify.returncode == 0, verify.stdout + verify.stderr
 
 
+@pytest.mark.fast
 @pytest.mark.parametrize("target", ["folder", "missing/flight.rrd"])
 def test_cli_record_to_an_unwritable_path_fails_before_flying(tmp_path, target):
     (tmp_path / "folder").mkdir()
@@ -54,6 +55,7 @@ def test_cli_record_to_an_unwritable_path_fails_before_flying(tmp_path, target):
     assert [p.name for p in tmp_path.rglob("*")] == ["folder"]
 
 
+@pytest.mark.fast
 @pytest.mark.parametrize("name, content", [("missing.rrd", None), ("notes.rrd", "not a recording\n")])
 def test_cli_view_rejects_what_is_not_a_recording(tmp_path, name, content):
     if content is not None:

@@ -21,15 +21,10 @@ TINY = ["--robots", "3", "--worlds", "4", "--horizon", "20", "--eval-every", "1"
 RUN_FILES = ("checkpoint.msgpack", "best.msgpack", "config.json", "metrics.jsonl", "curve.png", "summary.json")
 
 
-@pytest.fixture(scope="module")
-def cli(tmp_path_factory):
-    """run_cli with one JAX persistent compilation cache for this module's runs: a resume or a flight of the same
-    program loads it instead of compiling again (the executables, and so the numbers, are the same)."""
-    env = {
-        "JAX_COMPILATION_CACHE_DIR": str(tmp_path_factory.mktemp("jax-cache")),
-        "JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS": "0",
-    }
-    return lambda *args: run_cli(*args, env=env)
+@pytest.fixture
+def cli():
+    """run_cli in this process: a resume or a flight of the same program reuses what the run compiled."""
+    return run_cli
 
 
 def metrics_rows(run) -> list[dict]:
@@ -126,6 +121,7 @@ def test_baseline_train_resume_and_fly(algo, cli, tmp_path):
         assert (run / "checkpoint.msgpack").read_bytes() == before and len(metrics_rows(run)) == 3
 
 
+@pytest.mark.fast
 def test_unknown_algorithm_is_a_one_line_error(tmp_path):
     run = tmp_path / "run"
     proc = run_cli("train", "--algo", "nope", *TINY, "--updates", "1", "--out", str(run), "--no-record")
@@ -133,6 +129,7 @@ def test_unknown_algorithm_is_a_one_line_error(tmp_path):
     assert not run.exists()
 
 
+@pytest.mark.fast
 def test_teacher_flags_belong_to_graph_ppo(tmp_path):
     run = tmp_path / "run"
     proc = run_cli("train", "--algo", "gpg", "--teacher", "reactive", *TINY, "--out", str(run), "--no-record")
@@ -141,6 +138,7 @@ def test_teacher_flags_belong_to_graph_ppo(tmp_path):
     assert_user_error(run_cli("train", "--algo", "gppo", "--teacher-share", "0", *TINY), "--teacher-share", "positive")
 
 
+@pytest.mark.fast
 def test_odd_actor_belongs_to_the_gcn_algorithms(tmp_path):
     run = tmp_path / "run"
     proc = run_cli("train", "--algo", "vpg", "--odd", *TINY, "--out", str(run), "--no-record")
@@ -148,6 +146,7 @@ def test_odd_actor_belongs_to_the_gcn_algorithms(tmp_path):
     assert not run.exists()
 
 
+@pytest.mark.fast
 def test_margin_odd_area_and_penalty_reach_the_run_settings(tmp_path):
     from swarm_sim.cli.main import build_parser
     from swarm_sim.cli.train import train_settings
@@ -162,6 +161,7 @@ def test_margin_odd_area_and_penalty_reach_the_run_settings(tmp_path):
         train_settings(build_parser().parse_args(["train", "--collision-penalty", "9", "--out", str(tmp_path / "x")]))
 
 
+@pytest.mark.fast
 def test_area_per_robot_belongs_to_the_density_scenario(tmp_path):
     run = tmp_path / "run"
     proc = run_cli("train", "--area-per-robot", "2", *TINY, "--out", str(run), "--no-record")
@@ -170,10 +170,12 @@ def test_area_per_robot_belongs_to_the_density_scenario(tmp_path):
     assert_user_error(run_cli("train", "--area-per-robot", "0.5", *TINY), "--area-per-robot", "from 1 to 100")
 
 
+@pytest.mark.fast
 def test_resume_of_a_folder_without_a_checkpoint(tmp_path):
     assert_user_error(run_cli("train", "--resume", str(tmp_path)), "cannot resume", "no checkpoint.msgpack")
 
 
+@pytest.mark.fast
 def test_fly_refuses_bad_checkpoints(tmp_path):
     bad = tmp_path / "bad.msgpack"
     bad.write_bytes(b"\x92\x01\x02")  # a valid msgpack array, not a checkpoint map

@@ -32,6 +32,7 @@ def test_fly_video_summary_names_the_file(tmp_path):
     assert [p.name for p in tmp_path.iterdir()] == ["v.mp4"]
 
 
+@pytest.mark.fast
 @pytest.mark.parametrize(
     "flags, words",
     [

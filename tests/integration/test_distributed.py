@@ -19,13 +19,12 @@ import numpy as np
 import pytest
 from flax import serialization
 
-from tests.conftest import NO_CACHE, ROOT, assert_user_error
+from tests.conftest import NO_CACHE, ROOT, TEST_XLA_FLAGS, assert_user_error
 
 pytestmark = pytest.mark.slow
 
 TRAIN = ["train", "--robots", "3", "--worlds", "8", "--horizon", "10", "--updates", "2", "--eval-every", "1"]
 TRAIN += ["--eval-episodes", "4", "--hidden", "8", "--no-record", "--out", "run"]
-CHEAP_COMPILE = "--xla_backend_optimization_level=0 --xla_llvm_disable_expensive_passes=true"
 
 # The CLI's own main(), with train_run's return value (the summary every process computes) printed afterwards:
 # the only way to see what a process that writes nothing has computed.
@@ -56,8 +55,7 @@ def launch(tmp: Path, name: str, args: list[str], devices: int, spy: bool = Fals
     logs.mkdir(exist_ok=True)
     env = dict(
         os.environ,
-        # the optimisation flags only make compiling cheaper, alike for the runs compared
-        XLA_FLAGS=f"--xla_force_host_platform_device_count={devices} {CHEAP_COMPILE}",
+        XLA_FLAGS=f"--xla_force_host_platform_device_count={devices} {TEST_XLA_FLAGS}",
         JAX_PLATFORMS="cpu",
         PYTHONPATH=str(ROOT),
         PYTHONUNBUFFERED="1",
