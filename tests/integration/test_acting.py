@@ -32,7 +32,7 @@ def leaves_equal(a, b) -> None:
 
 
 def test_unroll_with_a_limit_freezes_the_state_after_it(env):
-    state = env.reset(jax.random.PRNGKey(0))
+    state = jax.jit(env.reset)(jax.random.PRNGKey(0))
     key, steps, limit = jax.random.PRNGKey(1), 12, 5
     keys = jax.random.split(key, steps)  # step t of the limited run draws keys[t]
     observe = lambda s, a, n: (n.pos, n.t)  # noqa: E731
@@ -61,7 +61,7 @@ def test_collect_shapes_and_rewards(env):
     assert batch.rewards.shape == (horizon, worlds)
     # world w's first observation is its reset state's, from split(split(key, worlds)[w])[0]
     k_reset, _ = jax.random.split(jax.random.split(jax.random.PRNGKey(2), worlds)[1])
-    first = env.reset(k_reset)
+    first = jax.jit(env.reset)(k_reset)
     np.testing.assert_allclose(np.asarray(batch.obs[0, 1]), np.asarray(first.obs), rtol=1e-6)
     np.testing.assert_array_equal(np.asarray(batch.adjacency[0, 1]), np.asarray(first.adjacency))
     # the worlds differ and the rewards are the paper's (minus summed distances, no collisions far apart)
@@ -71,7 +71,7 @@ def test_collect_shapes_and_rewards(env):
 
 def test_episode_summary_and_flight_numbers(env):
     starts = jnp.array([[0.0, 0.0], [3.0, 0.0], [6.0, 0.0]])
-    state = env.reset_to(starts, starts)  # every robot already at its goal, nobody collides
+    state = jax.jit(env.reset_to)(starts, starts)  # every robot already at its goal, nobody collides
     s = acting.episode_summary(state, 3, CFG.drone.control_dt)
     assert int(s["robots_at_goal"]) == 3 and bool(s["success"]) and int(s["collisions"]) == 0 and int(s["safe_robots"]) == 3
     assert float(s["time_to_formation_s"]) == 0.0 and float(s["min_separation_m"]) == pytest.approx(3.0)

@@ -14,7 +14,7 @@ from swarm_sim.task.scenarios import training_scenario_fn
 def test_action_clipping_and_velocity_limit():
     cfg = SwarmConfig()
     env = SwarmEnv(2, training_scenario_fn(2), cfg)
-    state = env.reset(jax.random.PRNGKey(0))
+    state = jax.jit(env.reset)(jax.random.PRNGKey(0))
     step = jax.jit(env.step)
     for _ in range(5):
         state = step(state, jnp.full((2, 2), 50.0))  # huge actions: clipped to dv_max per step, v_max overall
@@ -35,8 +35,9 @@ def test_closing_velocity_channel_is_observed_the_same_on_the_dense_and_sparse_p
     sparse = SwarmEnv(24, scn, cfg, dense.dynamics, scale=ScaleConfig(sparse_from=1, linear_from=10**9))
     assert dense.obs_dim == sparse.obs_dim == 8 and not dense.sparse and sparse.sparse
     action = jax.random.uniform(jax.random.PRNGKey(1), (24, 2), minval=-1.0, maxval=1.0)
-    a, b = dense.reset(jax.random.PRNGKey(0)), sparse.reset(jax.random.PRNGKey(0))
+    a, b = jax.jit(dense.reset)(jax.random.PRNGKey(0)), jax.jit(sparse.reset)(jax.random.PRNGKey(0))
+    dense_step, sparse_step = jax.jit(dense.step), jax.jit(sparse.step)
     for _ in range(3):
-        a, b = jax.jit(dense.step)(a, action), jax.jit(sparse.step)(b, action)
+        a, b = dense_step(a, action), sparse_step(b, action)
     assert a.obs.shape == (24, 8) and float(jnp.max(jnp.abs(a.obs[:, 6:]))) > 0.01  # robots 1 m apart close in
     np.testing.assert_allclose(np.asarray(b.obs), np.asarray(a.obs), atol=1e-4)

@@ -36,7 +36,7 @@ def rollout(env: SwarmEnv, keys, steps: int, policy=None):
 def test_default_env_draws_its_scenario_from_the_reset_key_and_randomises_nothing():
     env = SwarmEnv(4, training_scenario_fn(4), CFG)
     key = jax.random.PRNGKey(3)
-    state = env.reset(key)
+    state = jax.jit(env.reset)(key)
     np.testing.assert_array_equal(state.pos, training_scenario_fn(4)(key)[0])
     assert state.randomised == () and state.onboard == ()
     assert not RandomisationConfig().enabled and not TrainConfig().randomise.enabled

@@ -9,7 +9,7 @@ import json
 
 import pytest
 
-from tests.conftest import ROOT
+from tests.conftest import ROOT, in_process
 
 
 def golden_tool():
@@ -20,8 +20,17 @@ def golden_tool():
 
 
 @pytest.mark.slow
-def test_training_and_flights_are_as_recorded(tmp_path):
+def test_training_and_flights_are_as_recorded(tmp_path, monkeypatch):
+    """The golden tool's commands through main(argv) in this process (the same code as its subprocesses, with the
+    programs earlier tests compiled); `python tools/golden.py check` runs them as processes."""
     golden = golden_tool()
+
+    def cli(*args: str) -> str:
+        proc = in_process(*args)
+        assert proc.returncode == 0, proc.stderr[-2000:]
+        return proc.stdout
+
+    monkeypatch.setattr(golden, "cli", cli)
     recorded = json.loads((ROOT / "docs" / "data" / "golden.json").read_text())
     got = golden.training_and_flights(tmp_path)
     assert got["train_rows"] and got["flights"]

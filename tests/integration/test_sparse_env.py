@@ -38,7 +38,7 @@ def shipped():
 def rollout(env, policy, steps=STEPS):
     record = lambda s, a, n: (n.pos, n.vel, n.obs, a, n.metrics)  # noqa: E731
     run = jax.jit(lambda s: acting.unroll(env, policy, s, jax.random.PRNGKey(1), steps, record))
-    return run(env.reset(jax.random.PRNGKey(0)))
+    return run(jax.jit(env.reset)(jax.random.PRNGKey(0)))
 
 
 def test_sparse_measurements_equal_the_dense_ones_along_a_flight(shipped):
@@ -49,8 +49,8 @@ def test_sparse_measurements_equal_the_dense_ones_along_a_flight(shipped):
     policy, _, scn, dense, sparse = shipped
     assert sparse.sparse and not dense.sparse
     _, (pos, vel, obs, act, m) = rollout(dense, policy)
-    goals = dense.reset(jax.random.PRNGKey(0)).goals
-    view, first = sparse.sparse_view, sparse.reset(jax.random.PRNGKey(0))
+    goals = jax.jit(dense.reset)(jax.random.PRNGKey(0)).goals
+    view, first = sparse.sparse_view, jax.jit(sparse.reset)(jax.random.PRNGKey(0))
 
     def again(p, v):
         _, g, mm, load = view.measure(p, goals)
@@ -99,10 +99,11 @@ def test_sparse_policy_is_permutation_equivariant(shipped):
     policy, swarm, scn, _, sparse = shipped
     perm = np.random.default_rng(0).permutation(ROBOTS)
     lift = lambda p: jnp.asarray(p, jnp.float32)  # noqa: E731
-    state = sparse.reset_to(lift(scn.starts), lift(scn.goals))
-    permuted = sparse.reset_to(lift(scn.starts[perm]), lift(scn.goals[perm]))
-    key = jax.random.PRNGKey(0)
-    np.testing.assert_allclose(np.asarray(policy(permuted, key)), np.asarray(policy(state, key))[perm], atol=1e-5)
+    reset = jax.jit(sparse.reset_to)
+    state = reset(lift(scn.starts), lift(scn.goals))
+    permuted = reset(lift(scn.starts[perm]), lift(scn.goals[perm]))
+    key, act = jax.random.PRNGKey(0), jax.jit(policy)
+    np.testing.assert_allclose(np.asarray(act(permuted, key)), np.asarray(act(state, key))[perm], atol=1e-5)
     np.testing.assert_allclose(np.asarray(permuted.obs), np.asarray(state.obs)[perm], atol=1e-5)
 
 
