@@ -63,12 +63,30 @@ def float_in(low: float, high: float, include_high: bool = True):
     return parse
 
 
+def float_range(low: float, high: float):
+    """Parser of 'LO,HI': two finite numbers with low <= LO <= HI <= high (a range to draw from uniformly)."""
+
+    def parse(text: str) -> tuple[float, float]:
+        parts = text.split(",")
+        if len(parts) != 2:
+            raise argparse.ArgumentTypeError(f"expected LO,HI (two numbers from {low:g} to {high:g}), got {text!r}")
+        lo, hi = (float_in(low, high)(part.strip()) for part in parts)
+        if lo > hi:
+            raise argparse.ArgumentTypeError(f"expected LO <= HI, got {text!r}")
+        return lo, hi
+
+    return parse
+
+
 def int_in(low: int, high: int):
     """Parser of an integer from low to high."""
 
     def parse(text: str) -> int:
-        value = int_at_least(low)(text)
-        if value > high:
+        try:
+            value = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected an integer from {low} to {high}, got {text!r}") from None
+        if not low <= value <= high:
             raise argparse.ArgumentTypeError(f"expected an integer from {low} to {high}, got {value}")
         return value
 

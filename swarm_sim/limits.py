@@ -12,6 +12,9 @@ MAX_ROBOTS = 100_000
 """Robots in one world. From ScaleConfig.sparse_from robots on, graph and metrics come from a cell list in O(N k)
 memory (a 100,000-robot world needs about 0.2 GB on a GPU, docs/scale.md); `fly`'s optimal goal assignment is exact
 up to ASSIGN_EXACT_MAX robots and blockwise beyond (task/formations.py)."""
+MAX_PERTURBED_ROBOTS = 4096
+"""Robots of one flight on a perturbed airframe (`fly --latency ...`): its per-world physics need MJX and the dense path,
+whose N x N distances take 64 MB per world at this size."""
 MAX_WORLDS = 1 << 20
 """Parallel worlds per update or benchmark batch (and evaluation episodes)."""
 MAX_BATCH_ROBOTS = 1 << 24
@@ -65,4 +68,11 @@ def bench_size_problem(robots: int, worlds: int, steps: int) -> str | None:
             f"{worlds:,} worlds x {robots:,} robots x {steps:,} steps is over the {MAX_BENCH_ROBOT_STEPS:,} robot-steps "
             "of one measurement"
         )
+    return None
+
+
+def perturbed_flight_problem(robots: int) -> str | None:
+    """Why a flight of `robots` on a perturbed airframe cannot fly, or None."""
+    if robots > MAX_PERTURBED_ROBOTS:
+        return f"a perturbed airframe flies the dense path, at most {MAX_PERTURBED_ROBOTS:,} robots, not {robots:,}"
     return None

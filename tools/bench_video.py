@@ -17,9 +17,8 @@ import tempfile
 import time
 from pathlib import Path
 
-from swarm_sim.apps.fly import build_scenario, fly
-from swarm_sim.apps.video import for_format, frame_steps, write_video
-from swarm_sim.config import VideoConfig
+from swarm_sim.apps.fly import FlightRequest, build_scenario, fly
+from swarm_sim.apps.video import VideoConfig, for_format, frame_steps, write_video
 from swarm_sim.learn.controllers import PAPER_POLICY
 
 TARGET_S = 60.0
@@ -43,7 +42,9 @@ def main() -> None:
 
     t0 = time.perf_counter()
     scn = build_scenario(args.robots, args.formation, "random", 0)
-    summary, traj = fly(scn, "gcn", PAPER_POLICY, duration=args.duration, keep_trajectory=True)  # the measured flight
+    summary, traj = fly(
+        scn, FlightRequest(policy=PAPER_POLICY, duration=args.duration, keep_trajectory=True)
+    )  # the measured flight
     fly_s = time.perf_counter() - t0
     machine = f"{cpu_model()}, {os.cpu_count()} cores, load average {os.getloadavg()[0]:.1f} before rendering"
     with tempfile.TemporaryDirectory() as folder:

@@ -9,7 +9,7 @@ from __future__ import annotations
 import argparse
 import time
 
-from swarm_sim.apps.fly import fly_many
+from swarm_sim.apps.fly import FlightRequest, fly_many
 from swarm_sim.learn.controllers import PAPER_POLICY
 from swarm_sim.task.formations import build_scenario
 
@@ -30,7 +30,7 @@ def main() -> None:
         for n, form, start in CASES:
             t0 = time.perf_counter()
             seeds = range(a.seeds) if form != "swap" else range(1)  # the swap has no random draw: one episode says it all
-            runs, _ = fly_many([build_scenario(n, form, start, s) for s in seeds], ctrl, a.policy)
+            runs, _ = fly_many([build_scenario(n, form, start, s) for s in seeds], FlightRequest(ctrl, a.policy))
             at_goal = sum(r["robots_at_goal"] for r in runs) / (len(runs) * n)
             ttf = [r["time_to_formation_s"] for r in runs]
             worst = "never" if None in ttf else f"{max(ttf):.1f}"

@@ -13,7 +13,7 @@ import argparse
 import json
 import time
 
-from swarm_sim.apps.fly import fly_many
+from swarm_sim.apps.fly import FlightRequest, fly_many
 from swarm_sim.task.formations import build_scenario
 
 
@@ -31,7 +31,7 @@ def main() -> None:
             for n in map(int, a.robots.split(",")):
                 for formation, seeds in (("random", range(a.seeds)), ("swap", range(1))):
                     t0 = time.perf_counter()
-                    runs, _ = fly_many([build_scenario(n, formation, seed=s) for s in seeds], controller, policy)
+                    runs, _ = fly_many([build_scenario(n, formation, seed=s) for s in seeds], FlightRequest(controller, policy))
                     for r in runs:
                         row = {
                             "controller": controller,

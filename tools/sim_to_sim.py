@@ -21,7 +21,7 @@ from pathlib import Path
 import jax
 import numpy as np
 
-from swarm_sim.apps.fly import fly_many
+from swarm_sim.apps.fly import FlightRequest, fly_many
 from swarm_sim.learn.controllers import PAPER_POLICY
 from swarm_sim.task.formations import build_scenario
 
@@ -35,7 +35,7 @@ COLUMNS += ["final goal error (m)", "min separation (m)", "wall (s)"]
 def cell(controller: str, dynamics: str, robots: int, formation: str, seeds: int, policy: str | None) -> dict:
     scns = [build_scenario(robots, formation, "random", seed) for seed in range(seeds)]
     t0 = time.perf_counter()
-    flights, _ = fly_many(scns, controller, policy, dynamics=dynamics)
+    flights, _ = fly_many(scns, FlightRequest(controller, policy, dynamics=dynamics))
     return {
         "controller": controller,
         "policy": _relative(flights[0]["policy"]),

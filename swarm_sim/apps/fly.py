@@ -1,13 +1,15 @@
 """Flying a formation: a scenario from user choices, a controller by name, one flight program, a summary.
 
 Host-side shell around the pure core: layouts come from task/formations.py (seeded NumPy), the flight is
-learn/acting.py's program (the same one `eval` and training recordings use), and the summary is plain Python
+learn/flights.py's program (the same one `eval` and training recordings use), and the summary is plain Python
 numbers ready for JSON.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import time
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -15,17 +17,19 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from swarm_sim.config import SwarmConfig
+from swarm_sim import config
+from swarm_sim.config import AirframeConfig, SwarmConfig
 from swarm_sim.errors import UserError
-from swarm_sim.learn import acting
+from swarm_sim.learn import flights
 from swarm_sim.learn.controllers import DEFAULT_POLICY, load_controller
-from swarm_sim.limits import MAX_RECORDED_ROBOT_STEPS
+from swarm_sim.limits import MAX_RECORDED_ROBOT_STEPS, perturbed_flight_problem
 from swarm_sim.scale import ScaleConfig
 from swarm_sim.task import neighbour_plan, scenarios, sparse_step
 from swarm_sim.task.env import SwarmEnv
 from swarm_sim.task.formations import Scenario, build_scenario, episode_steps
 from swarm_sim.task.neighbours import CapacityOverflow
 from swarm_sim.task.scenarios import fixed_scenario_fn
+from swarm_sim.task.shield import ShieldConfig
 from swarm_sim.task.worlds import WORLDS
 from swarm_sim.types import PolicyOf
 
@@ -34,56 +38,67 @@ MAX_CAPACITY_RERUNS = 3
 sized from what the overflowing run needed, so one rerun is the usual case)."""
 
 
-def fly(
-    scn: Scenario,
-    controller: str = "gcn",
-    policy_path: str | Path | None = None,
-    cfg: SwarmConfig = SwarmConfig(),
-    duration: float | None = None,
-    keep_trajectory: bool = False,
-    dynamics: str | None = None,
-    progress: bool = False,
-) -> tuple[dict[str, Any], dict[str, np.ndarray] | None]:
+@dataclass(frozen=True)
+class FlightRequest:
+    """What a `fly` call asks for besides its scenarios, passed whole from the CLI down to the flight program."""
+
+    controller: str = "gcn"
+    """A controller of the registry; 'gcn' flies `policy`."""
+    policy: str | Path | None = None
+    """A checkpoint or run folder for 'gcn'; None: the shipped default (learn/controllers.py DEFAULT_POLICY)."""
+    swarm: SwarmConfig = SwarmConfig()
+    """The swarm the classical controllers fly (a learned policy flies its checkpoint's)."""
+    dynamics: str | None = None
+    """Physics mode (config.DYNAMICS); None: a learned policy's own, the swarm's for the classical controllers."""
+    airframe: AirframeConfig = AirframeConfig()
+    """Perturbations of the airframe: latency, lag, second-order stage, gain, sensor noise (nominal by default)."""
+    shield: ShieldConfig | None = None
+    """The safety filter under the controller (task/shield.py); None: none."""
+    duration: float | None = None
+    """Seconds to fly; None: formations.episode_steps' default from the longest path."""
+    keep_trajectory: bool = False
+    """Return the first scenario's per-step trajectory (recordings, videos, plots)."""
+    progress: bool = False
+    """A progress bar over a sparse flight's segments (large swarms)."""
+
+
+def fly(scn: Scenario, request: FlightRequest = FlightRequest()) -> tuple[dict[str, Any], dict[str, np.ndarray] | None]:
     """Fly one episode; returns the summary and, if asked, the per-step trajectory as NumPy arrays."""
-    summaries, trajectory = fly_many([scn], controller, policy_path, cfg, duration, keep_trajectory, dynamics, progress)
+    summaries, trajectory = fly_many([scn], request)
     return summaries[0], trajectory
 
 
 def fly_many(
-    scns: list[Scenario],
-    controller: str = "gcn",
-    policy_path: str | Path | None = None,
-    cfg: SwarmConfig = SwarmConfig(),
-    duration: float | None = None,
-    keep_trajectory: bool = False,
-    dynamics: str | None = None,
-    progress: bool = False,
+    scns: list[Scenario], request: FlightRequest = FlightRequest()
 ) -> tuple[list[dict[str, Any]], dict[str, np.ndarray] | None]:
     """Fly scenarios of one swarm size as parallel worlds in one program, each for the longest one's steps.
 
-    With keep_trajectory, the first scenario's per-step trajectory comes back as NumPy arrays. `dynamics` flies the
-    controller on that physics mode (default: a learned policy's own, `cfg`'s for goto and reactive). `progress`: a
-    bar over a sparse flight's segments (large swarms).
+    With request.keep_trajectory, the first scenario's per-step trajectory comes back as NumPy arrays.
     """
+    r = request
     robots = len(scns[0].starts)
-    policy_of, params, swarm, label = load_controller(controller, policy_path, cfg, robots, dynamics)
-    steps = max(episode_steps(s, swarm, duration) for s in scns)
-    if keep_trajectory and steps * robots > MAX_RECORDED_ROBOT_STEPS:
+    policy_of, params, swarm, label = load_controller(r.controller, r.policy, r.swarm, robots, r.dynamics)
+    steps = max(episode_steps(s, swarm, r.duration) for s in scns)
+    if r.keep_trajectory and steps * robots > MAX_RECORDED_ROBOT_STEPS:
         raise UserError(
             f"a recording of {robots:,} robots x {steps:,} steps is over the {MAX_RECORDED_ROBOT_STEPS:,} robot-steps "
             "one recording holds: lower --duration or --robots, or fly without --record, --video and --plot"
         )
     t0 = time.perf_counter()
-    numbers, traj = fly_scenarios(policy_of, params, scns, swarm, steps, keep_trajectory, progress=progress)
+    numbers, traj = fly_scenarios(policy_of, params, scns, swarm, steps, r.keep_trajectory, progress=r.progress, request=r)
     wall = time.perf_counter() - t0
+    perturbed = {"airframe": config.to_dict(r.airframe)} if not r.airframe.nominal else {}
+    shielded = {"shield": dataclasses.asdict(r.shield)} if r.shield is not None else {}
     summaries = [
         {
             "robots": robots,
             **numbers[i],
             "seed": s.seed,
             "policy": label,
-            "controller": controller,
+            "controller": r.controller,
             "dynamics": swarm.dynamics,
+            **perturbed,
+            **shielded,
             "formation": s.formation,
             "start": s.start,
             "steps": steps,
@@ -109,19 +124,26 @@ def fly_scenarios(
     keep_trajectory: bool = False,
     scale: ScaleConfig = ScaleConfig(),
     progress: bool = False,
+    request: FlightRequest = FlightRequest(),
 ):
-    """(numbers per scenario as `fly` prints them, first scenario's trajectory or None): every scenario flies `steps`.
+    """(numbers per scenario as `fly` prints them, first scenario's trajectory or None): every scenario flies `steps`,
+    on request.airframe with request.shield (the rest of the request is already in the arguments).
 
     On the sparse path the cell list is sized from the layouts (`scale` gives the modes and the least capacities)
-    and the flight runs in segments (`fly_in_segments`); `progress` shows a bar over them."""
+    and the flight runs in segments (`fly_in_segments`); `progress` shows a bar over them. A perturbed airframe flies
+    the dense path (its per-world physics need MJX), up to limits.MAX_PERTURBED_ROBOTS robots."""
     robots = len(scns[0].starts)
     scenario_fn = fixed_scenario_fn(scns[0].starts, scns[0].goals, swarm.drone.dim, swarm.drone.altitude)
+    if not request.airframe.nominal:
+        if problem := perturbed_flight_problem(robots):
+            raise UserError(f"{problem}: lower --robots or drop the airframe flags")
+        scale = dataclasses.replace(scale, sparse_from=robots + 1, linear_from=robots + 1)
     scale = neighbour_plan.plan(np.concatenate([s.starts for s in scns]), np.concatenate([s.goals for s in scns]), swarm, scale)
-    env = SwarmEnv(robots, scenario_fn, swarm, scale=scale)
+    env = SwarmEnv(robots, scenario_fn, swarm, scale=scale, airframe=request.airframe, shield=request.shield)
     if env.sparse:
         return fly_in_segments(env, policy_of, params, scns, steps, keep_trajectory, progress)
-    run = acting.flights_fn(env, policy_of, keep_trajectory)
-    numbers, traj = acting.fly_batch(
+    run = flights.flights_fn(env, policy_of, keep_trajectory)
+    numbers, traj = flights.fly_batch(
         run, params, [s.starts for s in scns], [s.goals for s in scns], [steps] * len(scns),
         [s.seed for s in scns], swarm, cap=len(scns), step_bucket=1,
     )  # fmt: skip
@@ -150,12 +172,12 @@ def fly_in_segments(env: SwarmEnv, policy_of: PolicyOf, params, scns: list[Scena
             for _ in range(MAX_CAPACITY_RERUNS + 1):
                 nxt, record = parts.advance(params, carry, keys[:, lo : lo + seg], limits)
                 try:  # outside jit: the segment again with room for what it needed
-                    acting.check_capacity({"load": nxt.state.load, "capacity": env.sparse_view.capacity()})
+                    flights.check_capacity({"load": nxt.state.load, "capacity": env.sparse_view.capacity()})
                     break
                 except CapacityOverflow as exc:
                     last = exc
                     scale = neighbour_plan.grow(env.scale, exc.load, robots)
-                    env = SwarmEnv(robots, env.scenario_fn, swarm, env.dynamics, scale=scale)
+                    env = SwarmEnv(robots, env.scenario_fn, swarm, env.dynamics, scale=scale, shield=env.shield)
                     parts = segment_program(env, policy_of, keep)
                     carry = carry.replace(state=sparse_step.resized(carry.state, scale))
             else:
@@ -168,21 +190,21 @@ def fly_in_segments(env: SwarmEnv, policy_of: PolicyOf, params, scns: list[Scena
                 records.append(jax.tree_util.tree_map(lambda x: np.asarray(x[0]), record))
             bar.update(min(seg, steps - lo))
     summ = jax.tree_util.tree_map(np.asarray, parts.finish(carry, limits))
-    numbers = [fly_numbers(acting.flight_numbers(summ, j)) for j in range(len(scns))]
+    numbers = [fly_numbers(flights.flight_numbers(summ, j)) for j in range(len(scns))]
     if not keep:
         return numbers, None
     per_step = jax.tree_util.tree_map(lambda *x: np.concatenate(x), *records)
-    return numbers, acting.plain_trajectory((per_step, starts[0], goals[0]), steps, swarm)
+    return numbers, flights.plain_trajectory((per_step, starts[0], goals[0]), steps, swarm)
 
 
-def segment_program(env: SwarmEnv, policy_of: PolicyOf, keep: bool) -> acting.FlightProgram:
+def segment_program(env: SwarmEnv, policy_of: PolicyOf, keep: bool) -> flights.FlightProgram:
     """The flight program's parts vmapped over flights and compiled (one compilation per cell-list size)."""
-    parts = acting.flight_program(env, policy_of, keep)
+    parts = flights.flight_program(env, policy_of, keep)
 
     def advance(params, carry, keys, limits):
         return jax.vmap(lambda c, k, limit: parts.advance(params, c, k, limit), axis_name=WORLDS)(carry, keys, limits)
 
-    return acting.FlightProgram(jax.jit(jax.vmap(parts.start)), jax.jit(advance), jax.jit(jax.vmap(parts.finish)))
+    return flights.FlightProgram(jax.jit(jax.vmap(parts.start)), jax.jit(advance), jax.jit(jax.vmap(parts.finish)))
 
 
 def fly_numbers(numbers: dict[str, Any]) -> dict[str, Any]:
@@ -193,4 +215,7 @@ def fly_numbers(numbers: dict[str, Any]) -> dict[str, Any]:
     return out
 
 
-__all__ = ["Scenario", "build_scenario", "fly", "fly_many", "fly_scenarios", "load_controller", "episode_steps", "DEFAULT_POLICY"]
+__all__ = [
+    "Scenario", "FlightRequest", "build_scenario", "fly", "fly_many", "fly_scenarios", "load_controller", "episode_steps",
+    "DEFAULT_POLICY",
+]  # fmt: skip

@@ -15,7 +15,7 @@ import numpy as np
 
 from swarm_sim import registry
 from swarm_sim.config import PolicyConfig, SwarmConfig, TrainConfig
-from swarm_sim.learn import acting, distributed, parallel, trainer
+from swarm_sim.learn import distributed, flights, parallel, trainer
 from swarm_sim.learn.agents.common import EVAL_SEED, Agent
 
 
@@ -58,12 +58,12 @@ def recording_hooks(run: Path, agent: Agent) -> trainer.Hooks:
     swarm = agent.swarm.at_test_time()
     starts, goals = agent.env.scenario_fn(jax.random.PRNGKey(EVAL_SEED))
     starts, goals = np.asarray(starts)[:, :2], np.asarray(goals)[:, :2]
-    program = acting.flights_fn(agent.eval_env, agent.policy_of, keep_trajectory=True)  # compiled once per run
+    program = flights.flights_fn(agent.eval_env, agent.policy_of, keep_trajectory=True)  # compiled once per run
     swap = float(np.max(np.abs(goals + starts))) <= 0.26  # swap goals are antipodal points, jittered by 0.25 m at most
     scenario = f"{'swap' if swap else 'line of goals'}, first evaluation scenario (seed {EVAL_SEED})"
 
     def on_evaluation(update: int, params) -> None:
-        numbers, traj = acting.fly_batch(
+        numbers, traj = flights.fly_batch(
             program, params, [starts], [goals], [agent.train_cfg.horizon], [EVAL_SEED], swarm, cap=1, step_bucket=1
         )
         folder = run / "recordings"

@@ -12,6 +12,7 @@ from __future__ import annotations
 import dataclasses
 import os
 import warnings
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -23,9 +24,28 @@ from matplotlib.lines import Line2D
 from matplotlib.path import Path as MplPath
 
 from swarm_sim.apps import palette
-from swarm_sim.config import TaskConfig, VideoConfig
+from swarm_sim.config import TaskConfig
 from swarm_sim.errors import UserError
 from swarm_sim.io_utils import atomic_output
+
+
+@dataclass(frozen=True)
+class VideoConfig:
+    """How `fly --video` draws a flight (apps/video.py; its layout and trails are constants there)."""
+
+    fps: int = 20
+    """Frames per second of an .mp4."""
+    size_px: int = 720
+    """Width and height of an .mp4 frame in pixels (a multiple of 16, as H.264 wants)."""
+    gif_fps: int = 10
+    """Frames per second of a .gif: GIF frames are large, so fewer of them."""
+    gif_size_px: int = 480
+    """Width and height of a .gif frame in pixels."""
+    speed: float = 2.0
+    """Simulated seconds per second of video: a 60 s flight plays in 30 s (frames sample the 10 Hz steps)."""
+    min_disc_px: float = 2.5
+    """Drones are discs of the collision radius (delta / 2) but at least this many pixels wide, so 1001 still show."""
+
 
 VIDEO_SUFFIXES = (".mp4", ".gif")
 TRAIL_S = 5.0

@@ -1,5 +1,6 @@
-"""Flag groups more than one subcommand shares, or that would crowd the parsers: the physics mode and the domain
-randomisation of training. Config dataclasses only, so `swarm-sim --help` stays instant."""
+"""Flag groups more than one subcommand shares, or that would crowd the parsers: the physics mode, the airframe
+perturbations of a flight and the domain randomisation of training. Config dataclasses only, so `swarm-sim --help`
+stays instant."""
 
 from __future__ import annotations
 
@@ -35,3 +36,83 @@ def add_randomisation_flags(t) -> None:
     g.add_argument("--latency", type=argtypes.int_in(0, 2), metavar="L", help="command latency of 0..L control steps (L <= 2)")
     g.add_argument("--pos-noise", type=argtypes.fraction, metavar="M", help="observed position noise, std in m (<= 1)")
     g.add_argument("--vel-noise", type=argtypes.fraction, metavar="M", help="observed velocity noise, std in m/s (<= 1)")
+    g.add_argument(
+        "--randomise-lag",
+        type=argtypes.float_range(0.02, 2.0),
+        metavar="LO,HI",
+        help="velocity mode: the actuator's time constant in s, uniform per world (instead of --randomise-tau)",
+    )
+    g.add_argument(
+        "--randomise-gain", type=argtypes.float_range(0.1, 2.0), metavar="LO,HI", help="steady-state gain, uniform per world"
+    )
+    g.add_argument(
+        "--second-order-share",
+        type=argtypes.fraction,
+        metavar="F",
+        help="share of the worlds with a second-order stage on the command (damping 0.5-1, 8-20 rad/s)",
+    )
+    g.add_argument(
+        "--quadrotor-share",
+        type=argtypes.fraction,
+        metavar="F",
+        help="share of the worlds flown on the rigid-body quadrotor (gppo, velocity-mode runs)",
+    )
+
+
+AIRFRAME_FLAGS = {  # flag dest -> AirframeConfig field
+    "latency": "latency",
+    "lag": "lag",
+    "damping": "damping",
+    "natural_frequency": "natural_frequency",
+    "gain": "gain",
+    "pos_noise": "position_noise",
+    "vel_noise": "velocity_noise",
+}
+
+
+def add_airframe_flags(f) -> None:
+    """A flight's airframe perturbations (config.AirframeConfig, task/airframe.py) and the safety layer."""
+    from swarm_sim.config import MAX_LATENCY, AirframeConfig
+
+    a = AirframeConfig()
+    g = f.add_argument_group("airframe (default: the physics mode's nominal response)")
+    g.add_argument("--latency", type=argtypes.int_in(0, MAX_LATENCY), metavar="K", help="apply each command K control steps late")
+    g.add_argument(
+        "--lag",
+        type=argtypes.float_in(0.02, 2.0),
+        metavar="S",
+        help="velocity mode: the actuator's first-order time constant in s (default tau, 0.135)",
+    )
+    g.add_argument(
+        "--damping",
+        type=argtypes.float_in(0.05, 5.0),
+        metavar="Z",
+        help="add a second-order stage of this damping ratio to the command path (below 1 it overshoots)",
+    )
+    g.add_argument(
+        "--natural-frequency",
+        type=argtypes.float_in(1.0, 100.0),
+        metavar="W",
+        help=f"natural frequency of that stage in rad/s (default {a.natural_frequency:g}; needs --damping)",
+    )
+    g.add_argument("--gain", type=argtypes.float_in(0.1, 2.0), metavar="G", help="the airframe settles at G x the command")
+    g.add_argument("--pos-noise", type=argtypes.fraction, metavar="M", help="observed position noise, std in m (<= 1)")
+    g.add_argument("--vel-noise", type=argtypes.fraction, metavar="M", help="observed velocity noise, std in m/s (<= 1)")
+    g.add_argument(
+        "--shield",
+        action="store_true",
+        help="filter every command through the safety layer (a control barrier function over the nearest neighbours)",
+    )
+
+
+def airframe_of(args, dynamics: str | None):
+    """The AirframeConfig of the flags given; a UserError for flags that do not go together."""
+    from swarm_sim.config import AirframeConfig
+    from swarm_sim.errors import UserError
+
+    given = {field: getattr(args, dest) for dest, field in AIRFRAME_FLAGS.items() if getattr(args, dest) is not None}
+    if "natural_frequency" in given and "damping" not in given:
+        raise UserError("--natural-frequency sets the second-order stage of --damping: add --damping Z, or drop it")
+    if "lag" in given and dynamics == "quadrotor":
+        raise UserError("--lag sets the velocity actuator's time constant; the quadrotor has its own response: drop it")
+    return AirframeConfig(**given)

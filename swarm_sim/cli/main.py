@@ -14,8 +14,9 @@ import sys
 from pathlib import Path
 
 from swarm_sim import argtypes, interrupts, limits, registry
-from swarm_sim.cli.flags import add_dynamics_flag
-from swarm_sim.cli.train import add_train, cmd_train
+from swarm_sim.cli.flags import add_airframe_flags, add_dynamics_flag, airframe_of
+from swarm_sim.cli.train import cmd_train
+from swarm_sim.cli.train_flags import add_train
 from swarm_sim.errors import UserError
 
 FORMATION_HELP = "line, arrowhead, circle, figure8, grid, swap, or a .csv/.json file of x,y goal points"
@@ -84,6 +85,7 @@ def add_fly(sub) -> None:
         "--duration", type=positive_float, default=None, help="seconds to fly (default: 1.5 x longest path / v_max + 15 s)"
     )
     add_dynamics_flag(f, "physics to fly on", default=None)
+    add_airframe_flags(f)
     f.add_argument("--json", action="store_true", help="print one JSON object on stdout instead of the summary")
     f.add_argument(
         "--record",
@@ -181,19 +183,24 @@ def cmd_fly(args) -> int:
     from swarm_sim.task.formations import build_scenario  # NumPy only: input mistakes are reported before JAX loads
 
     registry.check_controller(args.controller)
+    airframe = airframe_of(args, args.dynamics)
+    if not airframe.nominal and (problem := limits.perturbed_flight_problem(args.robots)):
+        raise UserError(f"{problem}: lower --robots or drop the airframe flags")
     record = None
     if args.record is not None:
         record = Path(args.record or f"flight-{Path(args.formation).stem}-{args.robots}-seed{args.seed}.rrd")
         ensure_writable(record)
     pictures = picture_outputs(args)
     scn = build_scenario(args.robots, args.formation, args.start, args.seed, args.spacing, args.distance, args.assign)
-    from swarm_sim.apps.fly import fly
+    from swarm_sim.apps.fly import FlightRequest, fly
+    from swarm_sim.task.shield import ShieldConfig
 
-    keep = record is not None or bool(pictures)
-    summary, traj = fly(
-        scn, args.controller, args.policy, duration=args.duration, keep_trajectory=keep, dynamics=args.dynamics,
-        progress=not args.json,
+    request = FlightRequest(
+        controller=args.controller, policy=args.policy, dynamics=args.dynamics, airframe=airframe,
+        shield=ShieldConfig() if args.shield else None, duration=args.duration,
+        keep_trajectory=record is not None or bool(pictures), progress=not args.json,
     )  # fmt: skip
+    summary, traj = fly(scn, request)
     if record is not None:
         from swarm_sim.apps.record import write_flight
 
@@ -214,8 +221,7 @@ def picture_outputs(args) -> dict:
     import dataclasses
 
     from swarm_sim.apps.paths_plot import check_plot_path, write_paths_plot
-    from swarm_sim.apps.video import check_video_path, write_video
-    from swarm_sim.config import VideoConfig
+    from swarm_sim.apps.video import VideoConfig, check_video_path, write_video
     from swarm_sim.io_utils import ensure_writable
 
     out = {}
@@ -251,8 +257,18 @@ def format_summary(s: dict) -> str:
         f"  collisions:         {s['collisions']} pairs",
         f"  min separation:     {sep}",
         f"  time to formation:  {ttf}",
+        f"  mean goal error:    {s['mean_dist_m']:.3f} m at the end",
         f"  flew {s['sim_time_s']:.1f} s simulated in {s['wall_s']:.1f} s wall (policy: {s['policy']})",
     ]
+    if "airframe" in s:
+        from swarm_sim.config import AirframeConfig, to_dict
+
+        nominal = to_dict(AirframeConfig())
+        changed = {k: v for k, v in s["airframe"].items() if v != nominal[k]}
+        lines.insert(1, "  airframe:           " + ", ".join(f"{k.replace('_', ' ')} {v:g}" for k, v in changed.items()))
+    if "shield" in s:
+        sh = s["shield"]
+        lines.insert(1, f"  shield:             on (margin {sh['margin']:g} m over {sh['neighbours']} neighbours)")
     if "recording" in s:
         lines.append(f"  recording:          {s['recording']}  (open with: swarm-sim view {s['recording']})")
     lines += [f"  {key + ':':<20}{s[key]}" for key in ("video", "plot") if key in s]

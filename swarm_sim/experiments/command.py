@@ -53,10 +53,11 @@ def add_eval_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--no-progress", action="store_true", help="no progress bars")
     parser.add_argument(
         "--suite",
-        choices=("matrix", "density"),
+        choices=("matrix", "density", "robustness"),
         default="matrix",
         help="matrix: the paper's experiment matrix (default); density: the constant-density benchmark of learned "
-        "and classical controllers (docs/learning.md)",
+        "and classical controllers (docs/learning.md); robustness: the density flights on a grid of perturbed "
+        "airframes (docs/robustness.md)",
     )
     add_density_arguments(parser)
     distributed.add_arguments(parser)  # its training runs over several processes; process 0 does the rest
@@ -71,7 +72,7 @@ def run_eval(args) -> int:
     the others wait for it at a barrier. The density suite runs in one process.
     """
     check_suite_flags(args)
-    if args.suite == "density":
+    if args.suite in ("density", "robustness"):
         return run_density_eval(args)
     processes = distributed.start(args)
     reusing = args.resume or args.shard is not None
@@ -103,7 +104,7 @@ def run_eval(args) -> int:
 
 def check_suite_flags(args) -> None:
     """Each suite's own flags only with that suite: a flag the suite ignores is a mistake worth a line."""
-    if args.suite == "density":
+    if args.suite in ("density", "robustness"):
         other = [flag for flag, dest, _, _ in _FLAGS if getattr(args, dest) is not None]
         process_flags = [("--coordinator", args.coordinator), ("--num-processes", args.num_processes)]
         process_flags += [("--process-id", args.process_id)]

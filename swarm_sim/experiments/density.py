@@ -1,4 +1,5 @@
-"""`swarm-sim eval --suite density`: the constant-density benchmark of learned and classical controllers, zero-shot.
+"""`swarm-sim eval --suite density` (the constant-density benchmark of learned and classical controllers, zero-shot)
+and `--suite robustness` (the same flights on every airframe of a grid of perturbations, AIRFRAMES).
 
 Scenarios (planar, `seeds` seeds each, every flyer on the same scenarios):
   swap       robots on a circle 2 m apart along it fly to the antipodal points (every path crosses the centre); the
@@ -7,9 +8,11 @@ Scenarios (planar, `seeds` seeds each, every flyer on the same scenarios):
   random     starts and goals uniform in a square of 4 m^2 per robot, at least 1 m apart (formations.random_pairs)
   arrowhead, circle, figure8, grid   the formations from random starts (build_scenario's defaults)
 Flyers: learned policies (checkpoints or run folders, controller gcn) and the classical controllers
-goto, reactive and orca, all with the same velocity limits, metrics and flight lengths (episode_steps).
+goto, reactive and orca, all with the same velocity limits, metrics and flight lengths (episode_steps); the flyers
+named in `shielded` fly a second time with the safety layer under them (task/shield.py), as "<flyer>+shield".
+Airframes: the physics mode and the perturbations of each cell (AIRFRAMES); the density suite flies "nominal".
 
-Numbers per flight: the flight program's (learn/acting.flights_fn) success, robots at goal, safe robots, colliding
+Numbers per flight: the flight program's (learn/flights.flights_fn) success, robots at goal, safe robots, colliding
 pairs, minimum separation, time to formation (the makespan) and path ratio. Tables and plots: density_report.py.
 """
 
@@ -26,11 +29,35 @@ from swarm_sim import argtypes, limits, registry
 from swarm_sim.errors import UserError
 
 SCENARIOS = ("swap", "random", "arrowhead", "circle", "figure8", "grid")
-DEFAULT_POLICIES = (
-    "policies/gppo_closing_16robots.msgpack",
-    "policies/gppo_16robots.msgpack",
-    "policies/gcn_3robots.msgpack",
+POLICIES = Path(__file__).resolve().parents[2] / "policies"  # the shipped ones, found from any working folder
+DEFAULT_POLICIES = tuple(
+    str(POLICIES / name) for name in ("gppo_closing_16robots.msgpack", "gppo_16robots.msgpack", "gcn_3robots.msgpack")
 )
+ROBUST_POLICIES = (str(POLICIES / "gppo_airframe_16robots.msgpack"), DEFAULT_POLICIES[0])
+"""The learned policies the robustness suite flies by default: the airframe-robust policy, the previous default."""
+
+SHIELD_SUFFIX = "+shield"
+
+AIRFRAMES = {
+    "nominal": ("velocity", {}),
+    "latency-1": ("velocity", {"latency": 1}),
+    "latency-2": ("velocity", {"latency": 2}),
+    "lag-0.1": ("velocity", {"lag": 0.1}),
+    "lag-0.3": ("velocity", {"lag": 0.3}),
+    "overshoot-0.5": ("velocity", {"damping": 0.5, "lag": 0.02}),
+    "second-order-1.0": ("velocity", {"damping": 1.0, "lag": 0.02}),
+    "gain-0.8": ("velocity", {"gain": 0.8}),
+    "gain-1.1": ("velocity", {"gain": 1.1}),
+    "noise": ("velocity", {"position_noise": 0.02, "velocity_noise": 0.05}),
+    "quadrotor": ("quadrotor", {}),
+    "quadrotor-latency-1": ("quadrotor", {"latency": 1}),
+    "quadrotor-latency-1-gain-0.9": ("quadrotor", {"latency": 1, "gain": 0.9}),
+}
+"""The robustness grid: name -> (physics mode, config.AirframeConfig fields). Latency in control steps of 0.1 s; lag
+the velocity actuator's time constant in s (nominal 0.135); overshoot/second-order a second-order response of that
+damping ratio at 12 rad/s (the stage, with the actuator's lag cut to one physics step: 16% overshoot at 0.5, none at
+1); gain the steady-state gain; noise the observation noise (m, m/s);
+the last cell approximates the outside quadrotor model of docs/robustness.md (a step of delay, 10% shortfall)."""
 
 
 @dataclass(frozen=True)
@@ -47,9 +74,30 @@ class DensitySuite:
     """Learned policies: checkpoints or run folders, flown with controller gcn."""
     controllers: tuple[str, ...] = registry.CLASSICAL
     """Classical controllers (registry.CLASSICAL)."""
+    airframes: tuple[str, ...] = ("nominal",)
+    """Airframe cells (AIRFRAMES) every flyer flies."""
+    shielded: tuple[str, ...] = ()
+    """Flyers (labels: a policy's file stem, a controller's name) that also fly with the safety layer."""
 
 
 QUICK = DensitySuite(robots=(8, 16), seeds=2, scenarios=("swap", "random", "circle"), policies=DEFAULT_POLICIES[:1])
+ROBUSTNESS = DensitySuite(
+    robots=(16, 64),
+    scenarios=("swap", "random", "circle"),
+    policies=ROBUST_POLICIES,
+    airframes=tuple(AIRFRAMES),
+    shielded=(Path(ROBUST_POLICIES[0]).stem,),
+)
+ROBUSTNESS_QUICK = DensitySuite(
+    robots=(8,),
+    seeds=2,
+    scenarios=("swap", "random"),
+    policies=ROBUST_POLICIES[:1],
+    airframes=("nominal", "latency-1", "overshoot-0.5", "quadrotor"),
+    shielded=(Path(ROBUST_POLICIES[0]).stem,),
+)
+PRESETS = {"density": (DensitySuite(), QUICK), "robustness": (ROBUSTNESS, ROBUSTNESS_QUICK)}
+"""Each suite's full and --quick preset."""
 
 _FLAGS = (
     ("--robots", "robots", argtypes.int_list(2, limits.MAX_ROBOTS), "swarm sizes (full 16,64,256,1024; quick 8,16)"),
@@ -57,12 +105,15 @@ _FLAGS = (
     ("--scenarios", "scenarios", None, f"comma-separated from {','.join(SCENARIOS)} (full: all; quick swap,random,circle)"),
     ("--policies", "policies", None, f"comma-separated checkpoints or run folders (default {','.join(DEFAULT_POLICIES)})"),
     ("--controllers", "controllers", None, "comma-separated classical controllers (default goto,reactive,orca)"),
-)
+    ("--airframes", "airframes", None, f"robustness: comma-separated airframe cells from {','.join(AIRFRAMES)} (default all)"),
+    ("--shielded", "shielded", None, "robustness: comma-separated flyers that also fly with the safety layer (default: the "
+     "first policy; 'none' for no shielded rows)"),
+)  # fmt: skip
 
 
 def add_density_arguments(parser: argparse.ArgumentParser) -> None:
-    """The suite's own flags (only with --suite density)."""
-    g = parser.add_argument_group("--suite density (the constant-density benchmark)")
+    """The suites' own flags (only with --suite density or robustness)."""
+    g = parser.add_argument_group("--suite density and --suite robustness (the constant-density benchmark, on airframes)")
     for flag, dest, kind, text in _FLAGS:
         g.add_argument(flag, dest=f"density_{dest}", type=kind or _names, default=None, help=text)
 
@@ -79,12 +130,18 @@ def density_flags_given(args) -> list[str]:
 
 
 def suite_from_args(args) -> DensitySuite:
-    """The preset (--quick or full) with the flags given applied; unknown names are a UserError."""
-    suite = QUICK if args.quick else DensitySuite()
+    """The suite's preset (--quick or full) with the flags given applied; unknown names are a UserError."""
+    full, quick = PRESETS[args.suite]
     given = {dest: getattr(args, f"density_{dest}") for _, dest, _, _ in _FLAGS if getattr(args, f"density_{dest}") is not None}
-    suite = replace(suite, **given)
+    if args.suite == "density" and ({"airframes", "shielded"} & set(given)):
+        raise UserError("--airframes and --shielded are --suite robustness's: use it, or drop them")
+    if given.get("shielded") == ("none",):
+        given["shielded"] = ()
+    suite = replace(quick if args.quick else full, **given)
     _check_names("scenario", suite.scenarios, SCENARIOS)
     _check_names("controller", suite.controllers, registry.CLASSICAL)
+    _check_names("airframe", suite.airframes, tuple(AIRFRAMES))
+    _check_names("flyer", suite.shielded, tuple(label for label, *_ in flyers_of(replace(suite, shielded=()))))
     for p in suite.policies:
         if not Path(p).exists():
             raise UserError(f"--policies: {p} does not exist; give checkpoints (.msgpack) or run folders")
@@ -96,7 +153,7 @@ def suite_from_args(args) -> DensitySuite:
 def _check_names(what: str, names: tuple[str, ...], known: tuple[str, ...]) -> None:
     for name in names:
         if name not in known:
-            raise UserError(f"unknown {what} {name!r} for --suite density: choose from {', '.join(known)}")
+            raise UserError(f"unknown {what} {name!r} for the suite: choose from {', '.join(known)}")
 
 
 def scenario_of(name: str, robots: int, seed: int):
@@ -115,52 +172,63 @@ def scenario_of(name: str, robots: int, seed: int):
     return replace(scn, starts=scn.starts @ rot.T, goals=scn.goals @ rot.T)
 
 
-def flyers_of(suite: DensitySuite) -> list[tuple[str, str, str | None]]:
-    """(label, controller, policy path or None) of every flyer, learned policies first."""
-    learned = [(Path(p).stem if Path(p).suffix else Path(p).name, "gcn", p) for p in suite.policies]
-    return learned + [(c, c, None) for c in suite.controllers]
+def flyers_of(suite: DensitySuite) -> list[tuple[str, str, str | None, bool]]:
+    """(label, controller, policy path or None, shielded) of every flyer: learned policies first, then the classical
+    controllers, then the shielded flyers again."""
+    learned = [(Path(p).stem if Path(p).suffix else Path(p).name, "gcn", p, False) for p in suite.policies]
+    plain = learned + [(c, c, None, False) for c in suite.controllers]
+    return plain + [(label + SHIELD_SUFFIX, c, p, True) for label, c, p, _ in plain if label in suite.shielded]
 
 
 def run_suite(suite: DensitySuite, progress: bool = True) -> tuple[list[dict[str, Any]], dict[str, float]]:
-    """Every flight's row (flyer, scenario, robots, seed and the flight's numbers) and the wall time per flyer."""
+    """Every flight's row (flyer, airframe, scenario, robots, seed and the flight's numbers) and the wall time per
+    flyer."""
     from tqdm import tqdm
 
     flyers = flyers_of(suite)
     rows, wall = [], {}
-    total = len(flyers) * len(suite.robots) * len(suite.scenarios)
-    with tqdm(total=total, disable=not progress, desc="density suite", unit="group", dynamic_ncols=True) as bar:
-        for label, controller, policy in flyers:
+    total = len(flyers) * len(suite.airframes) * len(suite.robots) * len(suite.scenarios)
+    with tqdm(total=total, disable=not progress, desc="flight groups", unit="group", dynamic_ncols=True) as bar:
+        for label, controller, policy, shielded in flyers:
             t0 = time.perf_counter()
-            for n in suite.robots:
-                for name in suite.scenarios:
-                    bar.set_postfix_str(f"{label} {name} {n}")
-                    scns = [scenario_of(name, n, s) for s in range(suite.seeds)]
-                    rows += [{"flyer": label, "scenario": name, **f} for f in fly_group(scns, controller, policy)]
-                    bar.update(1)
+            for airframe in suite.airframes:
+                for n in suite.robots:
+                    for name in suite.scenarios:
+                        bar.set_postfix_str(f"{label} {airframe} {name} {n}")
+                        scns = [scenario_of(name, n, s) for s in range(suite.seeds)]
+                        flights = fly_group(scns, controller, policy, airframe, shielded)
+                        rows += [{"flyer": label, "airframe": airframe, "scenario": name, **f} for f in flights]
+                        bar.update(1)
             wall[label] = round(time.perf_counter() - t0, 1)
     return rows, wall
 
 
-def fly_group(scns: list, controller: str, policy: str | None) -> list[dict[str, Any]]:
-    """Flights of one size through the one flight program, each for its own episode_steps; one row per scenario."""
-    from swarm_sim.config import SwarmConfig
-    from swarm_sim.learn import acting
+def fly_group(
+    scns: list, controller: str, policy: str | None, airframe: str = "nominal", shielded: bool = False
+) -> list[dict[str, Any]]:
+    """Flights of one size on one airframe cell through the one flight program, each for its own episode_steps; one
+    row per scenario."""
+    from swarm_sim.config import AirframeConfig, SwarmConfig
+    from swarm_sim.learn import flights
     from swarm_sim.learn.controllers import load_controller
     from swarm_sim.scale import ScaleConfig
     from swarm_sim.task.env import SwarmEnv
     from swarm_sim.task.formations import episode_steps
     from swarm_sim.task.scenarios import fixed_scenario_fn
+    from swarm_sim.task.shield import ShieldConfig
 
     n = len(scns[0].starts)
     # the dense path and MJX at every size: the suite's largest swarm (1,024) is what the dense path serves exactly and
     # a GPU affords; the sparse path's capacity reruns belong to `fly` (apps/fly.py)
     dense = ScaleConfig(sparse_from=limits.MAX_ROBOTS + 1, linear_from=limits.MAX_ROBOTS + 1)
-    policy_of, params, swarm, _ = load_controller(controller, policy, SwarmConfig(), n, None)
+    dynamics, perturbed = AIRFRAMES[airframe]
+    policy_of, params, swarm, _ = load_controller(controller, policy, SwarmConfig(), n, dynamics)
     fn = fixed_scenario_fn(scns[0].starts, scns[0].goals, swarm.drone.dim, swarm.drone.altitude)
-    env = SwarmEnv(n, fn, swarm, scale=dense)
+    shield = ShieldConfig() if shielded else None
+    env = SwarmEnv(n, fn, swarm, scale=dense, airframe=AirframeConfig(**perturbed), shield=shield)
     steps = [episode_steps(s, swarm) for s in scns]
-    numbers, _ = acting.fly_batch(
-        acting.flights_fn(env, policy_of), params, [s.starts for s in scns], [s.goals for s in scns], steps,
+    numbers, _ = flights.fly_batch(
+        flights.flights_fn(env, policy_of), params, [s.starts for s in scns], [s.goals for s in scns], steps,
         [s.seed for s in scns], swarm,
     )  # fmt: skip
     dt = swarm.drone.control_dt

@@ -1,5 +1,6 @@
-"""The density suite's command and results folder: `run_density_eval` flies the suite (density.run_suite), then the
-summary per (flyer, scenario, size), the verdict against the classical controllers, two figures and report.md."""
+"""The density and robustness suites' command and results folder: `run_density_eval` flies the suite
+(density.run_suite), then the summary per (flyer, airframe, scenario, size), the verdict against the classical
+controllers, two figures and report.md."""
 
 from __future__ import annotations
 
@@ -38,34 +39,51 @@ def summarise(rows: list[dict[str, Any]]) -> dict[str, Any]:
         "min_separation_m": min((r["min_separation_m"] for r in rows if r["min_separation_m"] is not None), default=None),
         "makespan_s": _mean([r["time_to_formation_s"] for r in rows]),  # over the flights that formed
         "path_ratio": _mean([r["path_ratio"] for r in rows]),
+        "final_goal_error_m": _mean([r["mean_dist_m"] for r in rows]),  # mean distance to the goal at the end
     }
 
 
-def groups(rows: list[dict[str, Any]]) -> dict[tuple[str, str, int], dict[str, Any]]:
-    """{(flyer, scenario, robots): summary}, in the order the rows came."""
-    keyed: dict[tuple[str, str, int], list] = {}
+def groups(rows: list[dict[str, Any]]) -> dict[tuple[str, str, str, int], dict[str, Any]]:
+    """{(flyer, airframe, scenario, robots): summary}, in the order the rows came."""
+    keyed: dict[tuple[str, str, str, int], list] = {}
     for r in rows:
-        keyed.setdefault((r["flyer"], r["scenario"], r["robots"]), []).append(r)
+        keyed.setdefault((r["flyer"], r.get("airframe", "nominal"), r["scenario"], r["robots"]), []).append(r)
     return {k: summarise(v) for k, v in keyed.items()}
 
 
+MAKESPAN_SLACK = 1.1
+"""A learned policy 'keeps pace' with ORCA in a cell when its makespan is at most this times ORCA's."""
+
+
 def verdict(suite: DensitySuite, learned: list[str], summary: dict) -> list[dict[str, Any]]:
-    """Per scenario and size: the best learned policy's success rate against each baseline's, and whether it matches
-    or beats all of them (equal success with a shorter makespan counts as beating)."""
+    """Per airframe, scenario and size: the best learned policy's success rate against each baseline's, whether it
+    matches or beats all of them (equal success with a shorter makespan counts as beating), and whether it keeps
+    ORCA's pace (makespan within MAKESPAN_SLACK of ORCA's, or sooner)."""
     out = []
-    for name in suite.scenarios:
-        for n in suite.robots:
-            base = {b: summary.get((b, name, n)) for b in BASELINES if (b, name, n) in summary}
-            cands = [(summary[(p, name, n)], p) for p in learned if (p, name, n) in summary]
-            if not cands or not base:
-                continue
-            best, label = max(cands, key=lambda c: (c[0]["success_rate"], c[0]["share_safe"] or 0))
-            rates = {b: s["success_rate"] for b, s in base.items()}
-            beats = all(_beats(best, s) for s in base.values())
-            matches = all(best["success_rate"] >= s["success_rate"] for s in base.values())
-            out.append({"scenario": name, "robots": n, "learned": label, "success": best["success_rate"], **rates,
-                        "matches_all": matches, "beats_all": beats})  # fmt: skip
+    for airframe in suite.airframes:
+        for name in suite.scenarios:
+            for n in suite.robots:
+                cell = (airframe, name, n)
+                base = {b: summary[(b, *cell)] for b in BASELINES if (b, *cell) in summary}
+                cands = [(summary[(p, *cell)], p) for p in learned if (p, *cell) in summary]
+                if cands and base:
+                    out.append(_cell_verdict(airframe, name, n, cands, base))
     return out
+
+
+def _cell_verdict(airframe: str, name: str, n: int, cands: list, base: dict) -> dict[str, Any]:
+    best, label = max(cands, key=lambda c: (c[0]["success_rate"], c[0]["share_safe"] or 0))
+    orca = base.get("orca")
+    pace = None
+    if orca is not None and orca["makespan_s"] is not None:
+        pace = best["makespan_s"] is not None and best["makespan_s"] <= MAKESPAN_SLACK * orca["makespan_s"]
+    return {
+        "airframe": airframe, "scenario": name, "robots": n, "learned": label, "success": best["success_rate"],
+        **{b: s["success_rate"] for b, s in base.items()},
+        "matches_all": all(best["success_rate"] >= s["success_rate"] for s in base.values()),
+        "beats_all": all(_beats(best, s) for s in base.values()),
+        "keeps_orca_pace": pace,
+    }  # fmt: skip
 
 
 def _beats(a: dict, b: dict) -> bool:
@@ -75,42 +93,50 @@ def _beats(a: dict, b: dict) -> bool:
 
 
 def tables_of(suite: DensitySuite, summary: dict, verdicts: list[dict]) -> list[dict]:
+    """One table per (airframe, scenario) of every flyer at every size, and the verdict table."""
     cols = [("robots", "int"), ("flyer", "text"), ("success", "f2"), ("at goal", "f3"), ("safe robots", "f3"),
-            ("colliding pairs", "f1"), ("min sep m", "f2"), ("makespan s", "f1"), ("path ratio", "f3")]  # fmt: skip
+            ("colliding pairs", "f1"), ("min sep m", "f2"), ("makespan s", "f1"), ("path ratio", "f3"),
+            ("goal error m", "f3")]  # fmt: skip
+    keys = ("success_rate", "share_at_goal", "share_safe", "colliding_pairs", "min_separation_m", "makespan_s")
+    keys += ("path_ratio", "final_goal_error_m")
+    grid = suite.airframes != ("nominal",)
     out = []
-    for name in suite.scenarios:
-        rows = [
-            [
-                n,
-                flyer,
-                s["success_rate"],
-                s["share_at_goal"],
-                s["share_safe"],
-                s["colliding_pairs"],
-                s["min_separation_m"],
-                s["makespan_s"],
-                s["path_ratio"],
-            ]  # fmt: skip
-            for (flyer, scn, n), s in sorted(summary.items(), key=lambda kv: kv[0][2])
-            if scn == name
-        ]
-        out.append(table(f"density-{name}", f"{name}: {suite.seeds} seeds per size", cols, rows))
-    vcols = [("scenario", "text"), ("robots", "int"), ("best learned", "text"), ("its success", "f2")]
-    vcols += [(f"{b} success", "f2") for b in BASELINES] + [("matches both", "text"), ("beats both", "text")]
+    for airframe in suite.airframes:
+        for name in suite.scenarios:
+            rows = [
+                [n, flyer, *(s[k] for k in keys)]
+                for (flyer, af, scn, n), s in sorted(summary.items(), key=lambda kv: kv[0][3])
+                if scn == name and af == airframe
+            ]
+            title = f"{airframe}, {name}" if grid else name
+            out.append(table(f"density-{airframe}-{name}" if grid else f"density-{name}", f"{title}: {suite.seeds} "
+                             "seeds per size", cols, rows))  # fmt: skip
+    out.append(verdict_table(verdicts))
+    return out
+
+
+def verdict_table(verdicts: list[dict]) -> dict:
+    def yes(v) -> str:
+        return "–" if v is None else "yes" if v else "no"
+
+    vcols = [("airframe", "text"), ("scenario", "text"), ("robots", "int"), ("best learned", "text"), ("its success", "f2")]
+    vcols += [(f"{b} success", "f2") for b in BASELINES]
+    vcols += [("matches both", "text"), ("beats both", "text"), ("within 10% of ORCA's makespan", "text")]
     vrows = [
         [
+            v["airframe"],
             v["scenario"],
             v["robots"],
             v["learned"],
             v["success"],
             *[v.get(b) for b in BASELINES],
-            "yes" if v["matches_all"] else "no",
-            "yes" if v["beats_all"] else "no",
+            yes(v["matches_all"]),
+            yes(v["beats_all"]),
+            yes(v["keeps_orca_pace"]),
         ]  # fmt: skip
         for v in verdicts
     ]
-    out.append(table("density-verdict", "The best learned policy against the reactive rule and ORCA", vcols, vrows))
-    return out
+    return table("density-verdict", "The best learned policy (no shield) against the reactive rule and ORCA", vcols, vrows)
 
 
 def write_figures(suite: DensitySuite, summary: dict, out: Path) -> list[str]:
@@ -122,11 +148,13 @@ def write_figures(suite: DensitySuite, summary: dict, out: Path) -> list[str]:
 
     flyers = list(dict.fromkeys(k[0] for k in summary))
     names = []
+    airframe = suite.airframes[0]  # the figures show the first cell (nominal for both presets); the tables hold all
     for key, label in (("success_rate", "success rate"), ("share_safe", "share of robots never in collision")):
         fig, axes = plt.subplots(1, len(suite.scenarios), figsize=(3.2 * len(suite.scenarios), 3.2), squeeze=False)
         for ax, name in zip(axes[0], suite.scenarios, strict=True):
             for flyer in flyers:
-                pts = [(n, summary[(flyer, name, n)][key]) for n in suite.robots if (flyer, name, n) in summary]
+                cells = [(flyer, airframe, name, n) for n in suite.robots]
+                pts = [(c[3], summary[c][key]) for c in cells if c in summary]
                 ax.plot([p[0] for p in pts], [p[1] for p in pts], marker="o", lw=1.2, label=flyer)
             ax.set_xscale("log", base=2)
             ax.set_ylim(-0.03, 1.03)
@@ -142,8 +170,12 @@ def write_figures(suite: DensitySuite, summary: dict, out: Path) -> list[str]:
 def write_report(out: Path, results: dict) -> None:
     """results.json (every flight's row) and report.md (the tables, the figures, how it was made)."""
     atomic_write_text(out / "results.json", json.dumps(results, indent=1))
+    title = {
+        "swarm-sim-density": "Constant-density benchmark (`swarm-sim eval --suite density`)",
+        "swarm-sim-robustness": "Airframe robustness benchmark (`swarm-sim eval --suite robustness`)",
+    }[results["format"]]
     lines = [
-        "# Constant-density benchmark (`swarm-sim eval --suite density`)",
+        f"# {title}",
         "",
         f"Command: `{results['command']}`. Started {results['started']}, finished {results['finished']}.",
         f"Machine: {results['machine'].get('device', '?')} ({results['machine'].get('platform', '?')}).",
@@ -151,9 +183,15 @@ def write_report(out: Path, results: dict) -> None:
         "",
         "Success: every robot at its goal at the end and no pair ever closer than delta. Safe robots: never closer",
         "than delta to another. Makespan: time until every robot was at its goal (flights that got there). Path",
-        "ratio: metres flown by all robots over their straight-line metres. Every flight is zero-shot.",
+        "ratio: metres flown by all robots over their straight-line metres. Goal error: mean distance to the goal",
+        "at the end. Every flight is zero-shot; '+shield' rows fly with the safety layer (task/shield.py).",
         "",
     ]
+    if results["format"] == "swarm-sim-robustness":
+        lines += ["Airframe cells (physics, perturbations):", ""]
+        lines += [f"- {name}: {dyn}, {fields or 'nominal'}" for name, (dyn, fields) in density.AIRFRAMES.items()
+                  if name in results["suite"]["airframes"]]  # fmt: skip
+        lines.append("")
     for t in results["tables"]:
         lines += [markdown_table(t), ""]
     lines += [f"![{f}]({f})" for f in results["figures"]]
@@ -171,12 +209,12 @@ def run_density_eval(args) -> int:
     started = time.strftime("%Y-%m-%d %H:%M:%S %Z")
     rows, wall = density.run_suite(suite, progress=not args.no_progress)
     summary = groups(rows)
-    learned = [label for label, controller, _ in density.flyers_of(suite) if controller == "gcn"]
+    learned = [label for label, controller, _, shielded in density.flyers_of(suite) if controller == "gcn" and not shielded]
     verdicts = verdict(suite, learned, summary)
     machine = machine_info()
     machine["device"] = ", ".join(machine["jax_devices"])
     results = {
-        "format": "swarm-sim-density",
+        "format": f"swarm-sim-{args.suite}",
         "version": 1,
         "command": "swarm-sim " + " ".join(sys.argv[1:]),
         "started": started,
@@ -186,7 +224,7 @@ def run_density_eval(args) -> int:
         "code": code_version(),
         "compile_cache": cache,
         "wall_s": wall,
-        "summary": [{"flyer": f, "scenario": s, "robots": n, **v} for (f, s, n), v in summary.items()],
+        "summary": [{"flyer": f, "airframe": a, "scenario": s, "robots": n, **v} for (f, a, s, n), v in summary.items()],
         "verdict": verdicts,
         "tables": tables_of(suite, summary, verdicts),
         "figures": write_figures(suite, summary, out),
@@ -194,6 +232,7 @@ def run_density_eval(args) -> int:
     }
     write_report(out, results)
     won = sum(v["matches_all"] for v in verdicts)
-    print(f"density suite: {len(rows)} flights in {sum(wall.values()):.0f} s; the best learned policy matches or beats "
-          f"reactive and ORCA in {won} of {len(verdicts)} (scenario, size) cells; report in {out / 'report.md'}")  # fmt: skip
+    cells = "(airframe, scenario, size)" if args.suite == "robustness" else "(scenario, size)"
+    print(f"{args.suite} suite: {len(rows)} flights in {sum(wall.values()):.0f} s; the best learned policy matches or "
+          f"beats reactive and ORCA in {won} of {len(verdicts)} {cells} cells; report in {out / 'report.md'}")  # fmt: skip
     return 0

@@ -1,4 +1,4 @@
-"""The flights of the matrix, through learn/acting.py's flight program: the reference controllers (goto, reactive)
+"""The flights of the matrix, through learn/flights.py's flight program: the reference controllers (goto, reactive)
 on the held-out training scenarios, and the transfer flights of goto, reactive and the trained GCN policies.
 
 Few programs compile: every flight at one swarm size runs in one program per controller family (goto is the
@@ -27,7 +27,7 @@ REFERENCES = ("goto", "reactive")  # the classical controllers, flown as the rea
 
 
 def flight_record(numbers: dict[str, Any]) -> dict[str, Any]:
-    """acting.fly_batch's numbers of one flight as eval records them (its results.json format: no mean distance)."""
+    """flights.fly_batch's numbers of one flight as eval records them (its results.json format: no mean distance)."""
     return {k: v for k, v in numbers.items() if k != "mean_dist_m"}
 
 
@@ -47,7 +47,7 @@ def reference_flights(m: Matrix, robots: int, swarm) -> tuple[list[dict], int]:
     """goto's then reactive's flights on the held-out scenarios of `robots`: (flight records, flights each)."""
     from swarm_sim.config import TrainConfig
     from swarm_sim.control.reactive import GOTO_AS_REACTIVE, REACTIVE, reactive_policy_of
-    from swarm_sim.learn import acting
+    from swarm_sim.learn import flights
     from swarm_sim.learn.agents.common import training_envs
     from swarm_sim.learn.trainer import HELD_OUT_SEED
 
@@ -55,12 +55,12 @@ def reference_flights(m: Matrix, robots: int, swarm) -> tuple[list[dict], int]:
     # the training reward of the same flights (the reference lines on the training curves)
     train_env, test_env = training_envs(TrainConfig(robots=robots, horizon=m.horizon, eval_episodes=m.eval_episodes), swarm)
     starts, goals = held_out_scenarios(test_env.scenario_fn, m.eval_episodes)
-    run = acting.flights_fn(
+    run = flights.flights_fn(
         test_env, reactive_policy_of(swarm.drone, swarm.task.delta), batched_params=True, training_delta=train_env.cfg.task.delta
     )
     gains = {"goto": GOTO_AS_REACTIVE, "reactive": REACTIVE}
     total = len(starts) * len(REFERENCES)
-    numbers, _ = acting.fly_batch(
+    numbers, _ = flights.fly_batch(
         run,
         [gains[c] for c in REFERENCES for _ in starts],
         starts * len(REFERENCES),
@@ -165,12 +165,12 @@ def controller_families(m: Matrix, runs: list[dict], out: Path, swarm) -> list[t
 
 def fly_size(env, family: tuple, cells: list[Cell], scenarios: dict, steps: dict, swarm, bar) -> list[dict]:
     """Every controller of one family on every cell of one swarm size, in one flight program."""
-    from swarm_sim.learn import acting
+    from swarm_sim.learn import flights
 
     policy_of, controllers = family
     jobs = [(ctrl, c) for ctrl in controllers for c in cells]
-    numbers, _ = acting.fly_batch(
-        acting.flights_fn(env, policy_of, batched_params=True),
+    numbers, _ = flights.fly_batch(
+        flights.flights_fn(env, policy_of, batched_params=True),
         [ctrl[3] for ctrl, _ in jobs],
         [scenarios[c].starts for _, c in jobs],
         [scenarios[c].goals for _, c in jobs],

@@ -1,7 +1,7 @@
 """Controllers by name (swarm_sim.registry): a classical rule, or a learned policy from a checkpoint of any algorithm.
 
 What `fly`, `eval` and the tests fly: `load_controller(name, policy, swarm, robots)` gives a policy builder and its
-parameters for learn/acting.py's flight program.
+parameters for learn/flights.py's flight program.
 """
 
 from __future__ import annotations

@@ -4,6 +4,7 @@ formations  start layouts, goal formations, goal files and goal assignment (NumP
 scenarios   scenario samplers in JAX (the training distribution; fixed scenarios for flights)
 metrics     collisions, separation, distances to goals, per-robot status, the paper's reward
 graph       communication graphs and shift operators
-randomise   domain randomisation of a training env's worlds (physics scales, command latency, observation noise)
+airframe    the command path to the physics per world: latency, gain, a second-order stage, physics scales, sensor
+            noise; fixed (flights, the robustness suite) or drawn per world (domain randomisation of training)
 env         pure reset/step/observe over an EnvState pytree for one world
 """

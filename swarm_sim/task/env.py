@@ -4,9 +4,9 @@ In the style of MuJoCo Playground: `SwarmEnv` is a frozen description (config,
 dynamics, scenario sampler, domain randomisation) whose methods are pure
 functions over a small `EnvState` pytree for ONE world; vmap them over worlds.
 Everything chosen when the env is built (dynamic or static graph, planar or
-3-D, velocity or quadrotor physics, what is randomised, and from N: dense or
-sparse graph, MJX or linear physics, see scale.ScaleConfig) is a Python value,
-not a traced branch.
+3-D, velocity or quadrotor physics, the airframe's perturbations or what is
+randomised, and from N: dense or sparse graph, MJX or linear physics, see
+scale.ScaleConfig) is a Python value, not a traced branch.
 
 Dense (small N): the graph is an (N, N) adjacency and metrics come from the (N, N)
 distance matrix. Sparse (large N): a cell list (task/neighbours.py) gives neighbour
@@ -17,7 +17,8 @@ straggler and partner counts seen, which the host checks against the capacities.
 An action is a change of commanded velocity in units of `dv_max`, clipped to
 [-1, 1] per axis; the commanded velocity is clipped to [-v_max, v_max]. The
 physics (sim/dynamics.py) flies it: MuJoCo velocity actuators with time
-constant tau, or a rigid-body quadrotor whose onboard controller tracks it.
+constant tau, or a rigid-body quadrotor whose onboard controller tracks it,
+through the airframe's delay, gain and shaping if it has any (task/airframe.py).
 Either way the env sees positions and velocities of dimension `dim`.
 """
 
@@ -30,12 +31,13 @@ import jax
 import jax.numpy as jnp
 from flax import struct
 
-from swarm_sim.config import RandomisationConfig, SwarmConfig
+from swarm_sim.config import AirframeConfig, RandomisationConfig, SwarmConfig
 from swarm_sim.scale import ScaleConfig
 from swarm_sim.sim._mjx import mjx
 from swarm_sim.sim.dynamics import Dynamics, dynamics_for
-from swarm_sim.task import graph, metrics, randomise, sparse_step
+from swarm_sim.task import airframe, graph, metrics, sparse_step
 from swarm_sim.task.neighbours import PartnerSet
+from swarm_sim.task.shield import ShieldConfig, nearest, shield_fn
 from swarm_sim.task.sparse_graph import NeighbourGraph
 from swarm_sim.types import Array, ScenarioFn
 
@@ -44,7 +46,7 @@ from swarm_sim.types import Array, ScenarioFn
 class EnvState:
     data: Any  # per-drone physics state (mjx.Data blocks, or linear.LinearData), batch axis (robots,)
     onboard: Any  # the dynamics' onboard controller state: () for velocity, quadrotor.Onboard for quadrotor
-    randomised: Any  # randomise.Randomised of a domain-randomised env, () otherwise
+    airframe: Any  # airframe.Airframe of a perturbed or domain-randomised env, () for the nominal airframe
     cmd: Array  # (robots, dim) commanded velocity, m/s (as issued; latency may delay what the airframe receives)
     goals: Array  # (robots, dim) goal positions, m
     pos: Array  # (robots, dim) positions, m
@@ -59,6 +61,7 @@ class EnvState:
     t: Array  # () control steps taken
     load: dict[str, Array] = struct.field(default_factory=dict)  # sparse: largest counts seen (neighbours.py); dense: {}
     near: Any = ()  # sparse knn graphs: the Verlet list of the last rebuild (neighbours.NeighbourList); () otherwise
+    earlier: Any = ()  # (command_history - 1, robots, dim) the commands issued before cmd, newest first; () if unobserved
 
 
 @dataclass(frozen=True, eq=False)
@@ -72,14 +75,22 @@ class SwarmEnv:
     dynamics: Dynamics = field(default=None)
     """Built from cfg when not given; pass another env's to share its compiled block model."""
     randomise: RandomisationConfig = field(default_factory=RandomisationConfig)
+    airframe: AirframeConfig = field(default_factory=AirframeConfig)
+    """A fixed perturbation of every world's airframe (flights); `randomise` draws one per world instead (training)."""
     scale: ScaleConfig = field(default_factory=ScaleConfig)
     """From which N the graph is sparse and the velocity physics linear (never what is computed, only how)."""
+    shield: ShieldConfig | None = None
+    """A safety filter on every commanded velocity (task/shield.py), whatever the controller; None: none."""
 
     def __post_init__(self):
-        if self.sparse and self.randomise.enabled:
-            raise ValueError(f"domain randomisation needs the dense path: train on fewer than {self.scale.sparse_from} robots")
+        model = airframe.model_for(self.randomise, self.airframe, self.cfg.drone, self.cfg.dynamics)
+        if self.sparse and model is not None:
+            raise ValueError(f"a perturbed or randomised airframe needs the dense path: below {self.scale.sparse_from} robots")
+        object.__setattr__(self, "airframe_model", model)
+        if self.shield is not None:
+            object.__setattr__(self, "shield_filter", shield_fn(self.shield, self.cfg.task.delta, self.cfg.drone.v_max))
         if self.dynamics is None:
-            linear = self.robots >= self.scale.linear_from and not self.randomise.enabled
+            linear = self.robots >= self.scale.linear_from and model is None
             object.__setattr__(self, "dynamics", dynamics_for(self.cfg, linear))
         if self.dynamics.name != self.cfg.dynamics:
             raise ValueError(f"dynamics {self.dynamics.name!r} given for a {self.cfg.dynamics!r} swarm")
@@ -107,96 +118,140 @@ class SwarmEnv:
         return self.cfg.obs_dim
 
     def reset(self, key: Array) -> EnvState:
-        if not self.randomise.enabled:
+        if self.airframe_model is None:
             return self.reset_to(*self.scenario_fn(key))
-        k_scenario, k_randomise = jax.random.split(key)
-        return self.reset_to(*self.scenario_fn(k_scenario), k_randomise)
+        k_scenario, k_airframe = jax.random.split(key)
+        return self.reset_to(*self.scenario_fn(k_scenario), k_airframe)
 
     def reset_to(self, starts: Array, goals: Array, key: Array | None = None) -> EnvState:
-        """The world at `starts`, at rest, flying to `goals`. `key` draws the domain randomisation (an env without
-        it ignores the key; one with it and no key draws from PRNGKey(0))."""
+        """The world at `starts`, at rest, flying to `goals`. `key` draws the world's airframe (a nominal env ignores
+        the key; another with no key draws from PRNGKey(0))."""
         zeros = jnp.zeros_like(starts)
         data, onboard = self.dynamics.init(starts, zeros)
+        earlier = self._earlier(zeros)
+        features = self.features_with(zeros, earlier)
         if self.sparse:
-            return EnvState(**self.sparse_view.reset(data, starts, goals, self._features), onboard=onboard, randomised=())
-        rand = ()
-        if self.randomise.enabled:
-            rand = randomise.draw(self.randomise, jax.random.PRNGKey(0) if key is None else key, self.robots, self.dim)
+            fields = self.sparse_view.reset(data, starts, goals, features)
+            return EnvState(**fields, onboard=onboard, airframe=(), earlier=earlier)
+        af = ()
+        if self.airframe_model is not None:
+            af = self.airframe_model.draw(jax.random.PRNGKey(0) if key is None else key, self.robots, self.dim)
         dist = metrics.pairwise_distances(starts)
-        seen_pos, seen_vel, seen_dist, rand = self._seen(rand, starts, zeros, dist)
+        seen_pos, seen_vel, seen_dist, af = self._seen(af, starts, zeros, dist)
         adjacency = graph.adjacency_fn(self.cfg.graph)(dist)
         m = metrics.step_metrics(starts, goals, dist, self.cfg.task.delta, self.cfg.task.epsilon)
-        state = EnvState(
+        return EnvState(
             data=data,
             onboard=onboard,
-            randomised=rand,
+            airframe=af,
             cmd=zeros,
             goals=goals,
             pos=starts,
             vel=zeros,
             adjacency=adjacency,
-            obs=self.observe(seen_pos, seen_vel, goals, seen_dist, adjacency),
+            obs=features(seen_pos, seen_vel, goals, self.neighbour_features(seen_pos, seen_vel, seen_dist, adjacency)),
             ever_collided=dist < self.cfg.task.delta,
+            earlier=earlier,
             **metrics.first_progress(m, self.robots, self.cfg.task.beta),
         )
-        return state
 
     def step(self, state: EnvState, action: Array) -> EnvState:
         d, task = self.cfg.drone, self.cfg.task
         cmd = jnp.clip(state.cmd + jnp.clip(action, -1.0, 1.0) * d.dv_max, -d.v_max, d.v_max)
-        data, onboard, rand = self._advance(state, cmd)
+        if self.shield is not None:
+            cmd = self._shielded(state, cmd)
+        data, onboard, af = self._advance(state, cmd)
         pos, vel = self.dynamics.positions(data), self.dynamics.velocities(data)
+        earlier = self._earlier(state.cmd, state.earlier)
+        features = self.features_with(cmd, earlier)
         if self.sparse:
-            return self.sparse_view.step(state, data, cmd, pos, vel, self._features).replace(onboard=onboard)
+            return self.sparse_view.step(state, data, cmd, pos, vel, features).replace(onboard=onboard, earlier=earlier)
         dist = metrics.pairwise_distances(pos)
-        seen_pos, seen_vel, seen_dist, rand = self._seen(rand, pos, vel, dist)
+        seen_pos, seen_vel, seen_dist, af = self._seen(af, pos, vel, dist)
         adjacency = graph.adjacency_fn(self.cfg.graph)(dist) if self.cfg.graph.dynamic else state.adjacency
         m = metrics.step_metrics(pos, state.goals, dist, task.delta, task.epsilon)
         return state.replace(
             data=data,
             onboard=onboard,
-            randomised=rand,
+            airframe=af,
             cmd=cmd,
             pos=pos,
             vel=vel,
             adjacency=adjacency,
-            obs=self.observe(seen_pos, seen_vel, state.goals, seen_dist, adjacency),
+            obs=features(seen_pos, seen_vel, state.goals, self.neighbour_features(seen_pos, seen_vel, seen_dist, adjacency)),
             ever_collided=state.ever_collided | (dist < task.delta),
+            earlier=earlier,
             **metrics.next_progress(state, m, self.robots, task.beta),
         )
 
     def _advance(self, state: EnvState, cmd: Array):
-        """(data, onboard, randomised) after one control step of the physics under command `cmd`."""
-        if not self.randomise.enabled:
-            data, onboard = self.dynamics.advance(state.data, state.onboard, cmd, self.cfg.drone.substeps)
-            return data, onboard, state.randomised
-        applied, rand = randomise.delay(self.randomise, state.randomised, cmd)
-        data, onboard = self.dynamics.advance(state.data, state.onboard, applied, self.cfg.drone.substeps, rand.physical)
-        return data, onboard, rand
+        """(data, onboard, airframe) after one control step of the physics under command `cmd`: through the airframe's
+        latency and gain, and with a second-order stage one physics step at a time."""
+        model, substeps = self.airframe_model, self.cfg.drone.substeps
+        if model is None:
+            data, onboard = self.dynamics.advance(state.data, state.onboard, cmd, substeps)
+            return data, onboard, state.airframe
+        applied, af = model.command(state.airframe, cmd)
+        if not model.stages.shaping:
+            data, onboard = self.dynamics.advance(state.data, state.onboard, applied, substeps, af.physical)
+            return data, onboard, af
 
-    def _seen(self, rand, pos: Array, vel: Array, dist: Array):
-        """(positions, velocities, distances the policy observes, randomised): the true ones, or noisy ones under domain
-        randomisation (the graph and every metric keep the true ones)."""
-        if not self.randomise.enabled:
-            return pos, vel, dist, rand
-        seen_pos, seen_vel, rand = randomise.observe(self.randomise, rand, pos, vel)
-        seen_dist = metrics.pairwise_distances(seen_pos) if self.randomise.position_noise > 0 else dist
-        return seen_pos, seen_vel, seen_dist, rand
+        def physics_step(carry, _):
+            data, onboard, af = carry
+            setpoint, af = model.shape(af, applied)
+            return (*self.dynamics.advance(data, onboard, setpoint, 1, af.physical), af), None
 
-    def observe(self, pos: Array, vel: Array, goals: Array, dist: Array, adjacency: Array) -> Array:
+        return jax.lax.scan(physics_step, (state.data, state.onboard, af), None, length=substeps)[0]
+
+    def _shielded(self, state: EnvState, cmd: Array) -> Array:
+        """The command through the shield, over each robot's nearest neighbours now (the sparse path: its graph's)."""
+        if self.sparse:
+            nbr, valid = state.adjacency.nbr, state.adjacency.mask
+        else:
+            nbr, valid = nearest(metrics.pairwise_distances(state.pos), self.shield.neighbours)
+        return self.shield_filter(cmd, state.pos, nbr, valid)
+
+    def _seen(self, af, pos: Array, vel: Array, dist: Array):
+        """(positions, velocities, distances the policy observes, airframe): the true ones, or noisy ones from an
+        airframe with noise (the graph and every metric keep the true ones)."""
+        if self.airframe_model is None or not self.airframe_model.stages.noisy:
+            return pos, vel, dist, af
+        seen_pos, seen_vel, af = self.airframe_model.observe(af, pos, vel)
+        seen_dist = metrics.pairwise_distances(seen_pos) if self.airframe_model.stages.position_noise > 0 else dist
+        return seen_pos, seen_vel, seen_dist, af
+
+    def _earlier(self, newest: Array, earlier=()):
+        """The commands before cmd that the observation keeps: `newest` first, then `earlier` (cut to length)."""
+        keep = self.cfg.command_history - 1
+        if keep <= 0:
+            return ()
+        if isinstance(earlier, tuple):  # reset: no command was issued before
+            return jnp.zeros((keep, *newest.shape), newest.dtype)
+        return jnp.concatenate([newest[None], earlier], axis=0)[:keep]
+
+    def observe(self, pos: Array, vel: Array, goals: Array, dist: Array, adjacency: Array, cmd: Array | None = None) -> Array:
         """Per-robot features: [goal offset saturated at goal_clip / goal_clip, velocity / v_max, neighbour offsets,
-        and with GraphConfig.closing_velocity neighbours' relative velocities / v_max].
+        with GraphConfig.closing_velocity neighbours' relative velocities / v_max, and with command_history the
+        robot's last commands / v_max (`cmd` newest, then those issued before: zero here)].
 
         Saturating the goal offset makes a goal 100 m away look like a goal
         goal_clip away in the direction of travel: the regime the policy was
         trained in.
         """
-        return self._features(pos, vel, goals, self.neighbour_features(pos, vel, dist, adjacency))
+        cmd = jnp.zeros_like(vel) if cmd is None else cmd
+        features = self.features_with(cmd, self._earlier(jnp.zeros_like(vel)))
+        return features(pos, vel, goals, self.neighbour_features(pos, vel, dist, adjacency))
 
-    def _features(self, pos: Array, vel: Array, goals: Array, near: Array) -> Array:
-        """The observation from its parts; both paths share it (the sparse one computes `near` from lists)."""
-        task = self.cfg.task
-        offset = pos - goals
-        norm = jnp.linalg.norm(offset, axis=-1, keepdims=True)
-        offset = offset * jnp.minimum(1.0, task.goal_clip / jnp.maximum(norm, 1e-9)) / task.goal_clip
-        return jnp.concatenate([offset, vel / self.cfg.drone.v_max, near], axis=-1)
+    def features_with(self, cmd: Array, earlier=()):
+        """(pos, vel, goals, neighbour features) -> the observation, with the commands `cmd` and `earlier` in it; both
+        paths share it (the sparse one computes the neighbour features from lists)."""
+        task, d = self.cfg.task, self.cfg.drone
+        commands = [] if self.cfg.command_history == 0 else [cmd, *(earlier if not isinstance(earlier, tuple) else ())]
+
+        def features(pos: Array, vel: Array, goals: Array, near: Array) -> Array:
+            offset = pos - goals
+            norm = jnp.linalg.norm(offset, axis=-1, keepdims=True)
+            offset = offset * jnp.minimum(1.0, task.goal_clip / jnp.maximum(norm, 1e-9)) / task.goal_clip
+            return jnp.concatenate([offset, vel / d.v_max, near, *(c / d.v_max for c in commands)], axis=-1)
+
+        return features

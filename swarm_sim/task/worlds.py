@@ -9,7 +9,7 @@ import jax
 from swarm_sim.types import Array
 
 WORLDS = "worlds"
-"""The `axis_name` of every vmap over worlds (learn/acting.py, apps/fly.py)."""
+"""The `axis_name` of every vmap over worlds (learn/acting.py, learn/flights.py, apps/fly.py)."""
 
 
 def in_any_world(flag: Array) -> Array:

@@ -7,6 +7,7 @@ import json
 import mujoco
 import pytest
 
+from swarm_sim.config import RandomisationConfig, to_dict
 from tests.conftest import assert_user_error, run_cli
 
 
@@ -56,9 +57,8 @@ def test_train_with_randomisation_records_it_and_flies_its_own_physics(tmp_path)
     assert proc.returncode == 0, proc.stderr
     config = json.loads((run / "config.json").read_text())
     assert config["swarm"]["dynamics"] == "quadrotor"
-    assert config["train"]["randomise"] == {
-        "mass": 0.2, "time_constant": 0.3, "latency": 2, "position_noise": 0.02, "velocity_noise": 0.05
-    }  # fmt: skip
+    asked = RandomisationConfig(mass=0.2, time_constant=0.3, latency=2, position_noise=0.02, velocity_noise=0.05)
+    assert config["train"]["randomise"] == json.loads(json.dumps(to_dict(asked)))  # tuples as JSON lists
     flown = run_cli("fly", "--robots", "3", "--formation", "line", "--policy", str(run), "--duration", "2", "--json")
     assert flown.returncode == 0, flown.stderr
     assert json.loads(flown.stdout)["dynamics"] == "quadrotor"  # the policy's own physics by default

@@ -157,7 +157,7 @@ def test_margin_odd_area_and_penalty_reach_the_run_settings(tmp_path):
     assert tc.collision_margin == 0.4 and pc.odd and tc.area_per_robot == 2.5 and swarm.task.collision_penalty == 20
     _, tc, pc, swarm, *_ = train_settings(build_parser().parse_args(["train", "--out", str(tmp_path / "other")]))
     assert tc.collision_margin == 0.2 and not pc.odd and tc.area_per_robot == 4.0 and swarm.task.collision_penalty == 5
-    with pytest.raises(UserError, match="--collision-penalty weighs the per-robot reward"):
+    with pytest.raises(UserError, match="--collision-penalty and --settle-penalty weigh the per-robot reward"):
         train_settings(build_parser().parse_args(["train", "--collision-penalty", "9", "--out", str(tmp_path / "x")]))
 
 

@@ -9,7 +9,7 @@ import pytest
 
 from swarm_sim.config import SwarmConfig
 from swarm_sim.control.goto import goto_policy_fn
-from swarm_sim.learn import acting
+from swarm_sim.learn import acting, flights
 from swarm_sim.task.env import SwarmEnv
 from swarm_sim.task.scenarios import training_scenario_fn
 
@@ -86,12 +86,12 @@ def test_episode_summary_and_flight_numbers(env):
         "mean_reward": np.array([-1.5, -3.0]),
         "path_ratio": np.array([1.25, np.nan]),
     }
-    assert acting.flight_numbers(batched, 1) == {
+    assert flights.flight_numbers(batched, 1) == {
         "robots_at_goal": 1, "success": False, "collisions": 2, "safe_robots": 0,
         "min_separation_m": None, "time_to_formation_s": None, "mean_dist_m": 2.0, "mean_reward": -3.0,
         "path_ratio": None,
     }  # fmt: skip
-    rounded = acting.flight_numbers(batched, 0, ndigits=2)
+    rounded = flights.flight_numbers(batched, 0, ndigits=2)
     assert rounded["min_separation_m"] == 1.23 and rounded["time_to_formation_s"] == 4.57
     assert type(rounded["robots_at_goal"]) is int and type(rounded["success"]) is bool
 

@@ -113,14 +113,14 @@ def test_short_training_beats_goto_by_margin():
 
 
 def test_shipped_policy_flies_arrowhead_without_collisions():
-    from swarm_sim.apps.fly import build_scenario, fly_many
+    from swarm_sim.apps.fly import FlightRequest, build_scenario, fly_many
     from swarm_sim.learn.controllers import DEFAULT_POLICY
 
     assert DEFAULT_POLICY.is_file()
-    runs, _ = fly_many([build_scenario(11, "arrowhead", "random", seed) for seed in range(3)], "gcn")
+    runs, _ = fly_many([build_scenario(11, "arrowhead", "random", seed) for seed in range(3)], FlightRequest())
     assert all(r["robots_at_goal"] == 11 and r["collisions"] == 0 for r in runs), runs
-    swap_gcn, _ = fly_many([build_scenario(11, "swap", "circle", 0)], "gcn")
-    swap_goto, _ = fly_many([build_scenario(11, "swap", "circle", 0)], "goto")
+    swap_gcn, _ = fly_many([build_scenario(11, "swap", "circle", 0)], FlightRequest())
+    swap_goto, _ = fly_many([build_scenario(11, "swap", "circle", 0)], FlightRequest("goto"))
     assert swap_gcn[0]["collisions"] < swap_goto[0]["collisions"]
 
 
@@ -128,12 +128,12 @@ def test_shipped_policy_flies_arrowhead_without_collisions():
 def test_shipped_graph_ppo_policies_fly_the_16_robot_swap_without_collisions(name):
     """The shipped graph-PPO policies (ORCA teacher, inverse-distance channel; the default with the closing-velocity
     channel too) cross the swap cleanly, where go-to-goal collides."""
-    from swarm_sim.apps.fly import build_scenario, fly_many
+    from swarm_sim.apps.fly import FlightRequest, build_scenario, fly_many
 
     scenario = [build_scenario(16, "swap", "circle", 0)]
     policy = Path(__file__).resolve().parents[2] / "policies" / f"{name}.msgpack"
-    learned, _ = fly_many(scenario, "gcn", str(policy))
-    goto, _ = fly_many(scenario, "goto")
+    learned, _ = fly_many(scenario, FlightRequest(policy=policy))
+    goto, _ = fly_many(scenario, FlightRequest("goto"))
     assert learned[0]["robots_at_goal"] == 16 and learned[0]["collisions"] == 0, learned
     assert goto[0]["collisions"] > 0
 

@@ -83,7 +83,14 @@ def finish(started: list[tuple[subprocess.Popen, Path]], timeout: float) -> list
 
 
 def two_processes(tmp: Path, name: str, args0: list[str], args1: list[str], spy: bool = False) -> list:
-    flags = ["--coordinator", f"127.0.0.1:{free_port()}", "--num-processes", "2", "--coordinator-timeout", "60"]
+    flags = [
+        "--coordinator",
+        f"127.0.0.1:{free_port()}",
+        "--num-processes",
+        "2",
+        "--coordinator-timeout",
+        "300",
+    ]  # a loaded machine starts processes slowly
     pair = zip(("0", "1"), (args0, args1), strict=True)
     return [launch(tmp, f"{name}{i}", [*a, *flags, "--process-id", i], 2, spy) for i, a in pair]
 

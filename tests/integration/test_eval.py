@@ -183,7 +183,7 @@ def test_eval_flight_matches_swarm_sim_fly(tiny_results):
     flight = next(f for f in res["flights"] if f["controller"] == "gpg-3r-k2" and f["formation"] == "arrowhead")
     run = next(r for r in res["runs"] if r["id"] == f"gpg-3robots-k2-dynamic-seed{flight['policy_seed']}")
     scn = fly.build_scenario(11, flight["formation"], flight["start"], flight["seed"])
-    summary, _ = fly.fly(scn, "gcn", out / run["dir"])
+    summary, _ = fly.fly(scn, fly.FlightRequest(policy=out / run["dir"]))
     for key in ("robots_at_goal", "success", "collisions"):
         assert summary[key] == flight[key], key
     assert summary["min_separation_m"] == pytest.approx(flight["min_separation_m"], abs=1e-3)

@@ -1,4 +1,4 @@
-"""Flights through the flight program (acting.flights_fn + fly_batch): the reactive controller against go-to-goal,
+"""Flights through the flight program (flights.flights_fn + fly_batch): the reactive controller against go-to-goal,
 several controllers in one program, per-flight lengths."""
 
 from __future__ import annotations
@@ -8,7 +8,7 @@ import pytest
 
 from swarm_sim.config import SwarmConfig
 from swarm_sim.control.reactive import GOTO_AS_REACTIVE, REACTIVE, reactive_policy_of
-from swarm_sim.learn import acting
+from swarm_sim.learn import flights
 from swarm_sim.task.env import SwarmEnv
 from swarm_sim.task.formations import Scenario, episode_steps
 from swarm_sim.task.scenarios import fixed_scenario_fn
@@ -20,9 +20,9 @@ def _fly_classical(starts: np.ndarray, goals: np.ndarray, steps: int | None = No
     """goto and reactive flown on one scenario through the flight program (one compile for both)."""
     n = len(starts)
     env = SwarmEnv(n, fixed_scenario_fn(starts, goals), CFG)
-    run = acting.flights_fn(env, reactive_policy_of(CFG.drone, CFG.task.delta), batched_params=True)
+    run = flights.flights_fn(env, reactive_policy_of(CFG.drone, CFG.task.delta), batched_params=True)
     steps = steps or episode_steps(Scenario(starts, goals, "test", "test", 0), CFG)
-    out, _ = acting.fly_batch(run, [GOTO_AS_REACTIVE, REACTIVE], [starts] * 2, [goals] * 2, [steps] * 2, [0, 0], CFG)
+    out, _ = flights.fly_batch(run, [GOTO_AS_REACTIVE, REACTIVE], [starts] * 2, [goals] * 2, [steps] * 2, [0, 0], CFG)
     return {"goto": out[0], "reactive": out[1]}
 
 
@@ -42,12 +42,12 @@ def test_flights_of_different_lengths_share_a_program_and_stop_at_their_limit():
     starts = np.array([[0.0, 0.0], [0.0, 4.0]])
     goals = starts + np.array([6.0, 0.0])
     env = SwarmEnv(2, fixed_scenario_fn(starts, goals), CFG)
-    run = acting.flights_fn(env, reactive_policy_of(CFG.drone, CFG.task.delta))
+    run = flights.flights_fn(env, reactive_policy_of(CFG.drone, CFG.task.delta))
     limits = [10, 150]
-    out, _ = acting.fly_batch(run, REACTIVE, [starts] * 2, [goals] * 2, limits, [0, 0], CFG, step_bucket=256)
+    out, _ = flights.fly_batch(run, REACTIVE, [starts] * 2, [goals] * 2, limits, [0, 0], CFG, step_bucket=256)
     short, long = out
     # 10 steps (1 s) cover at most 1 m of the 6 m; 150 steps get there
     assert short["robots_at_goal"] == 0 and short["mean_dist_m"] > 5.0
     assert long["robots_at_goal"] == 2 and long["time_to_formation_s"] is not None
-    alone, _ = acting.fly_batch(run, REACTIVE, [starts], [goals], [10], [0], CFG, step_bucket=1)
+    alone, _ = flights.fly_batch(run, REACTIVE, [starts], [goals], [10], [0], CFG, step_bucket=1)
     assert alone[0] == pytest.approx(short)  # the padding steps changed nothing

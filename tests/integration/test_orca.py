@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from swarm_sim.apps.fly import fly_many
+from swarm_sim.apps.fly import FlightRequest, fly_many
 from swarm_sim.config import SwarmConfig
 from swarm_sim.control.orca import ORCA, orca_velocities
 from swarm_sim.task.formations import Scenario
@@ -20,8 +20,8 @@ def head_on() -> Scenario:
 
 
 def test_orca_avoids_a_head_on_pair_that_goto_hits():
-    (goto,), _ = fly_many([head_on()], "goto", duration=15.0)
-    (orca,), _ = fly_many([head_on()], "orca", duration=15.0)
+    (goto,), _ = fly_many([head_on()], FlightRequest("goto", duration=15.0))
+    (orca,), _ = fly_many([head_on()], FlightRequest("orca", duration=15.0))
     assert goto["collisions"] == 1
     assert orca["collisions"] == 0 and orca["min_separation_m"] > CFG.task.delta
     assert orca["robots_at_goal"] == 2 and orca["success"]
@@ -46,5 +46,5 @@ def test_orca_bends_a_head_on_velocity_and_respects_the_speed_limit():
 def test_orca_clears_the_antipodal_swap(robots):
     from swarm_sim.task.formations import build_scenario
 
-    (res,), _ = fly_many([build_scenario(robots, "swap")], "orca")
+    (res,), _ = fly_many([build_scenario(robots, "swap")], FlightRequest("orca"))
     assert res["collisions"] == 0 and res["robots_at_goal"] == robots

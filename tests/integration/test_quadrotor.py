@@ -181,14 +181,14 @@ def test_shipped_quadrotor_policy_lands_every_robot_on_the_quadrotor():
     orbits its goals there (docs/quadrotor.md)."""
     from pathlib import Path
 
-    from swarm_sim.apps.fly import build_scenario, fly_many
+    from swarm_sim.apps.fly import FlightRequest, build_scenario, fly_many
 
     policies = Path(__file__).resolve().parents[2] / "policies"
     scenario = [build_scenario(11, "arrowhead", "random", 0)]
-    trained, _ = fly_many(scenario, "gcn", str(policies / "gppo_quadrotor_8robots.msgpack"), dynamics="quadrotor")
+    trained, _ = fly_many(scenario, FlightRequest(policy=policies / "gppo_quadrotor_8robots.msgpack", dynamics="quadrotor"))
     assert trained[0]["robots_at_goal"] == 11 and trained[0]["collisions"] == 0, trained
-    goto, _ = fly_many(scenario, "goto", dynamics="quadrotor")
+    goto, _ = fly_many(scenario, FlightRequest("goto", dynamics="quadrotor"))
     # its odd actor stops on the goal (PolicyConfig.odd): as close as go-to-goal, where a biased one stopped 6.6 mm off
     assert trained[0]["mean_dist_m"] <= goto[0]["mean_dist_m"] + 1e-4, (trained[0]["mean_dist_m"], goto[0]["mean_dist_m"])
-    transferred, _ = fly_many(scenario, "gcn", str(policies / "gppo_10robots.msgpack"), dynamics="quadrotor")
+    transferred, _ = fly_many(scenario, FlightRequest(policy=policies / "gppo_10robots.msgpack", dynamics="quadrotor"))
     assert transferred[0]["robots_at_goal"] < 11

@@ -38,7 +38,7 @@ def test_default_env_draws_its_scenario_from_the_reset_key_and_randomises_nothin
     key = jax.random.PRNGKey(3)
     state = jax.jit(env.reset)(key)
     np.testing.assert_array_equal(state.pos, training_scenario_fn(4)(key)[0])
-    assert state.randomised == () and state.onboard == ()
+    assert state.airframe == () and state.onboard == ()
     assert not RandomisationConfig().enabled and not TrainConfig().randomise.enabled
 
 
@@ -48,9 +48,9 @@ def test_randomisation_is_seeded_per_world():
     a, b = jax.vmap(env.reset)(keys), jax.vmap(env.reset)(keys)
     for x, y in zip(jax.tree_util.tree_leaves(a), jax.tree_util.tree_leaves(b), strict=True):
         np.testing.assert_array_equal(x, y)
-    mass, tau = np.asarray(a.randomised.physical.mass), np.asarray(a.randomised.physical.time_constant)
+    mass, tau = np.asarray(a.airframe.physical.mass), np.asarray(a.airframe.physical.time_constant)
     assert len(set(mass.tolist())) == 12 and np.all((mass >= 0.8) & (mass <= 1.2)) and np.all((tau >= 0.7) & (tau <= 1.3))
-    assert set(np.asarray(a.randomised.latency).tolist()) == {0, 1, 2}
+    assert set(np.asarray(a.airframe.latency).tolist()) == {0, 1, 2}
 
 
 def test_latency_delays_the_command_by_the_drawn_steps():
@@ -63,7 +63,7 @@ def test_latency_delays_the_command_by_the_drawn_steps():
 
     final, pos, _ = rollout(env, keys, 6, kick)
     first_move = np.argmax(np.abs(pos[:, :, 0, 0]) > 1e-6, axis=1)  # index of the first step whose result moved
-    np.testing.assert_array_equal(first_move, np.asarray(final.randomised.latency))
+    np.testing.assert_array_equal(first_move, np.asarray(final.airframe.latency))
 
 
 def test_observation_noise_reaches_the_policy_only():

@@ -29,9 +29,9 @@ STATIC = ["/world", "/world/goals", "/world/goal_zones", "/summary"]
 
 @pytest.fixture(scope="module")
 def flight():
-    from swarm_sim.apps.fly import build_scenario, fly
+    from swarm_sim.apps.fly import FlightRequest, build_scenario, fly
 
-    return fly(build_scenario(ROBOTS, "arrowhead", "random", 0), "goto", duration=SECONDS, keep_trajectory=True)
+    return fly(build_scenario(ROBOTS, "arrowhead", "random", 0), FlightRequest("goto", duration=SECONDS, keep_trajectory=True))
 
 
 @pytest.fixture(scope="module")

@@ -6,7 +6,7 @@ import jax
 import numpy as np
 import pytest
 
-from swarm_sim.apps.fly import build_scenario, fly
+from swarm_sim.apps.fly import FlightRequest, build_scenario, fly
 from swarm_sim.config import SwarmConfig
 from swarm_sim.control.goto import goto_policy_fn
 from swarm_sim.learn import acting
@@ -43,7 +43,7 @@ def test_batched_rollout_any_n_under_one_jit(robots):
 def test_thousand_robots_step_without_nan():
     robots = 1001
     scn = build_scenario(robots, "grid", "random", seed=0)
-    summary, traj = fly(scn, "gcn", duration=0.5, keep_trajectory=True)
+    summary, traj = fly(scn, FlightRequest(duration=0.5, keep_trajectory=True))
     assert traj["pos"].shape == (5, robots, 2) and np.all(np.isfinite(traj["pos"]))
     assert summary["robots"] == robots
 
@@ -51,5 +51,5 @@ def test_thousand_robots_step_without_nan():
 def test_gcn_reaches_goals_100_m_away():
     scn = build_scenario(5, "line", "line", seed=0, distance=100.0)
     assert np.min(np.linalg.norm(scn.goals - scn.starts, axis=1)) > 95
-    summary, _ = fly(scn, "gcn")
+    summary, _ = fly(scn, FlightRequest())
     assert summary["robots_at_goal"] == 5 and summary["collisions"] == 0

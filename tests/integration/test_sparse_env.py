@@ -12,7 +12,7 @@ import pytest
 
 from swarm_sim.apps import fly as fly_module
 from swarm_sim.apps.fly import fly_scenarios
-from swarm_sim.learn import acting
+from swarm_sim.learn import acting, flights
 from swarm_sim.learn.controllers import PAPER_POLICY, load_controller
 from swarm_sim.scale import ScaleConfig
 from swarm_sim.task.env import SwarmEnv
@@ -54,7 +54,7 @@ def test_sparse_measurements_equal_the_dense_ones_along_a_flight(shipped):
 
     def again(p, v):
         _, g, mm, load = view.measure(p, goals)
-        o = view.observe(p, v, goals, g, sparse._features)
+        o = view.observe(p, v, goals, g, sparse.features_with(jnp.zeros_like(v)))
         return o, policy(first.replace(obs=o, adjacency=g), jax.random.PRNGKey(0)), mm, load
 
     obs_s, act_s, m_s, load = jax.jit(jax.vmap(again))(pos, vel)
@@ -87,9 +87,9 @@ def test_the_verlet_list_is_rebuilt_in_a_branch_of_batched_flights(shipped):
     starts, goals = (jnp.asarray(np.stack([p, p]), jnp.float32) for p in (scn.starts, scn.goals))
     args = (starts, goals, jnp.asarray([9, 15]), jnp.stack([jax.random.PRNGKey(0)] * 2))
     params = None
-    run = acting.flights_fn(sparse, lambda _: policy)
+    run = flights.flights_fn(sparse, lambda _: policy)
     assert "cond[" in str(jax.make_jaxpr(run, static_argnums=5)(params, *args, 15))
-    (got, _), (want, _) = run(params, *args, 15), acting.flights_fn(dense, lambda _: policy)(params, *args, 15)
+    (got, _), (want, _) = run(params, *args, 15), flights.flights_fn(dense, lambda _: policy)(params, *args, 15)
     for key in ("collisions", "robots_at_goal"):
         np.testing.assert_array_equal(np.asarray(got[key]), np.asarray(want[key]))
     np.testing.assert_allclose(np.asarray(got["min_separation_m"]), np.asarray(want["min_separation_m"]), atol=1e-5)
@@ -115,9 +115,9 @@ def test_an_overflowing_flight_is_detected_and_flown_again(monkeypatch):
     scn = build_scenario(40, "swap", seed=0)
     fn = fixed_scenario_fn(scn.starts, scn.goals, swarm.drone.dim, swarm.drone.altitude)
     tight = ScaleConfig(sparse_from=1, linear_from=10**9, cell=0.5, cell_capacity=1, stragglers=40, loners=40, partners=1)
-    run = acting.flights_fn(SwarmEnv(40, fn, swarm, scale=tight), policy_of)
+    run = flights.flights_fn(SwarmEnv(40, fn, swarm, scale=tight), policy_of)
     with pytest.raises(CapacityOverflow) as over:
-        acting.fly_batch(run, params, [scn.starts], [scn.goals], [300], [0], swarm, cap=1, step_bucket=1)
+        flights.fly_batch(run, params, [scn.starts], [scn.goals], [300], [0], swarm, cap=1, step_bucket=1)
     assert over.value.load["cell"] > 1 and over.value.load["partners"] > 1
     dense, _ = fly_scenarios(policy_of, params, [scn], swarm, 300)
     again, _ = fly_scenarios(policy_of, params, [scn], swarm, 300, scale=tight)

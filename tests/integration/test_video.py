@@ -10,8 +10,7 @@ import pytest
 
 from swarm_sim.apps import palette, video
 from swarm_sim.apps.paths_plot import write_paths_plot
-from swarm_sim.apps.video import write_video
-from swarm_sim.config import VideoConfig
+from swarm_sim.apps.video import VideoConfig, write_video
 
 ROBOTS, SECONDS = 3, 2.0  # 20 control steps
 pytestmark = pytest.mark.filterwarnings("ignore:os.fork")  # imageio's reader starts ffmpeg; JAX warns on any fork
@@ -19,9 +18,9 @@ pytestmark = pytest.mark.filterwarnings("ignore:os.fork")  # imageio's reader st
 
 @pytest.fixture(scope="module")
 def flight():
-    from swarm_sim.apps.fly import build_scenario, fly
+    from swarm_sim.apps.fly import FlightRequest, build_scenario, fly
 
-    return fly(build_scenario(ROBOTS, "arrowhead", "random", 0), "goto", duration=SECONDS, keep_trajectory=True)
+    return fly(build_scenario(ROBOTS, "arrowhead", "random", 0), FlightRequest("goto", duration=SECONDS, keep_trajectory=True))
 
 
 def test_mp4_has_a_frame_per_step_at_the_default_speed(flight, tmp_path):

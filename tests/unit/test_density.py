@@ -29,7 +29,7 @@ def test_other_scenarios_are_seeded(name):
 def _row(flyer, success, makespan, robots=4):
     return {"flyer": flyer, "scenario": "swap", "robots": robots, "success": success, "robots_at_goal": robots,
             "safe_robots": robots if success else 2, "collisions": 0 if success else 1, "min_separation_m": 0.5,
-            "time_to_formation_s": makespan, "path_ratio": 1.1}  # fmt: skip
+            "time_to_formation_s": makespan, "path_ratio": 1.1, "mean_dist_m": 0.01}  # fmt: skip
 
 
 def test_verdict_counts_equal_success_with_a_shorter_makespan_as_beating():

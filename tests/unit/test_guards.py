@@ -15,7 +15,7 @@ from swarm_sim.errors import UserError
 
 
 def test_layer_widths_keep_repeats_where_seed_lists_drop_them():
-    from swarm_sim.cli.train import layer_widths
+    from swarm_sim.cli.train_flags import layer_widths
 
     assert layer_widths("32,32") == (32, 32)  # two layers, not one
     assert argtypes.int_list(0)("3,1,3") == (3, 1)

@@ -9,7 +9,8 @@ from matplotlib.path import Path as MplPath
 
 from swarm_sim.apps import palette, video
 from swarm_sim.apps.paths_plot import check_plot_path, collision_points
-from swarm_sim.config import TaskConfig, VideoConfig
+from swarm_sim.apps.video import VideoConfig
+from swarm_sim.config import TaskConfig
 from swarm_sim.errors import UserError
 from swarm_sim.task import metrics
 

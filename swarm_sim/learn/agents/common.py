@@ -69,12 +69,32 @@ def training_envs(tc: TrainConfig, swarm: SwarmConfig) -> tuple[SwarmEnv, SwarmE
     """(training env, test-time env): the training scenarios in both; training counts collisions at delta + margin,
     keeps each world's first graph if static_graph and randomises what tc.randomise asks; the test-time env is `swarm`
     as given, graph rebuilt, nothing randomised."""
+    train_env = _training_env(tc, swarm, dataclasses.replace(tc.randomise, quadrotor=0.0))
+    return train_env, SwarmEnv(tc.robots, train_env.scenario_fn, swarm.at_test_time(), train_env.dynamics)
+
+
+def _training_env(tc: TrainConfig, swarm: SwarmConfig, randomise) -> SwarmEnv:
     train_graph = dataclasses.replace(swarm.graph, dynamic=not tc.static_graph)
     train_task = dataclasses.replace(swarm.task, delta=swarm.task.delta + tc.collision_margin)
-    scenario = scenario_fn(tc, tc.robots, swarm)
     train_swarm = dataclasses.replace(swarm, graph=train_graph, task=train_task)
-    train_env = SwarmEnv(tc.robots, scenario, train_swarm, randomise=tc.randomise)
-    return train_env, SwarmEnv(tc.robots, scenario, swarm.at_test_time(), train_env.dynamics)
+    return SwarmEnv(tc.robots, scenario_fn(tc, tc.robots, swarm), train_swarm, randomise=randomise)
+
+
+def training_worlds(tc: TrainConfig, swarm: SwarmConfig) -> tuple[tuple[SwarmEnv, int], ...]:
+    """The training env and its share of tc.worlds, and with RandomisationConfig.quadrotor a second env of the same
+    task on the rigid-body quadrotor with the rest (the velocity mode's lag range left out: the quadrotor has its
+    own response). One env: (training_envs' env, tc.worlds)."""
+    env, _ = training_envs(tc, swarm)
+    share = tc.randomise.quadrotor
+    if share == 0:
+        return ((env, tc.worlds),)
+    if swarm.dynamics != "velocity":
+        raise UserError("--quadrotor-share mixes quadrotor worlds into a velocity-mode run: drop it or --dynamics")
+    quad_worlds = round(share * tc.worlds)
+    if not 0 < quad_worlds < tc.worlds:
+        raise UserError(f"--quadrotor-share {share} of {tc.worlds} worlds leaves no world of one kind: raise --worlds")
+    quad = _training_env(tc, swarm.with_dynamics("quadrotor"), dataclasses.replace(tc.randomise, quadrotor=0.0, lag=()))
+    return (env, tc.worlds - quad_worlds), (quad, quad_worlds)
 
 
 def scenario_fn(tc: TrainConfig, robots: int, swarm: SwarmConfig):
@@ -135,7 +155,10 @@ def minibatch_epochs(loss, optimizer, epochs: int, minibatches: int, data, carry
 
 
 def team_reward_only(algorithm: str, tc: TrainConfig) -> None:
-    """The paper's algorithms and the baselines train on the team reward of one swarm size: say so, don't ignore."""
+    """The paper's algorithms and the baselines train on the team reward of one swarm size on one physics mode: say
+    so, don't ignore."""
+    if tc.randomise.quadrotor > 0:
+        raise UserError(f"--quadrotor-share mixes physics in graph PPO's training worlds: drop it for --algo {algorithm}")
     if tc.reward != "team" or tc.curriculum:
         raise UserError(
             f"--algo {algorithm} trains on the team reward at one swarm size: drop --reward/--curriculum, or use --algo gppo"

@@ -31,6 +31,7 @@ from swarm_sim.learn.agents.common import (
     minibatch_epochs,
     next_state,
     training_envs,
+    training_worlds,
 )
 from swarm_sim.learn.controllers import load_controller
 from swarm_sim.learn.networks import GCNCritic, actor_policy_of, gaussian_log_prob, init_params, make_policy
@@ -82,12 +83,16 @@ def build(
 
 
 def size_update(tc: TrainConfig, swarm: SwarmConfig, actor, critic, cfg: GPPOConfig, optimizer, mesh: Mesh | None):
-    """One update on worlds of tc.robots robots: (TrainState) -> (TrainState, stats)."""
-    env, _ = training_envs(tc, swarm)
+    """One update on worlds of tc.robots robots (of both physics with RandomisationConfig.quadrotor):
+    (TrainState) -> (TrainState, stats)."""
+    parts = training_worlds(tc, swarm)
+    env = parts[0][0]
+    for _, worlds in parts:
+        parallel.check_divisible(worlds, mesh)
     shard = parallel.shard_worlds_fn(mesh)
     sample_of = actor_policy_of(actor, swarm.graph.shift, deterministic=False)
     shift_fn = graph.shift_operator_fn(swarm.graph.shift)
-    reward = rewards.reward_fn(tc.reward, env.cfg)
+    reward_of = lambda e: rewards.reward_fn(tc.reward, e.cfg)  # noqa: E731
     # value targets near [-1, 0] for the team reward, O(1) for per-robot progress
     reward_scale = (1.0 - tc.gamma) / (env.cfg.task.beta if tc.reward == "team" else 1.0)
 
@@ -108,25 +113,13 @@ def size_update(tc: TrainConfig, swarm: SwarmConfig, actor, critic, cfg: GPPOCon
     )  # fmt: skip
     teacher = teacher_fn(cfg, swarm)
     actor_mean = lambda params, obs, adjacency: actor.apply(params["actor"], obs, shift_fn(adjacency))[0]  # noqa: E731
-
-    def loss_at(update: Array):
-        """The loss of update `update`: PPO's, plus the teacher regression at its weight then (if there is a teacher)."""
-        if teacher is None:
-            return ppo_loss
-        weight = teacher_weight(cfg, update, tc.updates)
-
-        def loss(params, mb):
-            value, stats = ppo_loss(params, mb)
-            imitation = losses.imitation_loss(params, mb, actor_mean)
-            return value + weight * imitation, {**stats, "imitation": imitation, "teacher_weight": weight}
-
-        return loss
+    loss_at = loss_of_update(ppo_loss, actor_mean, cfg, tc.updates, teacher is not None)
 
     def update(ts: TrainState):
         key, k_collect, k_perm = jax.random.split(ts.key, 3)
-        batch = acting.collect(
-            env, sample_of(ts.params["actor"]), k_collect, tc.worlds, tc.horizon, shard, reward, teacher
-        )  # fmt: skip
+        teaching = None if teacher is None else teacher_weight(cfg, ts.update, tc.updates) > 0  # labels only while weighed
+        sample = sample_of(ts.params["actor"])
+        batch = acting.collect_worlds(parts, sample, k_collect, tc.horizon, shard, reward_of, teacher, teaching)
         per_robot = jnp.broadcast_to(batch.robot_rewards.reshape(batch.robot_rewards.shape[:2] + (-1,)), batch.actions.shape[:3])
         data = losses.robot_samples(ts.params, batch, per_robot, robot_log_prob, value, reward_scale, tc.gamma, cfg.gae_lambda)
         (params, opt_state), stats = minibatch_epochs(
@@ -139,6 +132,24 @@ def size_update(tc: TrainConfig, swarm: SwarmConfig, actor, critic, cfg: GPPOCon
         return next_state(ts, params, opt_state, key), stats
 
     return update
+
+
+def loss_of_update(ppo_loss, actor_mean, cfg: GPPOConfig, updates: int, taught: bool):
+    """update -> the loss of that update: PPO's, plus (if `taught`) the teacher regression at its weight then."""
+
+    def loss_at(update: Array):
+        if not taught:
+            return ppo_loss
+        weight = teacher_weight(cfg, update, updates)
+
+        def loss(params, mb):
+            value, stats = ppo_loss(params, mb)
+            imitation = losses.imitation_loss(params, mb, actor_mean)
+            return value + weight * imitation, {**stats, "imitation": imitation, "teacher_weight": weight}
+
+        return loss
+
+    return loss_at
 
 
 def teacher_fn(cfg: GPPOConfig, swarm: SwarmConfig) -> PolicyFn | None:

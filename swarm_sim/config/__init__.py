@@ -1,0 +1,30 @@
+"""Every default of swarm-sim, in one place: frozen, typed config dataclasses.
+
+Physical defaults are Crazyflie-class (27 g, 92 mm motor-to-motor); the rigid-body quadrotor's airframe numbers
+(QuadrotorConfig) are the Crazyflie 2.x's, with their sources. Change a default here and every command, test and
+recording follows.
+
+  drone     DroneConfig (mass, clock, limits), the physics modes, QuadrotorConfig (airframe, onboard controller)
+  airframe  AirframeConfig (a flight's perturbed airframe), RandomisationConfig (training worlds' draws)
+  swarm     TaskConfig, GraphConfig, PolicyConfig, TrainConfig and SwarmConfig: what a checkpoint records
+  serial    to_dict / from_dict
+"""
+
+from swarm_sim.config.airframe import MAX_LATENCY, AirframeConfig, RandomisationConfig
+from swarm_sim.config.drone import DYNAMICS, DroneConfig, QuadrotorConfig
+from swarm_sim.config.serial import from_dict, to_dict
+from swarm_sim.config.swarm import (
+    MAX_COMMAND_HISTORY,
+    PROXIMITY,
+    GraphConfig,
+    PolicyConfig,
+    SwarmConfig,
+    TaskConfig,
+    TrainConfig,
+)
+
+__all__ = [
+    "MAX_COMMAND_HISTORY", "MAX_LATENCY", "DYNAMICS", "PROXIMITY", "AirframeConfig", "DroneConfig", "GraphConfig",
+    "PolicyConfig", "QuadrotorConfig", "RandomisationConfig", "SwarmConfig", "TaskConfig", "TrainConfig", "from_dict",
+    "to_dict",
+]  # fmt: skip
