@@ -13,13 +13,14 @@ base=(--algo gppo --reward per_robot --scenario density --robots 16 --k 6 --prox
       --teacher orca --worlds 64 --updates "${UPDATES:-200}" --eval-every 25 --eval-episodes 50)
 rand=(--latency 2 --randomise-lag 0.05,0.3 --randomise-gain 0.8,1.1 --second-order-share 0.3 --pos-noise 0.01
       --vel-noise 0.02)
+common=("${base[@]}" "${rand[@]}" --command-history 3 --quadrotor-share 0.25 --settle-penalty 0.5 --odd)
 declare -A recipe=(
-  [A]="${base[*]} ${rand[*]} --command-history 3 --quadrotor-share 0.25 --settle-penalty 0.5"
-  [B]="${base[*]} ${rand[*]} --command-history 3 --settle-penalty 0.5"
-  [C]="${base[*]} ${rand[*]} --command-history 3 --quadrotor-share 0.25 --settle-penalty 0.5 --teacher-share 0.8"
-  [D]="${base[*]} ${rand[*]} --command-history 1 --quadrotor-share 0.25 --settle-penalty 0.5"
-  [E]="${base[*]} ${rand[*]} --command-history 3 --quadrotor-share 0.25 --settle-penalty 0.5 --collision-margin 0.3"
-  [F]="${base[*]} --command-history 3"
+  [A]="${common[*]}"
+  [B]="${common[*]} --collision-margin 0.3"
+  [C]="${common[*]} --teacher-share 0.8"
+  [D]="${common[*]} --collision-margin 0.3 --teacher-share 0.8 --updates 400"
+  [E]="${common[*]} --collision-margin 0.3 --collision-penalty 10"
+  [F]="${base[*]} ${rand[*]} --command-history 3 --settle-penalty 0.5 --odd --collision-margin 0.3"
 )
 if [ "${TRAIN:-1}" = 1 ]; then
   for v in ${VARIANTS:-A B C D E F}; do
