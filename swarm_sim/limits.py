@@ -15,6 +15,8 @@ up to ASSIGN_EXACT_MAX robots and blockwise beyond (task/formations.py)."""
 MAX_PERTURBED_ROBOTS = 4096
 """Robots of one flight on a perturbed airframe (`fly --latency ...`): its per-world physics need MJX and the dense path,
 whose N x N distances take 64 MB per world at this size."""
+MAX_PHYSICS_HZ = 2000
+"""`--physics-hz` at most this: a Crazyflie's fastest onboard loop (rate control) runs at 500-1000 Hz."""
 MAX_WORLDS = 1 << 20
 """Parallel worlds per update or benchmark batch (and evaluation episodes)."""
 MAX_BATCH_ROBOTS = 1 << 24

@@ -18,9 +18,10 @@ TEST_XLA_FLAGS = "--xla_backend_optimization_level=0 --xla_llvm_disable_expensiv
 the same with it (`tools/golden.py check` under these flags prints 'as recorded'), so every test runs with it."""
 TEST_JAX_ENV = {
     "JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS": "0",  # cache every program, not only those that took 1 s or more
-    # XLA's C++ warnings off (errors stay): loading a cached program logs "Assume version compatibility" on stderr,
-    # which would stand beside the one line a refused command prints
-    "TF_CPP_MIN_LOG_LEVEL": "2",
+    # XLA's C++ logs off but fatal ones: loading a cached program logs "Assume version compatibility" (a warning), and
+    # on CPUs whose tuning features XLA writes into the entry (AMD Zen 4: +prefer-no-gather) a 2.5 kB error line per
+    # program that claims the host lacks them. They would stand beside the one line a refused command prints.
+    "TF_CPP_MIN_LOG_LEVEL": "3",
 }
 
 

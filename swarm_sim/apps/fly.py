@@ -54,6 +54,8 @@ class FlightRequest:
     """Perturbations of the airframe: latency, lag, second-order stage, gain, sensor noise (nominal by default)."""
     shield: ShieldConfig | None = None
     """The safety filter under the controller (task/shield.py); None: none."""
+    physics_hz: int | None = None
+    """Physics rate (DroneConfig.at_rate; the quadrotor's onboard loops run at it); None: the swarm's own (50 Hz)."""
     duration: float | None = None
     """Seconds to fly; None: formations.episode_steps' default from the longest path."""
     keep_trajectory: bool = False
@@ -78,6 +80,8 @@ def fly_many(
     r = request
     robots = len(scns[0].starts)
     policy_of, params, swarm, label = load_controller(r.controller, r.policy, r.swarm, robots, r.dynamics)
+    if r.physics_hz is not None:
+        swarm = dataclasses.replace(swarm, drone=swarm.drone.at_rate(r.physics_hz))
     steps = max(episode_steps(s, swarm, r.duration) for s in scns)
     if r.keep_trajectory and steps * robots > MAX_RECORDED_ROBOT_STEPS:
         raise UserError(
@@ -88,6 +92,7 @@ def fly_many(
     numbers, traj = fly_scenarios(policy_of, params, scns, swarm, steps, r.keep_trajectory, progress=r.progress, request=r)
     wall = time.perf_counter() - t0
     perturbed = {"airframe": config.to_dict(r.airframe)} if not r.airframe.nominal else {}
+    rate = {"physics_hz": r.physics_hz} if r.physics_hz is not None else {}
     shielded = {"shield": dataclasses.asdict(r.shield)} if r.shield is not None else {}
     summaries = [
         {
@@ -98,6 +103,7 @@ def fly_many(
             "controller": r.controller,
             "dynamics": swarm.dynamics,
             **perturbed,
+            **rate,
             **shielded,
             "formation": s.formation,
             "start": s.start,

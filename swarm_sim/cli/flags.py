@@ -21,6 +21,36 @@ def add_dynamics_flag(parser, what: str, default: str | None, shown_default: str
     )
 
 
+def add_physics_rate_flag(parser) -> None:
+    """--physics-hz: the physics (and quadrotor onboard loops) rate; DroneConfig.at_rate."""
+    from swarm_sim import limits
+    from swarm_sim.config import DroneConfig
+
+    d = DroneConfig()
+    parser.add_argument(
+        "--physics-hz",
+        type=argtypes.int_in(round(1 / d.control_dt), limits.MAX_PHYSICS_HZ),
+        default=None,
+        metavar="HZ",
+        help=f"physics rate in Hz, a multiple of the {1 / d.control_dt:g} Hz control rate; the quadrotor's onboard "
+        f"loops run at it (default {d.physics_hz:g}; a Crazyflie's rate loop runs at 500)",
+    )
+
+
+def physics_rate_of(args):
+    """The checked --physics-hz (None when not given): a whole multiple of the control rate."""
+    from swarm_sim.config import DroneConfig
+    from swarm_sim.errors import UserError
+
+    if args.physics_hz is None:
+        return None
+    try:
+        DroneConfig().at_rate(args.physics_hz)
+    except ValueError as exc:
+        raise UserError(f"--physics-hz: {exc}: use a multiple such as 500") from None
+    return args.physics_hz
+
+
 def add_randomisation_flags(t) -> None:
     """Domain randomisation of the training worlds (config.RandomisationConfig; evaluations never randomise). Each
     defaults to None, so `train --resume` can tell a given flag from a default one."""

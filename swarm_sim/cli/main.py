@@ -14,7 +14,7 @@ import sys
 from pathlib import Path
 
 from swarm_sim import argtypes, interrupts, limits, registry
-from swarm_sim.cli.flags import add_airframe_flags, add_dynamics_flag, airframe_of
+from swarm_sim.cli.flags import add_airframe_flags, add_dynamics_flag, add_physics_rate_flag, airframe_of, physics_rate_of
 from swarm_sim.cli.train import cmd_train
 from swarm_sim.cli.train_flags import add_train
 from swarm_sim.errors import UserError
@@ -85,6 +85,7 @@ def add_fly(sub) -> None:
         "--duration", type=positive_float, default=None, help="seconds to fly (default: 1.5 x longest path / v_max + 15 s)"
     )
     add_dynamics_flag(f, "physics to fly on", default=None)
+    add_physics_rate_flag(f)
     add_airframe_flags(f)
     f.add_argument("--json", action="store_true", help="print one JSON object on stdout instead of the summary")
     f.add_argument(
@@ -183,7 +184,7 @@ def cmd_fly(args) -> int:
     from swarm_sim.task.formations import build_scenario  # NumPy only: input mistakes are reported before JAX loads
 
     registry.check_controller(args.controller)
-    airframe = airframe_of(args, args.dynamics)
+    airframe, physics_hz = airframe_of(args, args.dynamics), physics_rate_of(args)
     if not airframe.nominal and (problem := limits.perturbed_flight_problem(args.robots)):
         raise UserError(f"{problem}: lower --robots or drop the airframe flags")
     record = None
@@ -197,7 +198,7 @@ def cmd_fly(args) -> int:
 
     request = FlightRequest(
         controller=args.controller, policy=args.policy, dynamics=args.dynamics, airframe=airframe,
-        shield=ShieldConfig() if args.shield else None, duration=args.duration,
+        shield=ShieldConfig() if args.shield else None, physics_hz=physics_hz, duration=args.duration,
         keep_trajectory=record is not None or bool(pictures), progress=not args.json,
     )  # fmt: skip
     summary, traj = fly(scn, request)

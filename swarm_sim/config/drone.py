@@ -3,7 +3,7 @@ the rigid-body quadrotor's airframe and onboard controller."""
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 
 @dataclass(frozen=True)
@@ -43,6 +43,19 @@ class DroneConfig:
     def dim(self) -> int:
         """Number of actuated translational axes (2 planar, 3 in 3-D)."""
         return 2 if self.planar else 3
+
+    @property
+    def physics_hz(self) -> float:
+        return 1.0 / self.physics_dt
+
+    def at_rate(self, physics_hz: float) -> DroneConfig:
+        """The same drone and control period with physics (and the quadrotor's onboard loops, which run every physics
+        step) at `physics_hz`; it must be a whole multiple of the control rate."""
+        substeps = round(physics_hz * self.control_dt)
+        if substeps < 1 or abs(substeps / self.control_dt - physics_hz) > 1e-6 * physics_hz:
+            rate = 1.0 / self.control_dt
+            raise ValueError(f"a physics rate of {physics_hz:g} Hz is not a whole multiple of the {rate:g} Hz control rate")
+        return replace(self, physics_dt=self.control_dt / substeps, substeps=substeps)
 
 
 DYNAMICS = ("velocity", "quadrotor")

@@ -19,6 +19,7 @@ from dataclasses import dataclass
 import jax
 import jax.numpy as jnp
 import jax.scipy.linalg
+import numpy as np
 from flax import struct
 
 from swarm_sim.config import AirframeConfig, DroneConfig, RandomisationConfig
@@ -74,8 +75,9 @@ def second_order_step(damping: Array, natural_frequency: Array, dt: float) -> tu
     return exact[:2, :2], exact[:2, 2]
 
 
-PASS_THROUGH = (jnp.zeros((2, 2)), jnp.array([1.0, 0.0]))
-"""A stage whose output is its input: the state becomes (input, 0) every step."""
+PASS_THROUGH = (np.zeros((2, 2), np.float32), np.array([1.0, 0.0], np.float32))
+"""A stage whose output is its input: the state becomes (input, 0) every step. NumPy, so that importing this module
+touches no JAX device (a multi-process run must join its peers before the first device is made)."""
 
 
 @dataclass(frozen=True)

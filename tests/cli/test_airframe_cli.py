@@ -23,6 +23,16 @@ def test_fly_reports_the_airframe_and_the_shield():
     assert out["mean_dist_m"] > plain["mean_dist_m"]  # late and short of its command, goto is further from its goals
 
 
+def test_fly_at_a_faster_physics_rate_reports_it():
+    flags = [*TINY, "--controller", "goto", "--dynamics", "quadrotor", "--robots", "2"]
+    proc = run_cli(*flags, "--physics-hz", "500")
+    assert proc.returncode == 0, proc.stderr
+    fast, nominal = json.loads(proc.stdout), json.loads(run_cli(*flags).stdout)
+    assert fast["physics_hz"] == 500 and "physics_hz" not in nominal
+    assert fast["steps"] == nominal["steps"]  # the same control steps, ten times the physics steps in each
+    assert abs(fast["mean_dist_m"] - nominal["mean_dist_m"]) < 0.05 and fast["mean_dist_m"] != nominal["mean_dist_m"]
+
+
 @pytest.mark.fast
 @pytest.mark.parametrize(
     "flags, words",
@@ -37,6 +47,9 @@ def test_fly_reports_the_airframe_and_the_shield():
         (["--lag", "0.2", "--dynamics", "quadrotor"], ("--lag", "quadrotor")),
         (["--pos-noise", "-0.1"], ("--pos-noise",)),
         (["--robots", "5000", "--latency", "1", "--start", "line"], ("perturbed airframe", "--robots")),
+        (["--physics-hz", "55"], ("--physics-hz", "multiple of the 10 Hz control rate")),
+        (["--physics-hz", "0"], ("--physics-hz", "10 to 2000")),
+        (["--physics-hz", "1e9"], ("--physics-hz",)),
     ],
 )
 def test_bad_airframe_flags_are_one_line_errors(tmp_path, flags, words):

@@ -12,6 +12,7 @@ import os
 import signal
 import subprocess
 import sys
+import tempfile
 import time
 from pathlib import Path
 
@@ -25,32 +26,42 @@ EXIT_S = 60  # from the signal to the exit: one update and the checkpoint
 
 @contextlib.contextmanager
 def spawned(*argv: str, cwd: Path):
-    """`swarm-sim ARGV` in its own process group (stderr piped); the group is killed if it outlives the block."""
+    """`swarm-sim ARGV` in its own process group; the group is killed if it outlives the block. Its stderr goes to an
+    unnamed file (`stderr_of`): a pipe nobody reads fills with progress-bar updates, and the trainer then blocks on
+    its next write, long before the condition a test waits for."""
+    err = tempfile.TemporaryFile("w+")
     proc = subprocess.Popen(
         [sys.executable, "-m", "swarm_sim.cli", *argv],
         cwd=cwd,
         # the second process of a test reuses the first one's compiled update (the cache changes times, never numbers)
         env=dict(os.environ, PYTHONPATH=str(ROOT), PYTHONUNBUFFERED="1", JAX_COMPILATION_CACHE_DIR=str(cwd / ".jax-cache")),
         stdout=subprocess.DEVNULL,
-        stderr=subprocess.PIPE,
+        stderr=err,
         text=True,
         start_new_session=True,
         # a shell's background job inherits SIGINT ignored, and so would swarm-sim: restore the default
         preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
     )
+    proc.err = err
     try:
         yield proc
     finally:
         if proc.poll() is None:
             os.killpg(proc.pid, signal.SIGKILL)
             proc.wait(timeout=EXIT_S)
-        proc.stderr.close()
+        err.close()
+
+
+def stderr_of(proc: subprocess.Popen) -> str:
+    """What a `spawned` process has written to stderr so far."""
+    proc.err.seek(0)
+    return proc.err.read()
 
 
 def wait_for(condition, proc: subprocess.Popen, limit_s: float, poll_s: float = 0.05) -> None:
     t0 = time.monotonic()
     while not condition():
-        assert proc.poll() is None, f"exited {proc.returncode} early: {proc.stderr.read()[-2000:]}"
+        assert proc.poll() is None, f"exited {proc.returncode} early: {stderr_of(proc)[-2000:]}"
         assert time.monotonic() - t0 < limit_s, "timed out"
         time.sleep(poll_s)
 
@@ -85,7 +96,7 @@ def test_sigterm_saves_a_checkpoint_and_resume_after_sigkill_logs_every_update_o
         wait_for(lambda: len(logged_updates(run)) >= killed_at + 3, proc, STARTUP_S)
         proc.send_signal(signal.SIGTERM)
         assert proc.wait(timeout=EXIT_S) == 143
-        last_line = proc.stderr.read().strip().splitlines()[-1]
+        last_line = stderr_of(proc).strip().splitlines()[-1]
     updates = logged_updates(run)
     assert updates == list(range(1, len(updates) + 1))  # every update once, in order: no row of the killed run repeated
     assert checkpoint_update(run) == updates[-1]
@@ -101,7 +112,7 @@ def test_ctrl_c_as_soon_as_the_run_folder_appears_leaves_a_resumable_run(tmp_pat
         wait_for(run.exists, proc, STARTUP_S, poll_s=0.005)
         proc.send_signal(signal.SIGINT)
         assert proc.wait(timeout=EXIT_S) == 130
-        last_line = proc.stderr.read().strip().splitlines()[-1]
+        last_line = stderr_of(proc).strip().splitlines()[-1]
     update = checkpoint_update(run)
     assert last_line.startswith(f"swarm-sim: interrupted; checkpoint saved in {run} (update {update})")
     assert {"config.json", "checkpoint.msgpack", "metrics.jsonl"} <= {p.name for p in run.iterdir()}

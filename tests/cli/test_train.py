@@ -4,10 +4,6 @@ Ctrl-C; and `fly --policy` refusing what is not a checkpoint."""
 from __future__ import annotations
 
 import json
-import signal
-import subprocess
-import sys
-import time
 
 import msgpack
 import pytest
@@ -15,7 +11,7 @@ import pytest
 from swarm_sim import registry
 from swarm_sim.errors import UserError
 from swarm_sim.learn import checkpoint
-from tests.conftest import ROOT, assert_user_error, run_cli, subprocess_env
+from tests.conftest import assert_user_error, run_cli
 
 TINY = ["--robots", "3", "--worlds", "4", "--horizon", "20", "--eval-every", "1", "--eval-episodes", "2"]
 RUN_FILES = ("checkpoint.msgpack", "best.msgpack", "config.json", "metrics.jsonl", "curve.png", "summary.json")
@@ -187,38 +183,3 @@ def test_worlds_must_divide_over_devices(tmp_path):
     env = {"XLA_FLAGS": "--xla_force_host_platform_device_count=4", "JAX_PLATFORMS": "cpu"}
     proc = run_cli("train", "--worlds", "6", "--updates", "1", "--out", str(tmp_path / "run"), env=env, timeout=300)
     assert_user_error(proc, "--worlds 6 is not a multiple of the 4 devices")
-
-
-@pytest.mark.slow
-def test_ctrl_c_saves_a_checkpoint(tmp_path):
-    run = tmp_path / "run"
-    args = ["--robots", "3", "--worlds", "4", "--horizon", "20", "--updates", "100000", "--eval-every", "100000", "--hidden", "8"]
-    # A shell's background job inherits SIGINT ignored, and so would the trainer. A handled signal is reset to the
-    # default at exec, an ignored one stays ignored: handle it here while the child starts (no preexec_fn, which
-    # would fork this multithreaded process and run Python in the child).
-    previous = signal.signal(signal.SIGINT, signal.default_int_handler)
-    try:
-        proc = subprocess.Popen(
-            [sys.executable, "-m", "swarm_sim.cli", "train", *args, "--out", str(run), "--no-record"],
-            cwd=ROOT,
-            env=subprocess_env(),
-            stdout=subprocess.PIPE,
-            stderr=subprocess.PIPE,
-            text=True,
-        )
-    finally:
-        signal.signal(signal.SIGINT, previous)
-    try:
-        deadline = time.time() + 240
-        while time.time() < deadline and not ((run / "metrics.jsonl").exists() and (run / "metrics.jsonl").stat().st_size > 0):
-            time.sleep(0.5)
-        proc.send_signal(signal.SIGINT)
-        _, err = proc.communicate(timeout=120)
-    finally:
-        if proc.poll() is None:
-            proc.kill()
-            proc.wait(timeout=30)
-    assert proc.returncode == 130, err
-    assert "checkpoint saved" in err and "Traceback" not in err
-    done = len((run / "metrics.jsonl").read_text().splitlines())
-    assert checkpoint.load(run / "checkpoint.msgpack")["update"] == done >= 1

@@ -13,6 +13,7 @@ from swarm_sim.config import DroneConfig, QuadrotorConfig
 from swarm_sim.sim import physics, quadrotor
 from swarm_sim.sim.dynamics import Physical, QuadrotorDynamics
 from swarm_sim.sim.scene import compile_model
+from swarm_sim.sim.step_response import step_response
 
 DRONE, QUAD = DroneConfig(), QuadrotorConfig()
 DYN = QuadrotorDynamics(DRONE, QUAD)
@@ -192,3 +193,18 @@ def test_shipped_quadrotor_policy_lands_every_robot_on_the_quadrotor():
     assert trained[0]["mean_dist_m"] <= goto[0]["mean_dist_m"] + 1e-4, (trained[0]["mean_dist_m"], goto[0]["mean_dist_m"])
     transferred, _ = fly_many(scenario, FlightRequest(policy=policies / "gppo_10robots.msgpack", dynamics="quadrotor"))
     assert transferred[0]["robots_at_goal"] < 11
+
+
+RATE_TOLERANCES = {"delay_s": 0.03, "t63_s": 0.03, "rise_s": 0.04, "overshoot": 0.03, "tilt_deg": 3.0, "sag_m": 0.01}
+"""How far the 50 Hz mode's step response may be from the 500 Hz one (a Crazyflie's rate-loop rate): one 50 Hz physics
+step (0.02 s) of delay and the tilt a faster attitude loop trims (docs/quadrotor.md has both tables)."""
+
+
+@pytest.mark.slow
+def test_50_hz_step_response_matches_500_hz():
+    fast = step_response(DRONE.v_max, DRONE.at_rate(500))
+    slow = step_response(DRONE.v_max, DRONE)
+    for key, tolerance in RATE_TOLERANCES.items():
+        assert abs(fast[key] - slow[key]) <= tolerance, (key, fast[key], slow[key])
+    assert fast["final_error"] < 0.01 and slow["final_error"] < 0.01
+    assert fast["overshoot"] > 0.01  # the same overshooting airframe at both rates, not two flat lines
