@@ -153,7 +153,9 @@ def run_bench(
                 "robots": n,
                 "worlds": w,
                 "steps": steps,
+                "physics_hz": round(swarm.drone.physics_hz, 3),
                 "robot_steps_per_s": round(w * steps * n / wall),
+                "drone_seconds_per_s": round(w * steps * n * swarm.drone.physics_dt / wall, 1),
                 "wall_s": round(wall, 4),
                 "compile_s": round(compile_s, 2),
                 "us_per_robot_step": round(1e6 * wall / (w * steps * n), 4),
@@ -164,13 +166,14 @@ def run_bench(
 
 def format_table(rows: list[dict]) -> str:
     head = (
-        f"{'engine':<10} {'dynamics':<9} {'device':<28} {'robots':>6} {'worlds':>7} {'steps':>6} "
-        f"{'robot-steps/s':>14} {'us/robot-step':>13} {'compile s':>9}"
+        f"{'engine':<10} {'dynamics':<9} {'device':<28} {'Hz':>5} {'robots':>6} {'worlds':>7} {'steps':>6} "
+        f"{'robot-steps/s':>14} {'drone-s/s':>10} {'us/robot-step':>13} {'compile s':>9}"
     )
     lines = [head, "-" * len(head)]
     for r in rows:
         lines.append(
-            f"{r['engine']:<10} {r['dynamics']:<9} {r['device'][:28]:<28} {r['robots']:>6} {r['worlds']:>7} {r['steps']:>6} "
-            f"{r['robot_steps_per_s']:>14,} {r['us_per_robot_step']:>13.4f} {r['compile_s']:>9.1f}"
+            f"{r['engine']:<10} {r['dynamics']:<9} {r['device'][:28]:<28} {r['physics_hz']:>5g} {r['robots']:>6} "
+            f"{r['worlds']:>7} {r['steps']:>6} {r['robot_steps_per_s']:>14,} {r['drone_seconds_per_s']:>10,.0f} "
+            f"{r['us_per_robot_step']:>13.4f} {r['compile_s']:>9.1f}"
         )
     return "\n".join(lines)

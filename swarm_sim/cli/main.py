@@ -120,6 +120,7 @@ def add_bench(sub) -> None:
         "--engines", default="mjx,mujoco-c", help="comma-separated: mjx (per-drone blocks), mjx-swarm (whole MJCF), mujoco-c"
     )
     add_dynamics_flag(b, "physics to measure", default="velocity")
+    add_physics_rate_flag(b)
     b.add_argument("--json", action="store_true", help="print a JSON list of rows instead of a table")
 
 
@@ -281,11 +282,14 @@ def cmd_bench(args) -> int:
         for worlds in args.worlds or ():
             if problem := limits.bench_size_problem(robots, worlds, args.steps):
                 raise UserError(f"benchmark too large: {problem}; lower --worlds, --robots or --steps")
+    hz = physics_rate_of(args)
     from swarm_sim.apps.bench import format_table, run_bench
-    from swarm_sim.config import SwarmConfig
+    from swarm_sim.config import DroneConfig, SwarmConfig
 
     engines = tuple(e.strip() for e in args.engines.split(","))
-    rows = run_bench(args.robots, args.worlds, args.steps, engines, SwarmConfig(dynamics=args.dynamics), progress=not args.json)
+    drone = DroneConfig() if hz is None else DroneConfig().at_rate(hz)
+    swarm = SwarmConfig(dynamics=args.dynamics, drone=drone)
+    rows = run_bench(args.robots, args.worlds, args.steps, engines, swarm, progress=not args.json)
     print(json.dumps(json_safe(rows), allow_nan=False) if args.json else format_table(rows))
     return 0
 

@@ -68,9 +68,11 @@ def test_train_with_randomisation_records_it_and_flies_its_own_physics(tmp_path)
 def test_bench_measures_the_quadrotor():
     proc = run_cli(
         "bench", "--robots", "3", "--worlds", "2", "--steps", "5", "--engines", "mjx,mujoco-c", "--dynamics", "quadrotor",
-        "--json",
+        "--physics-hz", "500", "--json",
     )  # fmt: skip
     assert proc.returncode == 0, proc.stderr
     rows = json.loads(proc.stdout)
     assert [(r["engine"], r["dynamics"]) for r in rows] == [("mjx", "quadrotor"), ("mujoco-c", "quadrotor")]
-    assert all(r["robot_steps_per_s"] > 0 for r in rows)
+    for r in rows:  # a drone-second is 500 physics steps at 500 Hz
+        assert r["physics_hz"] == 500 and r["robot_steps_per_s"] > 0
+        assert abs(r["drone_seconds_per_s"] - r["robot_steps_per_s"] / 500) <= 0.1
