@@ -62,7 +62,7 @@ def add_fly(sub) -> None:
     f.add_argument(
         "--policy",
         default=None,
-        help="policy checkpoint or run folder (default policies/gppo_closing_16robots.msgpack; "
+        help="policy checkpoint or run folder (default policies/gppo_airframe_16robots.msgpack, for both --dynamics; "
         "the paper's GPG policy is policies/gcn_3robots.msgpack)",
     )
     f.add_argument("--seed", type=argtypes.seed, default=0, help="seed of the start layout (default 0)")

@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 from swarm_sim.agent_config import PPOConfig, VPGConfig
-from swarm_sim.config import DroneConfig, PolicyConfig, SwarmConfig, TrainConfig
+from swarm_sim.config import AirframeConfig, DroneConfig, PolicyConfig, SwarmConfig, TrainConfig
 from swarm_sim.control.goto import goto_policy_fn
 from swarm_sim.learn import acting, losses
 from swarm_sim.learn.agents import gpg, ppo, vpg
@@ -122,6 +122,22 @@ def test_shipped_policy_flies_arrowhead_without_collisions():
     swap_gcn, _ = fly_many([build_scenario(11, "swap", "circle", 0)], FlightRequest())
     swap_goto, _ = fly_many([build_scenario(11, "swap", "circle", 0)], FlightRequest("goto"))
     assert swap_gcn[0]["collisions"] < swap_goto[0]["collisions"]
+
+
+LATE_OR_RIGID = [("velocity", AirframeConfig(latency=1)), ("quadrotor", AirframeConfig())]
+
+
+@pytest.mark.parametrize("dynamics, airframe", LATE_OR_RIGID, ids=["latency-1", "quadrotor"])
+def test_the_default_policy_flies_the_swap_on_a_late_or_rigid_airframe_where_the_previous_one_collides(dynamics, airframe):
+    from swarm_sim.apps.fly import FlightRequest, build_scenario, fly_many
+    from swarm_sim.learn.controllers import PREVIOUS_POLICY
+
+    scenario = [build_scenario(16, "swap", "circle", 0)]
+    request = FlightRequest(dynamics=dynamics, airframe=airframe)
+    (default,), _ = fly_many(scenario, request)
+    (previous,), _ = fly_many(scenario, dataclasses.replace(request, policy=PREVIOUS_POLICY))
+    assert default["robots_at_goal"] == 16 and default["collisions"] == 0, default
+    assert previous["collisions"] > 0, previous
 
 
 @pytest.mark.parametrize("name", ["gppo_closing_16robots", "gppo_16robots"])
