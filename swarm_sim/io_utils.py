@@ -84,6 +84,21 @@ def ensure_writable(path: str | os.PathLike) -> Path:
     return path
 
 
+def check_distinct(outputs: dict[str, str | os.PathLike | None]) -> None:
+    """Raise UserError if two of the outputs given (flag -> path; None: not asked for) name the same file: the later
+    write would replace the earlier one. Paths compare resolved (./a.gif, a.gif and a link to it are one file)."""
+    seen: dict[Path, str] = {}
+    for flag, path in outputs.items():
+        if path is None:
+            continue
+        resolved = Path(path).resolve()
+        if resolved in seen:
+            raise UserError(
+                f"{seen[resolved]} and {flag} both name {path}: the second would overwrite the first; give each its own file"
+            )
+        seen[resolved] = flag
+
+
 def check_folder(folder: Path, what: str) -> None:
     """Raise UserError (starting with `what`) unless `folder` is an existing folder: name the part of it that is a
     file, or that is missing."""

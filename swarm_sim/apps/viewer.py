@@ -42,7 +42,7 @@ def view(
     grpc = free_port(grpc_port, "--grpc-port")
     command = [str(rerun_executable()), str(path), "--bind", "127.0.0.1", "--port", str(grpc)]
     if web:
-        http = free_port(port, "--port", preferred=WEB_PORT)
+        http = free_port(port, "--port", preferred=WEB_PORT if grpc != WEB_PORT else None)  # --grpc-port 9090 has it
         # --serve-web hosts the viewer without opening a browser; --web-viewer also opens one (on this machine)
         command += ["--web-viewer" if open_browser else "--serve-web", "--web-viewer-port", str(http)]
         print(f"serving {path} at {web_viewer_url(http, grpc)} (Ctrl-C to stop)", flush=True)

@@ -181,16 +181,20 @@ def cmd_scene(args) -> int:
 
 
 def cmd_fly(args) -> int:
-    from swarm_sim.io_utils import ensure_writable
+    from swarm_sim.io_utils import check_distinct, ensure_writable
     from swarm_sim.task.formations import build_scenario  # NumPy only: input mistakes are reported before JAX loads
 
     registry.check_controller(args.controller)
+    if args.policy is not None and args.controller != "gcn":
+        raise UserError(f"--policy is what --controller gcn flies; {args.controller} has none: drop --policy, or fly gcn")
     airframe, physics_hz = airframe_of(args, args.dynamics), physics_rate_of(args)
     if not airframe.nominal and (problem := limits.perturbed_flight_problem(args.robots)):
         raise UserError(f"{problem}: lower --robots or drop the airframe flags")
     record = None
     if args.record is not None:
         record = Path(args.record or f"flight-{Path(args.formation).stem}-{args.robots}-seed{args.seed}.rrd")
+    check_distinct({"--record": record, "--video": args.video, "--plot": args.plot})
+    if record is not None:
         ensure_writable(record)
     pictures = picture_outputs(args)
     scn = build_scenario(args.robots, args.formation, args.start, args.seed, args.spacing, args.distance, args.assign)
@@ -299,6 +303,11 @@ def cmd_view(args) -> int:
 
     if not args.web and (args.port is not None or args.open_browser):
         raise UserError("--port and --open-browser are for the web viewer: add --web (the native viewer needs neither)")
+    if args.port is not None and args.port == args.grpc_port:
+        raise UserError(
+            f"--port and --grpc-port are both {args.port}: the web viewer and the recording's stream need two ports; "
+            "give two different ones, or leave one out"
+        )
 
     return view(args.recording, web=args.web, port=args.port, grpc_port=args.grpc_port, open_browser=args.open_browser)
 
