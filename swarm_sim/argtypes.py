@@ -123,18 +123,26 @@ def positive_float_at_most(maximum: float):
     return parse
 
 
-def int_list(minimum: int, maximum: int | None = None, unique: bool = True):
-    """Parser of comma-separated integers from minimum (to maximum, if given); with `unique`, duplicates are dropped
-    (order kept): a list of seeds or sizes, not of layer widths, where 32,32 means two layers."""
+def int_list(minimum: int, maximum: int | None = None, unique: bool = True, ascending: bool = False):
+    """Parser of comma-separated integers from minimum (to maximum, if given); an empty item (4,,8) is refused, a typo
+    more likely than a list of two. With `unique`, duplicates are dropped (order kept): a list of seeds or sizes, not
+    of layer widths, where 32,32 means two layers. With `ascending`, a list out of order is refused (sizes trained
+    smallest first)."""
     bounds = f">= {minimum}" if maximum is None else f"from {minimum} to {maximum}"
 
     def parse(text: str) -> tuple[int, ...]:
+        items = text.split(",")
+        if any(not v.strip() for v in items):
+            raise argparse.ArgumentTypeError(f"expected comma-separated integers, got {text!r} with an empty item")
         try:
-            values = tuple(int(v) for v in text.split(",") if v.strip())
+            values = tuple(int(v) for v in items)
         except ValueError:
             raise argparse.ArgumentTypeError(f"expected comma-separated integers, got {text!r}") from None
-        if not values or min(values) < minimum or (maximum is not None and max(values) > maximum):
+        if min(values) < minimum or (maximum is not None and max(values) > maximum):
             raise argparse.ArgumentTypeError(f"expected comma-separated integers {bounds}, got {text!r}")
+        if ascending and list(values) != sorted(values):
+            shown = ",".join(map(str, sorted(dict.fromkeys(values))))
+            raise argparse.ArgumentTypeError(f"expected the integers smallest first, got {text!r}: write {shown}")
         return tuple(dict.fromkeys(values)) if unique else values
 
     return parse

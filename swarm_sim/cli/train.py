@@ -166,18 +166,8 @@ def train_settings(args, writer: bool = True):
     check_sizes(tc)
     pc = PolicyConfig(**fields["policy"])
     swarm = SwarmConfig(graph=GraphConfig(**fields["graph"]), task=TaskConfig(**fields["task"]), **fields["swarm"])
+    check_no_idle_flags(algo, fields, tc, pc)
     agent_cls = registry.ALGORITHMS[algo].config
-    if fields["agent"] and algo != "gppo":
-        raise UserError(
-            f"--teacher, --teacher-share and --teacher-coef are graph PPO's: use --algo gppo, or drop them for --algo {algo}"
-        )
-    if fields["task"] and tc.reward != "per_robot":
-        raise UserError(
-            "--collision-penalty and --settle-penalty weigh the per-robot reward: add --reward per_robot (gppo), or drop them"
-        )
-    if pc.odd and not registry.ALGORITHMS[algo].gcn_actor:
-        gcn = " and ".join(a.name for a in registry.ALGORITHMS.values() if a.gcn_actor)
-        raise UserError(f"--odd shapes the GCN actor of {gcn}: drop it for --algo {algo}")
     run = Path(args.out or default_run_folder(algo, tc, pc))
     if writer:  # the other processes neither check nor probe the folder: process 0 creates it
         if run.exists():
@@ -186,10 +176,33 @@ def train_settings(args, writer: bool = True):
     return algo, tc, pc, swarm, agent_cls(**fields["agent"]) if agent_cls else None, run
 
 
+def check_no_idle_flags(algo: str, fields: dict, tc, pc) -> None:
+    """A UserError for a flag that would have no effect with the others given (a new run's `fields`, by section)."""
+    if fields["agent"] and algo != "gppo":
+        raise UserError(
+            f"--teacher, --teacher-share and --teacher-coef are graph PPO's: use --algo gppo, or drop them for --algo {algo}"
+        )
+    if fields["agent"].get("teacher", "none") == "none" and fields["agent"].keys() & {"teacher_share", "teacher_coef"}:
+        raise UserError("--teacher-share and --teacher-coef weigh the teacher's regression: add --teacher NAME, or drop them")
+    if fields["task"] and tc.reward != "per_robot":
+        raise UserError(
+            "--collision-penalty and --settle-penalty weigh the per-robot reward: add --reward per_robot (gppo), or drop them"
+        )
+    if pc.odd and not registry.ALGORITHMS[algo].gcn_actor:
+        gcn = " and ".join(a.name for a in registry.ALGORITHMS.values() if a.gcn_actor)
+        raise UserError(f"--odd shapes the GCN actor of {gcn}: drop it for --algo {algo}")
+
+
 def check_sizes(tc) -> None:
+    """A UserError for a run too large for the machine, or with fewer updates than its curriculum has sizes."""
     problem = limits.training_size_problem(tc.robots, tc.worlds, tc.horizon, tc.eval_episodes)
     if problem:
         raise UserError(f"training run too large: {problem}; lower --worlds, --robots, --horizon or --eval-episodes")
+    if len(tc.curriculum) > tc.updates:
+        raise UserError(
+            f"--curriculum has {len(tc.curriculum)} sizes but --updates is {tc.updates}: each size needs an update; "
+            f"pass --updates {len(tc.curriculum)} or more, or fewer sizes"
+        )
 
 
 def default_run_folder(algo: str, tc, pc) -> str:

@@ -112,9 +112,10 @@ def add_scenario_flags(t, tc) -> None:
     )
     t.add_argument(
         "--curriculum",
-        type=argtypes.int_list(2, limits.MAX_ROBOTS),
+        type=argtypes.int_list(2, limits.MAX_ROBOTS, ascending=True),
         metavar="N1,N2,...",
-        help="train on these swarm sizes in turn, smallest first, an equal share of the updates each (gppo; default: --robots)",
+        help="train on these swarm sizes in turn, an equal share of the updates each; list them smallest first (8,4 is "
+        "refused) and give at least one update per size (gppo; default: --robots)",
     )
     t.add_argument(
         "--static-graph",

@@ -87,6 +87,36 @@ CASES: dict[str, tuple[list[str], tuple[str, ...]]] = {
         ("robot-steps", "--record"),
     ),
     "fly unknown controller": (["fly", "--controller", "pid"], ("unknown controller",)),
+    "fly goto with a policy": (["fly", "--controller", "goto", "--policy", "X"], ("--policy", "gcn")),
+    # two outputs of one command naming one file: the second write would replace the first
+    "fly record and video one file": (
+        ["fly", "--robots", "3", "--duration", "1", "--controller", "goto", "--record", "same.gif", "--video", "same.gif"],
+        ("--record and --video", "same.gif"),
+    ),
+    "fly record and plot one file": (
+        ["fly", "--robots", "3", "--duration", "1", "--controller", "goto", "--record", "x.png", "--plot", "./x.png"],
+        ("--record and --plot", "x.png"),
+    ),
+    "view one port for both": (["view", "flight.rrd", "--web", "--port", "9090", "--grpc-port", "9090"], ("--grpc-port", "9090")),
+    # flags that would have no effect, and curricula that would not train as written
+    "train teacher share without teacher": (
+        ["train", "--algo", "gppo", "--teacher-share", "0.5"],
+        ("--teacher-share", "--teacher NAME"),
+    ),
+    "train teacher coef with teacher none": (
+        ["train", "--algo", "gppo", "--teacher", "none", "--teacher-coef", "2"],
+        ("--teacher-coef", "--teacher NAME"),
+    ),
+    "train curriculum empty item": (["train", "--algo", "gppo", "--curriculum", "4,,8"], ("--curriculum", "empty item")),
+    "train curriculum largest first": (
+        ["train", "--algo", "gppo", "--curriculum", "8,4"],
+        ("--curriculum", "smallest first", "4,8"),
+    ),
+    "train curriculum too few updates": (
+        ["train", "--algo", "gppo", "--curriculum", "4,8", "--updates", "1"],
+        ("--curriculum has 2 sizes", "--updates 2"),
+    ),
+    "bench robots trailing comma": (["bench", "--robots", "3,11,"], ("--robots", "empty item")),
     "fly unknown start": (["fly", "--start", "spiral"], ("unknown start",)),
     # formation files
     "formation duplicate points": (["fly", "--robots", "3", "--formation", "dup.csv"], ("points 1 and 2", "apart")),
