@@ -167,6 +167,7 @@ def train_settings(args, writer: bool = True):
     pc = PolicyConfig(**fields["policy"])
     swarm = SwarmConfig(graph=GraphConfig(**fields["graph"]), task=TaskConfig(**fields["task"]), **fields["swarm"])
     check_no_idle_flags(algo, fields, tc, pc)
+    check_graph_ppo_size(algo, tc)
     agent_cls = registry.ALGORITHMS[algo].config
     run = Path(args.out or default_run_folder(algo, tc, pc))
     if writer:  # the other processes neither check nor probe the folder: process 0 creates it
@@ -191,6 +192,20 @@ def check_no_idle_flags(algo: str, fields: dict, tc, pc) -> None:
     if pc.odd and not registry.ALGORITHMS[algo].gcn_actor:
         gcn = " and ".join(a.name for a in registry.ALGORITHMS.values() if a.gcn_actor)
         raise UserError(f"--odd shapes the GCN actor of {gcn}: drop it for --algo {algo}")
+
+
+def check_graph_ppo_size(algo: str, tc) -> None:
+    """graph PPO's critic reads the dense N x N graph: it trains below ScaleConfig.sparse_from robots only (the sparse
+    path's graph has no such matrix). A policy trained there flies swarms of any size."""
+    from swarm_sim.scale import ScaleConfig
+
+    limit, largest = ScaleConfig().sparse_from, max(tc.curriculum or (tc.robots,))
+    if algo == "gppo" and largest >= limit:
+        flag = "--curriculum" if tc.curriculum else "--robots"
+        raise UserError(
+            f"{flag}: --algo gppo trains below {limit:,} robots per world (its critic needs the dense graph), got "
+            f"{largest:,}; train at {limit - 1:,} or fewer (a policy trained at 16 flies {limit:,}+ robots)"
+        )
 
 
 def check_sizes(tc) -> None:

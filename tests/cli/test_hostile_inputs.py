@@ -116,6 +116,8 @@ CASES: dict[str, tuple[list[str], tuple[str, ...]]] = {
         ["train", "--algo", "gppo", "--curriculum", "4,8", "--updates", "1"],
         ("--curriculum has 2 sizes", "--updates 2"),
     ),
+    "train gppo on the sparse path": (["train", "--algo", "gppo", "--curriculum", "8,1024"], ("--curriculum", "1,023 or fewer")),
+    "train gppo 1024 robots": (["train", "--algo", "gppo", "--robots", "1024", "--worlds", "4"], ("--robots", "below 1,024")),
     "bench robots trailing comma": (["bench", "--robots", "3,11,"], ("--robots", "empty item")),
     "fly unknown start": (["fly", "--start", "spiral"], ("unknown start",)),
     # formation files
