@@ -5,6 +5,13 @@ every `except KeyboardInterrupt` and `finally` runs for it as for Ctrl-C: traini
 remove their temporary file, the viewer ends its child. Python runs the handler between bytecodes, so a signal that
 arrives during one long compiled call (a JAX compilation, a jitted update) takes effect when that call returns.
 SIGKILL cannot be caught: what it can leave behind is documented where files are written (io_utils, trainer).
+
+The raise alone can be lost: Python may run the handler inside a callback that reports and drops exceptions (a gc
+callback, such as JAX's `_xla_gc_callback`: "Exception ignored in ..."), and the command then runs on. So the handler
+also records the signal, and `check()`, called where a long command can stop cleanly (between training updates,
+between flight groups), raises it again: a SIGTERM always stops the command, at the latest at the next check. JAX's
+distributed runtime installs its own SIGTERM handler (its preemption notifier) in `jax.distributed.initialize`;
+`install()` is called again after it (learn/distributed.py).
 """
 
 from __future__ import annotations
@@ -23,14 +30,26 @@ class Terminated(KeyboardInterrupt):
         self.exit_code = 128 + signum
 
 
+_received: list[int] = []  # the SIGTERM received since install(), if any: check() raises it again
+
+
 def _raise_terminated(signum: int, frame) -> None:
+    _received[:] = [signum]
     raise Terminated(signum)
 
 
 def install() -> None:
-    """SIGTERM raises Terminated from now on (main thread only: Python delivers signals there)."""
+    """SIGTERM raises Terminated from now on (main thread only: Python delivers signals there); forgets a SIGTERM
+    received before (an earlier command of the same process, in tests)."""
     if threading.current_thread() is threading.main_thread():
+        _received.clear()
         signal.signal(signal.SIGTERM, _raise_terminated)
+
+
+def check() -> None:
+    """Raise Terminated if a SIGTERM arrived since install(): again, in case its first raise was dropped."""
+    if _received:
+        raise Terminated(_received[0])
 
 
 def exit_code(exc: KeyboardInterrupt) -> int:

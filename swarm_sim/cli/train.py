@@ -99,6 +99,7 @@ def cmd_train(args) -> int:
     algo, tc = agent.algorithm, agent.train_cfg
     try:
         result = train_run(run, agent, resume=bool(args.resume), record=not args.no_record, writer=processes.writer)
+        interrupts.check()  # a SIGTERM dropped during the held-out evaluation still ends in 143
     except KeyboardInterrupt as exc:
         if processes.writer:
             print(f"swarm-sim: {interrupted(run)}", file=sys.stderr)

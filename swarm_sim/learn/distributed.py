@@ -34,7 +34,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any, TypeVar
 
-from swarm_sim import argtypes
+from swarm_sim import argtypes, interrupts
 from swarm_sim.errors import UserError
 
 T = TypeVar("T")
@@ -201,6 +201,7 @@ def _connect(request: Request) -> None:
         )
     finally:
         jax_distributed._jax = factory
+    interrupts.install()  # initialize installed JAX's preemption notifier as the SIGTERM handler: take it back
 
 
 def _lost_contact(status) -> None:

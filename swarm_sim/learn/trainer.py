@@ -202,6 +202,7 @@ def train(
     try:
         with folder.metrics_log() as log:
             for u in range(int(ts.update), tc.updates):
+                interrupts.check()  # a SIGTERM whose raise was dropped (interrupts.py) stops the run here
                 row, new_ts = one_update(agent, update_fn, state, eval_keys, u, t0)
                 log.write(json.dumps(row) + "\n")
                 log.flush()
@@ -209,6 +210,7 @@ def train(
                 if "eval_success" in row:
                     after_evaluation(state, checkpoint_now, hooks, u + 1)
                 show_progress(bar, row, state["last_eval"])
+            interrupts.check()
     except KeyboardInterrupt:  # Ctrl-C or SIGTERM (interrupts.py): the state whose row is logged last
         bar.close()
         with interrupts.deferred():  # a second signal must not cut this save

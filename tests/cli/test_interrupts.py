@@ -7,15 +7,20 @@ Every wait is bounded, and a process still running when a test ends (or fails) i
 from __future__ import annotations
 
 import contextlib
+import functools
 import json
 import os
 import signal
+import socket
 import subprocess
 import sys
 import tempfile
 import time
 from pathlib import Path
 
+import pytest
+
+from swarm_sim import interrupts
 from tests.conftest import ROOT
 
 TINY = ["--robots", "2", "--worlds", "2", "--horizon", "5", "--eval-episodes", "2", "--hidden", "4", "--no-record"]
@@ -159,3 +164,98 @@ def test_sigterm_while_a_recording_is_written_leaves_no_temporary_file(tmp_path)
     assert proc.returncode == 143, proc.stderr[-2000:]
     assert [p.name for p in tmp_path.iterdir()] == ["old.rrd"]  # no hidden .old.rrd.*.tmp
     assert (tmp_path / "old.rrd").read_bytes() == b"the previous recording"
+
+
+@pytest.mark.fast
+def test_a_sigterm_whose_raise_was_dropped_is_raised_again_by_check():
+    """Python may run the handler where exceptions are dropped (a gc callback): check() raises the signal again."""
+    handler = signal.getsignal(signal.SIGTERM)
+    try:
+        interrupts.install()
+        interrupts.check()  # nothing received: nothing raised
+        with contextlib.suppress(interrupts.Terminated):  # the first raise, dropped
+            signal.raise_signal(signal.SIGTERM)
+        with pytest.raises(interrupts.Terminated) as exc:
+            interrupts.check()
+        assert exc.value.exit_code == 143
+        interrupts.install()  # a new command forgets it
+        interrupts.check()
+    finally:
+        signal.signal(signal.SIGTERM, handler)
+
+
+SIGTERM_IN_A_GC_CALLBACK = r"""
+import gc, os, signal, sys, threading
+from pathlib import Path
+from swarm_sim.cli.main import main
+
+metrics, sent = Path(sys.argv[1]) / "metrics.jsonl", []
+
+def send_inside_gc(phase, info):  # the handler then runs here, and gc drops its exception ("Exception ignored in")
+    if sent or threading.current_thread() is not threading.main_thread() or not metrics.exists():
+        return
+    if metrics.read_text().count("\n") >= 2:
+        sent.append(1)
+        os.kill(os.getpid(), signal.SIGTERM)
+        for _ in range(10000):
+            pass
+
+gc.callbacks.append(send_inside_gc)
+sys.exit(main(sys.argv[2:]))
+"""
+
+
+@pytest.mark.slow
+def test_sigterm_dropped_inside_a_gc_callback_still_stops_training(tmp_path):
+    """#29 row 2: the raise inside JAX's gc callback was lost and training ran to its end; now it stops at the next
+    update with 143 and a checkpoint. (Few collections run during the tiny updates: the first may come as late as
+    the evaluation at update 50,000, a few seconds in.)"""
+    run = tmp_path / "run"
+    err = tempfile.TemporaryFile("w+")
+    proc = subprocess.run(
+        [sys.executable, "-c", SIGTERM_IN_A_GC_CALLBACK, str(run), "train", *LONG, "--out", str(run)],
+        cwd=tmp_path, env=dict(os.environ, PYTHONPATH=str(ROOT)), stdout=subprocess.DEVNULL, stderr=err,
+        timeout=STARTUP_S + EXIT_S,
+    )  # fmt: skip
+    err.seek(0)
+    stderr = err.read()
+    assert proc.returncode == 143, stderr[-2000:]
+    assert "Exception ignored" in stderr  # the raise was dropped, as in the issue
+    assert stderr.strip().splitlines()[-1].startswith(f"swarm-sim: interrupted; checkpoint saved in {run}")
+    assert checkpoint_update(run) == logged_updates(run)[-1] < 100000  # stopped, not trained to its end
+    assert not (run / "summary.json").exists()
+
+
+@pytest.mark.slow
+def test_sigterm_stops_training_at_every_moment(tmp_path):
+    """SIGTERM while the process starts (imports, build), while the first update compiles (the run folder has just
+    appeared, cold cache), between updates and during an evaluation: always exit 143 and the interrupted line."""
+    moments = {
+        "starting": lambda run: (time.sleep(3), True)[1],
+        "compiling": lambda run: run.exists(),
+        "between updates": lambda run: len(logged_updates(run)) >= 2,
+        "evaluating": lambda run: len(logged_updates(run)) >= 1,
+    }
+    for name, ready in moments.items():
+        run = tmp_path / name.replace(" ", "-")
+        every = ["--eval-every", "1", "--eval-episodes", "64"] if name == "evaluating" else []
+        with spawned("train", *LONG, *every, "--out", str(run), cwd=tmp_path) as proc:
+            wait_for(functools.partial(ready, run), proc, STARTUP_S, poll_s=0.005)
+            proc.send_signal(signal.SIGTERM)
+            assert proc.wait(timeout=EXIT_S * 3) == 143, (name, stderr_of(proc)[-2000:])
+            assert stderr_of(proc).strip().splitlines()[-1].startswith("swarm-sim: interrupted"), name
+
+
+@pytest.mark.slow
+def test_sigterm_stops_a_coordinated_run(tmp_path):
+    """#29 row 3: jax.distributed.initialize installs JAX's preemption notifier for SIGTERM; swarm-sim takes it back."""
+    with socket.socket() as sock:
+        sock.bind(("127.0.0.1", 0))
+        port = sock.getsockname()[1]
+    run = tmp_path / "run"
+    coordinated = ["--coordinator", f"127.0.0.1:{port}", "--num-processes", "1", "--process-id", "0"]
+    with spawned("train", *LONG, *coordinated, "--out", str(run), cwd=tmp_path) as proc:
+        wait_for(lambda: len(logged_updates(run)) >= 2, proc, STARTUP_S)
+        proc.send_signal(signal.SIGTERM)
+        assert proc.wait(timeout=EXIT_S) == 143, stderr_of(proc)[-2000:]
+        assert stderr_of(proc).strip().splitlines()[-1].startswith(f"swarm-sim: interrupted; checkpoint saved in {run}")
