@@ -25,7 +25,7 @@ from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
-from swarm_sim import argtypes, limits, registry
+from swarm_sim import argtypes, interrupts, limits, registry
 from swarm_sim.errors import UserError
 
 SCENARIOS = ("swap", "random", "arrowhead", "circle", "figure8", "grid")
@@ -180,6 +180,16 @@ def flyers_of(suite: DensitySuite) -> list[tuple[str, str, str | None, bool]]:
     return plain + [(label + SHIELD_SUFFIX, c, p, True) for label, c, p, _ in plain if label in suite.shielded]
 
 
+def check_policies(suite: DensitySuite) -> None:
+    """Load every learned policy of the suite (a UserError for one that is no checkpoint) before anything is created
+    or flown: a bad one given last would otherwise stop the suite after the flights of the others."""
+    from swarm_sim.learn import checkpoint
+    from swarm_sim.learn.controllers import policy_file
+
+    for p in suite.policies:
+        checkpoint.load(policy_file(p))
+
+
 def run_suite(suite: DensitySuite, progress: bool = True) -> tuple[list[dict[str, Any]], dict[str, float]]:
     """Every flight's row (flyer, airframe, scenario, robots, seed and the flight's numbers) and the wall time per
     flyer."""
@@ -194,6 +204,7 @@ def run_suite(suite: DensitySuite, progress: bool = True) -> tuple[list[dict[str
             for airframe in suite.airframes:
                 for n in suite.robots:
                     for name in suite.scenarios:
+                        interrupts.check()  # a SIGTERM whose raise was dropped stops the suite here
                         bar.set_postfix_str(f"{label} {airframe} {name} {n}")
                         scns = [scenario_of(name, n, s) for s in range(suite.seeds)]
                         flights = fly_group(scns, controller, policy, airframe, shielded)

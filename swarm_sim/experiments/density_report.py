@@ -201,13 +201,15 @@ def write_report(out: Path, results: dict) -> None:
 def run_density_eval(args) -> int:
     """`swarm-sim eval --suite density`: fly the suite, write results.json, report.md and the figures into --out."""
     from swarm_sim.experiments.provenance import code_version, enable_compile_cache, machine_info
-    from swarm_sim.experiments.runner import prepare_out
+    from swarm_sim.experiments.runner import check_out, prepare_out
 
     suite = density.suite_from_args(args)
+    density.check_policies(suite)
     cache = enable_compile_cache(args.compile_cache)  # before the results folder: a bad cache leaves nothing behind
-    out = prepare_out(args.out, runs=False)  # the suite trains nothing
+    check_out(args.out)  # checked now, created once the flights are done: an interrupted suite leaves no empty folder
     started = time.strftime("%Y-%m-%d %H:%M:%S %Z")
     rows, wall = density.run_suite(suite, progress=not args.no_progress)
+    out = prepare_out(args.out, runs=False)  # the suite trains nothing
     summary = groups(rows)
     learned = [label for label, controller, _, shielded in density.flyers_of(suite) if controller == "gcn" and not shielded]
     verdicts = verdict(suite, learned, summary)

@@ -74,6 +74,18 @@ def prepare_out(out: str, reuse: bool = False, writer: bool = True, runs: bool =
     path = Path(out)
     if not writer:
         return path
+    made = check_out(out, reuse, runs)
+    try:
+        made.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise UserError(f"cannot create results folder {path} ({exc.strerror}): choose a writable --out") from None
+    return path
+
+
+def check_out(out: str, reuse: bool = False, runs: bool = False) -> Path:
+    """The folder `prepare_out` would create (out, or out/runs with `runs`), checked as it checks it; nothing is
+    created."""
+    path = Path(out)
     if path.exists() and not path.is_dir():
         raise UserError(f"--out {path} is a file: give a folder for the results")
     if not reuse and path.is_dir() and not _empty_results(path):
@@ -81,12 +93,7 @@ def prepare_out(out: str, reuse: bool = False, writer: bool = True, runs: bool =
             f"results folder {path} is not empty: choose a new --out, remove the old results, or pass --resume to reuse its runs"
         )
     made = path / "runs" if runs else path
-    creatable_folder(made, f"cannot create results folder {path}")
-    try:
-        made.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise UserError(f"cannot create results folder {path} ({exc.strerror}): choose a writable --out") from None
-    return path
+    return creatable_folder(made, f"cannot create results folder {path}")
 
 
 def _empty_results(path: Path) -> bool:

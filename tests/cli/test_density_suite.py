@@ -4,10 +4,13 @@ names, a missing policy), which leave nothing behind."""
 from __future__ import annotations
 
 import json
+import re
+import signal
+from pathlib import Path
 
 import pytest
 
-from tests.conftest import assert_user_error, run_cli
+from tests.conftest import ROOT, assert_user_error, run_cli
 
 
 def test_tiny_density_suite_writes_its_results(tmp_path):
@@ -53,3 +56,47 @@ def test_density_suite_refusals_leave_nothing(tmp_path, args, words):
     proc = run_cli("eval", *args, "--out", str(out), "--compile-cache", "none")
     assert_user_error(proc, *words)
     assert not out.exists()
+
+
+@pytest.mark.fast
+def test_the_default_policies_are_found_from_any_folder(tmp_path, monkeypatch):
+    """The suites' default policies are the shipped ones wherever swarm-sim runs, as fly's default is (#29 row 5)."""
+    from swarm_sim.cli.main import build_parser
+    from swarm_sim.experiments.density import suite_from_args
+
+    monkeypatch.chdir(tmp_path)
+    for quick in ((), ("--quick",)):
+        args = build_parser().parse_args(["eval", "--suite", "density", *quick, "--out", "e1"])
+        policies = suite_from_args(args).policies
+        assert policies and all(Path(p).is_absolute() and Path(p).is_file() for p in policies), policies
+    assert list(tmp_path.iterdir()) == []
+
+
+@pytest.mark.fast
+def test_every_policy_is_checked_before_any_folder_is_made(tmp_path):
+    """A file that is no checkpoint, given after a good policy, is refused before the good one flies and before
+    --out (or its parent) exists (#29 row 6)."""
+    (tmp_path / "notpol.msgpack").write_bytes(b"not a policy")
+    good = str(ROOT / "policies" / "gcn_3robots.msgpack")
+    proc = run_cli(
+        "eval", "--suite", "density", "--quick", "--policies", f"{good},notpol.msgpack", "--out", "newdir2/a",
+        "--compile-cache", "none", cwd=tmp_path,
+    )  # fmt: skip
+    assert_user_error(proc, "notpol.msgpack", "corrupt")
+    assert [p.name for p in tmp_path.iterdir()] == ["notpol.msgpack"]
+
+
+@pytest.mark.slow
+def test_sigterm_during_the_flights_leaves_no_results_folder(tmp_path):
+    """The results folder is made once the flights are done: a suite stopped while it flies leaves nothing (#29 row 8)."""
+    from tests.cli.test_interrupts import EXIT_S, STARTUP_S, spawned, stderr_of, wait_for
+
+    out = tmp_path / "es1"
+    argv = ["eval", "--suite", "density", "--robots", "4,8,16", "--flight-seeds", "4", "--controllers", "goto,reactive"]
+    with spawned(*argv, "--policies", str(ROOT / "policies" / "gcn_3robots.msgpack"), "--out", str(out), cwd=tmp_path) as proc:
+        wait_for(lambda: re.search(r"\| [1-9]\d*/\d+ \[", stderr_of(proc)), proc, STARTUP_S)  # a group flown
+        proc.send_signal(signal.SIGTERM)
+        assert proc.wait(timeout=EXIT_S * 3) == 143, stderr_of(proc)[-2000:]  # the next group may be compiling
+        assert stderr_of(proc).strip().splitlines()[-1] == "swarm-sim: interrupted"
+    assert not out.exists()
+    assert [p.name for p in tmp_path.iterdir() if p.name != ".jax-cache"] == []
