@@ -240,6 +240,7 @@ def resumed_settings(args, flags: dict):
     blob = checkpoint.load(run / trainer.CHECKPOINT)
     if blob["train"] is None:
         raise UserError(f"cannot resume {run}: its checkpoint holds no training settings; train a new run")
+    check_config_file(run, blob)
     sections = {"": {"algorithm": blob["algorithm"]}, "train": vars(blob["train"]), "policy": vars(blob["policy"])}
     sections["graph"] = vars(blob["swarm"].graph)
     sections["swarm"] = {"dynamics": blob["swarm"].dynamics, "command_history": blob["swarm"].command_history}
@@ -266,5 +267,40 @@ def resumed_settings(args, flags: dict):
     return blob["algorithm"], tc, blob["policy"], blob["swarm"], blob["agent"], run
 
 
+def check_config_file(run: Path, blob: dict) -> None:
+    """A UserError if the run's config.json (when it has one) disagrees with its checkpoint, whose settings --resume
+    continues: a hand edit there would otherwise be ignored in silence. Fields only one of them has (files of
+    another version) and the updates (--resume may raise them) are not compared."""
+    import json
+
+    from swarm_sim.config import to_dict
+
+    path = run / "config.json"
+    if not path.is_file():
+        return
+    try:
+        written = json.loads(path.read_text())
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise UserError(f"cannot resume {run}: {path} is unreadable ({exc}); restore it, or delete it") from None
+    sections = {k: blob[k] for k in ("train", "policy", "swarm", "agent")}
+    held = {"algorithm": blob["algorithm"], **{k: to_dict(v) if v is not None else None for k, v in sections.items()}}
+    held = json.loads(json.dumps(held))  # as config.json holds it: tuples are lists
+    differ = [f"{k} {_shown(a)} (checkpoint: {_shown(b)})" for k, a, b in _differences(written, held, "") if k != "train.updates"]
+    if differ:
+        raise UserError(
+            f"cannot resume {run}: its config.json disagrees with its checkpoint, whose settings a resumed run keeps: "
+            f"{'; '.join(differ[:5])}; restore config.json, or train a new run with --out and those settings"
+        )
+
+
+def _differences(a, b, prefix: str):
+    """(dotted key, a's value, b's value) wherever two JSON-like trees hold different values under the same key."""
+    if isinstance(a, dict) and isinstance(b, dict):
+        for key in sorted(a.keys() & b.keys()):
+            yield from _differences(a[key], b[key], f"{prefix}{key}.")
+    elif a != b:
+        yield prefix.rstrip("."), a, b
+
+
 def _shown(value) -> str:
-    return ",".join(map(str, value)) if isinstance(value, tuple) else str(value)
+    return ",".join(map(str, value)) if isinstance(value, (tuple, list)) else str(value)

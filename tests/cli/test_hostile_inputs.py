@@ -152,6 +152,7 @@ CASES: dict[str, tuple[list[str], tuple[str, ...]]] = {
         ["train", "--resume", "run", "--robots", "5", "--lr", "0.1", "--updates", "500"],
         ("--robots 5 does not match the run's 3", "--lr 0.1 does not match the run's 0.003"),
     ),
+    "resume config.json edited": (["train", "--resume", "run-edited"], ("config.json", "train.robots 7 (checkpoint: 3)")),
     "resume fewer updates": (["train", "--resume", "run", "--updates", "10"], ("--updates 10", "325")),
     "resume other out": (["train", "--resume", "run", "--out", "elsewhere"], ("--out",)),
     "resume a file": (["train", "--resume", "afile"], ("not a folder",)),
@@ -237,8 +238,25 @@ def write_bad_checkpoints(folder: Path) -> None:
     (folder / "truncated.msgpack").write_bytes(POLICY.read_bytes()[:200])
     (folder / "run").mkdir()
     shutil.copy(POLICY, folder / "run" / "checkpoint.msgpack")  # a run at update 325 of 400: 3 robots, lr 0.003
+    shutil.copytree(folder / "run", folder / "run-edited")  # its config.json says 7 robots, its checkpoint 3
+    (folder / "run-edited" / "config.json").write_text(json.dumps(edited_config(POLICY, robots=7)))
     (folder / "emptyrun").mkdir()
     (folder / "emptyrun" / "config.json").write_text("{}")
+
+
+def edited_config(path: Path, **train) -> dict:
+    """The config.json of the run whose checkpoint is `path`, with these training settings changed."""
+    from swarm_sim.config import to_dict
+    from swarm_sim.learn import checkpoint
+
+    blob = checkpoint.load(path)
+    return {
+        "algorithm": blob["algorithm"],
+        "train": dict(to_dict(blob["train"]), **train),
+        "policy": to_dict(blob["policy"]),
+        "swarm": to_dict(blob["swarm"]),
+        "agent": None,
+    }
 
 
 def write_bad_files(folder: Path) -> None:
