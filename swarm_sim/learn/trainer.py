@@ -202,7 +202,6 @@ def train(
     try:
         with folder.metrics_log() as log:
             for u in range(int(ts.update), tc.updates):
-                interrupts.check()  # a SIGTERM whose raise was dropped (interrupts.py) stops the run here
                 row, new_ts = one_update(agent, update_fn, state, eval_keys, u, t0)
                 log.write(json.dumps(row) + "\n")
                 log.flush()
@@ -210,7 +209,6 @@ def train(
                 if "eval_success" in row:
                     after_evaluation(state, checkpoint_now, hooks, u + 1)
                 show_progress(bar, row, state["last_eval"])
-            interrupts.check()
     except KeyboardInterrupt:  # Ctrl-C or SIGTERM (interrupts.py): the state whose row is logged last
         bar.close()
         with interrupts.deferred():  # a second signal must not cut this save
@@ -236,6 +234,7 @@ def show_progress(bar, row: dict, last_eval: dict) -> None:
 
 def one_update(agent: Agent, update_fn, state: dict, eval_keys, u: int, t0: float) -> tuple[dict, TrainState]:
     """Update u + 1: (its metrics row, with the evaluation on evaluation updates; the new train state)."""
+    interrupts.check()  # a SIGTERM whose raise was dropped (interrupts.py) stops the run before this update
     tc = agent.train_cfg
     new_ts, stats = update_fn(state["ts"])
     stats = parallel.to_host(stats)
