@@ -99,6 +99,7 @@ def cmd_train(args) -> int:
     algo, tc = agent.algorithm, agent.train_cfg
     try:
         result = train_run(run, agent, resume=bool(args.resume), record=not args.no_record, writer=processes.writer)
+        interrupts.check()  # a SIGTERM dropped during the held-out evaluation still ends in 143
     except KeyboardInterrupt as exc:
         if processes.writer:
             print(f"swarm-sim: {interrupted(run)}", file=sys.stderr)
@@ -166,18 +167,9 @@ def train_settings(args, writer: bool = True):
     check_sizes(tc)
     pc = PolicyConfig(**fields["policy"])
     swarm = SwarmConfig(graph=GraphConfig(**fields["graph"]), task=TaskConfig(**fields["task"]), **fields["swarm"])
+    check_no_idle_flags(algo, fields, tc, pc)
+    check_graph_ppo_size(algo, tc)
     agent_cls = registry.ALGORITHMS[algo].config
-    if fields["agent"] and algo != "gppo":
-        raise UserError(
-            f"--teacher, --teacher-share and --teacher-coef are graph PPO's: use --algo gppo, or drop them for --algo {algo}"
-        )
-    if fields["task"] and tc.reward != "per_robot":
-        raise UserError(
-            "--collision-penalty and --settle-penalty weigh the per-robot reward: add --reward per_robot (gppo), or drop them"
-        )
-    if pc.odd and not registry.ALGORITHMS[algo].gcn_actor:
-        gcn = " and ".join(a.name for a in registry.ALGORITHMS.values() if a.gcn_actor)
-        raise UserError(f"--odd shapes the GCN actor of {gcn}: drop it for --algo {algo}")
     run = Path(args.out or default_run_folder(algo, tc, pc))
     if writer:  # the other processes neither check nor probe the folder: process 0 creates it
         if run.exists():
@@ -186,10 +178,47 @@ def train_settings(args, writer: bool = True):
     return algo, tc, pc, swarm, agent_cls(**fields["agent"]) if agent_cls else None, run
 
 
+def check_no_idle_flags(algo: str, fields: dict, tc, pc) -> None:
+    """A UserError for a flag that would have no effect with the others given (a new run's `fields`, by section)."""
+    if fields["agent"] and algo != "gppo":
+        raise UserError(
+            f"--teacher, --teacher-share and --teacher-coef are graph PPO's: use --algo gppo, or drop them for --algo {algo}"
+        )
+    if fields["agent"].get("teacher", "none") == "none" and fields["agent"].keys() & {"teacher_share", "teacher_coef"}:
+        raise UserError("--teacher-share and --teacher-coef weigh the teacher's regression: add --teacher NAME, or drop them")
+    if fields["task"] and tc.reward != "per_robot":
+        raise UserError(
+            "--collision-penalty and --settle-penalty weigh the per-robot reward: add --reward per_robot (gppo), or drop them"
+        )
+    if pc.odd and not registry.ALGORITHMS[algo].gcn_actor:
+        gcn = " and ".join(a.name for a in registry.ALGORITHMS.values() if a.gcn_actor)
+        raise UserError(f"--odd shapes the GCN actor of {gcn}: drop it for --algo {algo}")
+
+
+def check_graph_ppo_size(algo: str, tc) -> None:
+    """graph PPO's critic reads the dense N x N graph: it trains below ScaleConfig.sparse_from robots only (the sparse
+    path's graph has no such matrix). A policy trained there flies swarms of any size."""
+    from swarm_sim.scale import ScaleConfig
+
+    limit, largest = ScaleConfig().sparse_from, max(tc.curriculum or (tc.robots,))
+    if algo == "gppo" and largest >= limit:
+        flag = "--curriculum" if tc.curriculum else "--robots"
+        raise UserError(
+            f"{flag}: --algo gppo trains below {limit:,} robots per world (its critic needs the dense graph), got "
+            f"{largest:,}; train at {limit - 1:,} or fewer (a policy trained at 16 flies {limit:,}+ robots)"
+        )
+
+
 def check_sizes(tc) -> None:
+    """A UserError for a run too large for the machine, or with fewer updates than its curriculum has sizes."""
     problem = limits.training_size_problem(tc.robots, tc.worlds, tc.horizon, tc.eval_episodes)
     if problem:
         raise UserError(f"training run too large: {problem}; lower --worlds, --robots, --horizon or --eval-episodes")
+    if len(tc.curriculum) > tc.updates:
+        raise UserError(
+            f"--curriculum has {len(tc.curriculum)} sizes but --updates is {tc.updates}: each size needs an update; "
+            f"pass --updates {len(tc.curriculum)} or more, or fewer sizes"
+        )
 
 
 def default_run_folder(algo: str, tc, pc) -> str:
@@ -211,6 +240,7 @@ def resumed_settings(args, flags: dict):
     blob = checkpoint.load(run / trainer.CHECKPOINT)
     if blob["train"] is None:
         raise UserError(f"cannot resume {run}: its checkpoint holds no training settings; train a new run")
+    check_config_file(run, blob)
     sections = {"": {"algorithm": blob["algorithm"]}, "train": vars(blob["train"]), "policy": vars(blob["policy"])}
     sections["graph"] = vars(blob["swarm"].graph)
     sections["swarm"] = {"dynamics": blob["swarm"].dynamics, "command_history": blob["swarm"].command_history}
@@ -237,5 +267,40 @@ def resumed_settings(args, flags: dict):
     return blob["algorithm"], tc, blob["policy"], blob["swarm"], blob["agent"], run
 
 
+def check_config_file(run: Path, blob: dict) -> None:
+    """A UserError if the run's config.json (when it has one) disagrees with its checkpoint, whose settings --resume
+    continues: a hand edit there would otherwise be ignored in silence. Fields only one of them has (files of
+    another version) and the updates (--resume may raise them) are not compared."""
+    import json
+
+    from swarm_sim.config import to_dict
+
+    path = run / "config.json"
+    if not path.is_file():
+        return
+    try:
+        written = json.loads(path.read_text())
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise UserError(f"cannot resume {run}: {path} is unreadable ({exc}); restore it, or delete it") from None
+    sections = {k: blob[k] for k in ("train", "policy", "swarm", "agent")}
+    held = {"algorithm": blob["algorithm"], **{k: to_dict(v) if v is not None else None for k, v in sections.items()}}
+    held = json.loads(json.dumps(held))  # as config.json holds it: tuples are lists
+    differ = [f"{k} {_shown(a)} (checkpoint: {_shown(b)})" for k, a, b in _differences(written, held, "") if k != "train.updates"]
+    if differ:
+        raise UserError(
+            f"cannot resume {run}: its config.json disagrees with its checkpoint, whose settings a resumed run keeps: "
+            f"{'; '.join(differ[:5])}; restore config.json, or train a new run with --out and those settings"
+        )
+
+
+def _differences(a, b, prefix: str):
+    """(dotted key, a's value, b's value) wherever two JSON-like trees hold different values under the same key."""
+    if isinstance(a, dict) and isinstance(b, dict):
+        for key in sorted(a.keys() & b.keys()):
+            yield from _differences(a[key], b[key], f"{prefix}{key}.")
+    elif a != b:
+        yield prefix.rstrip("."), a, b
+
+
 def _shown(value) -> str:
-    return ",".join(map(str, value)) if isinstance(value, tuple) else str(value)
+    return ",".join(map(str, value)) if isinstance(value, (tuple, list)) else str(value)

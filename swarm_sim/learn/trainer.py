@@ -234,6 +234,7 @@ def show_progress(bar, row: dict, last_eval: dict) -> None:
 
 def one_update(agent: Agent, update_fn, state: dict, eval_keys, u: int, t0: float) -> tuple[dict, TrainState]:
     """Update u + 1: (its metrics row, with the evaluation on evaluation updates; the new train state)."""
+    interrupts.check()  # a SIGTERM whose raise was dropped (interrupts.py) stops the run before this update
     tc = agent.train_cfg
     new_ts, stats = update_fn(state["ts"])
     stats = parallel.to_host(stats)

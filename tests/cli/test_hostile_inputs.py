@@ -87,6 +87,38 @@ CASES: dict[str, tuple[list[str], tuple[str, ...]]] = {
         ("robot-steps", "--record"),
     ),
     "fly unknown controller": (["fly", "--controller", "pid"], ("unknown controller",)),
+    "fly goto with a policy": (["fly", "--controller", "goto", "--policy", "X"], ("--policy", "gcn")),
+    # two outputs of one command naming one file: the second write would replace the first
+    "fly record and video one file": (
+        ["fly", "--robots", "3", "--duration", "1", "--controller", "goto", "--record", "same.gif", "--video", "same.gif"],
+        ("--record and --video", "same.gif"),
+    ),
+    "fly record and plot one file": (
+        ["fly", "--robots", "3", "--duration", "1", "--controller", "goto", "--record", "x.png", "--plot", "./x.png"],
+        ("--record and --plot", "x.png"),
+    ),
+    "view one port for both": (["view", "flight.rrd", "--web", "--port", "9090", "--grpc-port", "9090"], ("--grpc-port", "9090")),
+    # flags that would have no effect, and curricula that would not train as written
+    "train teacher share without teacher": (
+        ["train", "--algo", "gppo", "--teacher-share", "0.5"],
+        ("--teacher-share", "--teacher NAME"),
+    ),
+    "train teacher coef with teacher none": (
+        ["train", "--algo", "gppo", "--teacher", "none", "--teacher-coef", "2"],
+        ("--teacher-coef", "--teacher NAME"),
+    ),
+    "train curriculum empty item": (["train", "--algo", "gppo", "--curriculum", "4,,8"], ("--curriculum", "empty item")),
+    "train curriculum largest first": (
+        ["train", "--algo", "gppo", "--curriculum", "8,4"],
+        ("--curriculum", "smallest first", "4,8"),
+    ),
+    "train curriculum too few updates": (
+        ["train", "--algo", "gppo", "--curriculum", "4,8", "--updates", "1"],
+        ("--curriculum has 2 sizes", "--updates 2"),
+    ),
+    "train gppo on the sparse path": (["train", "--algo", "gppo", "--curriculum", "8,1024"], ("--curriculum", "1,023 or fewer")),
+    "train gppo 1024 robots": (["train", "--algo", "gppo", "--robots", "1024", "--worlds", "4"], ("--robots", "below 1,024")),
+    "bench robots trailing comma": (["bench", "--robots", "3,11,"], ("--robots", "empty item")),
     "fly unknown start": (["fly", "--start", "spiral"], ("unknown start",)),
     # formation files
     "formation duplicate points": (["fly", "--robots", "3", "--formation", "dup.csv"], ("points 1 and 2", "apart")),
@@ -120,6 +152,7 @@ CASES: dict[str, tuple[list[str], tuple[str, ...]]] = {
         ["train", "--resume", "run", "--robots", "5", "--lr", "0.1", "--updates", "500"],
         ("--robots 5 does not match the run's 3", "--lr 0.1 does not match the run's 0.003"),
     ),
+    "resume config.json edited": (["train", "--resume", "run-edited"], ("config.json", "train.robots 7 (checkpoint: 3)")),
     "resume fewer updates": (["train", "--resume", "run", "--updates", "10"], ("--updates 10", "325")),
     "resume other out": (["train", "--resume", "run", "--out", "elsewhere"], ("--out",)),
     "resume a file": (["train", "--resume", "afile"], ("not a folder",)),
@@ -205,8 +238,25 @@ def write_bad_checkpoints(folder: Path) -> None:
     (folder / "truncated.msgpack").write_bytes(POLICY.read_bytes()[:200])
     (folder / "run").mkdir()
     shutil.copy(POLICY, folder / "run" / "checkpoint.msgpack")  # a run at update 325 of 400: 3 robots, lr 0.003
+    shutil.copytree(folder / "run", folder / "run-edited")  # its config.json says 7 robots, its checkpoint 3
+    (folder / "run-edited" / "config.json").write_text(json.dumps(edited_config(POLICY, robots=7)))
     (folder / "emptyrun").mkdir()
     (folder / "emptyrun" / "config.json").write_text("{}")
+
+
+def edited_config(path: Path, **train) -> dict:
+    """The config.json of the run whose checkpoint is `path`, with these training settings changed."""
+    from swarm_sim.config import to_dict
+    from swarm_sim.learn import checkpoint
+
+    blob = checkpoint.load(path)
+    return {
+        "algorithm": blob["algorithm"],
+        "train": dict(to_dict(blob["train"]), **train),
+        "policy": to_dict(blob["policy"]),
+        "swarm": to_dict(blob["swarm"]),
+        "agent": None,
+    }
 
 
 def write_bad_files(folder: Path) -> None:
