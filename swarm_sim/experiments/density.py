@@ -104,7 +104,8 @@ _FLAGS = (
     ("--flight-seeds", "seeds", argtypes.int_at_least(1, 10_000), "seeds per scenario and size (full 20; quick 2)"),
     ("--scenarios", "scenarios", None, f"comma-separated from {','.join(SCENARIOS)} (full: all; quick swap,random,circle)"),
     ("--policies", "policies", None, f"comma-separated checkpoints or run folders (default {','.join(DEFAULT_POLICIES)})"),
-    ("--controllers", "controllers", None, "comma-separated classical controllers (default goto,reactive,orca)"),
+    ("--controllers", "controllers", None, "comma-separated classical controllers (default goto,reactive,orca; "
+     "'none': learned policies only)"),
     ("--airframes", "airframes", None, f"robustness: comma-separated airframe cells from {','.join(AIRFRAMES)} (default all)"),
     ("--shielded", "shielded", None, "robustness: comma-separated flyers that also fly with the safety layer (default: the "
      "first policy; 'none' for no shielded rows)"),
@@ -135,8 +136,9 @@ def suite_from_args(args) -> DensitySuite:
     given = {dest: getattr(args, f"density_{dest}") for _, dest, _, _ in _FLAGS if getattr(args, f"density_{dest}") is not None}
     if args.suite == "density" and ({"airframes", "shielded"} & set(given)):
         raise UserError("--airframes and --shielded are --suite robustness's: use it, or drop them")
-    if given.get("shielded") == ("none",):
-        given["shielded"] = ()
+    for dest in ("shielded", "controllers"):
+        if given.get(dest) == ("none",):
+            given[dest] = ()
     suite = replace(quick if args.quick else full, **given)
     _check_names("scenario", suite.scenarios, SCENARIOS)
     _check_names("controller", suite.controllers, registry.CLASSICAL)

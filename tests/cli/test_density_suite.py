@@ -65,8 +65,8 @@ def test_the_default_policies_are_found_from_any_folder(tmp_path, monkeypatch):
     from swarm_sim.experiments.density import suite_from_args
 
     monkeypatch.chdir(tmp_path)
-    for quick in ((), ("--quick",)):
-        args = build_parser().parse_args(["eval", "--suite", "density", *quick, "--out", "e1"])
+    for suite, quick in ((s, q) for s in ("density", "robustness") for q in ((), ("--quick",))):
+        args = build_parser().parse_args(["eval", "--suite", suite, *quick, "--out", "e1"])
         policies = suite_from_args(args).policies
         assert policies and all(Path(p).is_absolute() and Path(p).is_file() for p in policies), policies
     assert list(tmp_path.iterdir()) == []
@@ -100,3 +100,13 @@ def test_sigterm_during_the_flights_leaves_no_results_folder(tmp_path):
         assert stderr_of(proc).strip().splitlines()[-1] == "swarm-sim: interrupted"
     assert not out.exists()
     assert [p.name for p in tmp_path.iterdir() if p.name != ".jax-cache"] == []
+
+
+@pytest.mark.fast
+def test_controllers_none_flies_the_learned_policies_only():
+    from swarm_sim.cli.main import build_parser
+    from swarm_sim.experiments.density import suite_from_args
+
+    args = build_parser().parse_args(["eval", "--suite", "robustness", "--controllers", "none", "--out", "e1"])
+    suite = suite_from_args(args)
+    assert suite.controllers == () and suite.policies
