@@ -7,6 +7,7 @@ import argparse
 
 from swarm_sim import argtypes, limits, registry
 from swarm_sim.cli.flags import add_dynamics_flag, add_randomisation_flags
+from swarm_sim.config import GRAPH_KINDS, PROXIMITY, REWARDS, SHIFTS, TRAINING_SCENARIOS
 from swarm_sim.learn import distributed
 
 robots_type = argtypes.int_at_least(1, limits.MAX_ROBOTS)
@@ -84,7 +85,7 @@ def add_scenario_flags(t, tc) -> None:
         help=f"while training, robots closer than delta + M count as colliding (default {tc.collision_margin} m; "
         "evaluations use delta)",
     )
-    t.add_argument("--reward", choices=("team", "per_robot"), help=f"training reward (default {tc.reward})")
+    t.add_argument("--reward", choices=REWARDS, help=f"training reward (default {tc.reward})")
     t.add_argument(
         "--collision-penalty",
         type=argtypes.float_in(0.0, 1000.0),
@@ -101,7 +102,7 @@ def add_scenario_flags(t, tc) -> None:
     )
     t.add_argument(
         "--scenario",
-        choices=("training", "density"),
+        choices=TRAINING_SCENARIOS,
         help=f"training scenarios: swaps and lines of goals, or constant density (default {tc.scenario})",
     )
     t.add_argument(
@@ -151,16 +152,15 @@ def add_graph_flags(t) -> None:
     from swarm_sim.config import GraphConfig
 
     gc = GraphConfig()
-    t.add_argument("--graph", choices=("knn", "radius"), help=f"graph rule (default {gc.kind})")
+    t.add_argument("--graph", choices=GRAPH_KINDS, help=f"graph rule (default {gc.kind})")
     t.add_argument("--k", type=robots_type, help=f"neighbours per robot for --graph knn (default {gc.k})")
     t.add_argument(
         "--radius", type=argtypes.positive_float, help=f"connection radius in m for --graph radius (default {gc.radius})"
     )
-    shifts = ("laplacian", "adjacency", "random_walk")
-    t.add_argument("--shift", choices=shifts, help=f"graph shift operator S (default {gc.shift}: I - D^-1/2 A D^-1/2)")
+    t.add_argument("--shift", choices=SHIFTS, help=f"graph shift operator S (default {gc.shift}: I - D^-1/2 A D^-1/2)")
     t.add_argument(
         "--proximity",
-        choices=("linear", "inverse"),
+        choices=PROXIMITY,
         help=f"weight of a neighbour at distance d in the observation: 1 - d/R or 1/d - 1/R (default {gc.proximity})",
     )
     t.add_argument(

@@ -14,8 +14,12 @@ from swarm_sim.config.airframe import MAX_LATENCY, AirframeConfig, Randomisation
 from swarm_sim.config.drone import DYNAMICS, DroneConfig, QuadrotorConfig
 from swarm_sim.config.serial import from_dict, to_dict
 from swarm_sim.config.swarm import (
+    GRAPH_KINDS,
     MAX_COMMAND_HISTORY,
     PROXIMITY,
+    REWARDS,
+    SHIFTS,
+    TRAINING_SCENARIOS,
     GraphConfig,
     PolicyConfig,
     SwarmConfig,
@@ -24,7 +28,8 @@ from swarm_sim.config.swarm import (
 )
 
 __all__ = [
-    "MAX_COMMAND_HISTORY", "MAX_LATENCY", "DYNAMICS", "PROXIMITY", "AirframeConfig", "DroneConfig", "GraphConfig",
+    "GRAPH_KINDS", "MAX_COMMAND_HISTORY", "MAX_LATENCY", "DYNAMICS", "PROXIMITY", "REWARDS", "SHIFTS",
+    "TRAINING_SCENARIOS", "AirframeConfig", "DroneConfig", "GraphConfig",
     "PolicyConfig", "QuadrotorConfig", "RandomisationConfig", "SwarmConfig", "TaskConfig", "TrainConfig", "from_dict",
     "to_dict",
 ]  # fmt: skip

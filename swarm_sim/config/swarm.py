@@ -64,6 +64,15 @@ class GraphConfig:
 
 
 PROXIMITY = ("linear", "inverse")
+"""GraphConfig.proximity: a neighbour's observation weight 1 - d/R, or 1/d - 1/R."""
+GRAPH_KINDS = ("knn", "radius")
+"""GraphConfig.kind: the k nearest neighbours, or every robot within a radius."""
+SHIFTS = ("laplacian", "adjacency", "random_walk")
+"""GraphConfig.shift: the shift operator S (task/graph.py SHIFTS builds each)."""
+REWARDS = ("team", "per_robot")
+"""TrainConfig.reward (task/rewards.py)."""
+TRAINING_SCENARIOS = ("training", "density")
+"""TrainConfig.scenario (task/scenarios.py)."""
 
 
 @dataclass(frozen=True)

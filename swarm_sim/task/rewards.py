@@ -16,7 +16,7 @@ from collections.abc import Callable
 
 import jax.numpy as jnp
 
-from swarm_sim.config import SwarmConfig
+from swarm_sim.config import REWARDS, SwarmConfig
 from swarm_sim.errors import UserError
 from swarm_sim.task import metrics
 from swarm_sim.task.env import EnvState
@@ -24,7 +24,6 @@ from swarm_sim.types import Array
 
 RewardFn = Callable[[EnvState, Array, EnvState], Array]
 """(state before, action, state after) -> the step's reward: () for team, (N,) for per_robot."""
-REWARDS = ("team", "per_robot")
 
 
 def team_reward(state: EnvState, action: Array, nxt: EnvState) -> Array:

@@ -16,6 +16,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from swarm_sim.config import TRAINING_SCENARIOS
 from swarm_sim.types import Array, ScenarioFn
 
 MAX_LINE_EXTENT = 5.0  # m
@@ -106,4 +107,4 @@ def density_scenario_fn(
     return sample
 
 
-SCENARIOS = ("training", "density")
+SCENARIOS = TRAINING_SCENARIOS  # what TrainConfig.scenario may name (config: the CLI's choices come from there)

@@ -63,3 +63,9 @@ def test_closing_velocity_channel_says_how_fast_the_nearest_close_in():
     np.testing.assert_allclose(near[3, 2:], 0.0)  # beyond the sense radius
     off = graph.neighbour_features_fn(GraphConfig(proximity="inverse"), v_max=2.0)(pos, vel, dist, adj)
     np.testing.assert_array_equal(off, near[:, :2])  # without the channel: the offsets alone
+
+
+def test_every_shift_the_config_names_is_built_and_no_other():
+    from swarm_sim.config import SHIFTS
+
+    assert tuple(graph.SHIFTS) == SHIFTS  # the CLI offers config's names; task/graph.py builds them
