@@ -184,6 +184,7 @@ def test_a_sigterm_whose_raise_was_dropped_is_raised_again_by_check():
         signal.signal(signal.SIGTERM, handler)
 
 
+SHORT_CHUNKS = ["--updates", "100000", "--eval-every", "20"]  # the trainer runs updates in chunks up to each evaluation
 SIGTERM_IN_A_GC_CALLBACK = r"""
 import gc, os, signal, sys, threading
 from pathlib import Path
@@ -208,12 +209,12 @@ sys.exit(main(sys.argv[2:]))
 @pytest.mark.slow
 def test_sigterm_dropped_inside_a_gc_callback_still_stops_training(tmp_path):
     """#29 row 2: the raise inside JAX's gc callback was lost and training ran to its end; now it stops at the next
-    update with 143 and a checkpoint. (Few collections run during the tiny updates: the first may come as late as
-    the evaluation at update 50,000, a few seconds in.)"""
+    update with 143 and a checkpoint. (The metrics file grows a chunk of updates at a time, up to each evaluation:
+    short chunks, so the signal comes within seconds.)"""
     run = tmp_path / "run"
     err = tempfile.TemporaryFile("w+")
     proc = subprocess.run(
-        [sys.executable, "-c", SIGTERM_IN_A_GC_CALLBACK, str(run), "train", *LONG, "--out", str(run)],
+        [sys.executable, "-c", SIGTERM_IN_A_GC_CALLBACK, str(run), "train", *TINY, *SHORT_CHUNKS, "--out", str(run)],
         cwd=tmp_path, env=dict(os.environ, PYTHONPATH=str(ROOT)), stdout=subprocess.DEVNULL, stderr=err,
         timeout=STARTUP_S + EXIT_S,
     )  # fmt: skip
