@@ -72,11 +72,14 @@ def pytest_xdist_make_scheduler(config, log):
 
 def pytest_collection_modifyitems(config, items):
     """The fast tier (`-m fast`): every test in tests/unit (pure functions and small programs), and the tests elsewhere
-    marked `fast` themselves (the CLI's parsing and refusals, through main(argv) in this process)."""
+    marked `fast` themselves (the CLI's parsing and refusals, through main(argv) in this process). Then the order."""
     unit = ROOT / "tests" / "unit"
     for item in items:
         if unit in item.path.parents:
             item.add_marker(pytest.mark.fast)
+    # the slow tests first (a stable sort): xdist hands out tests in this order, so the longest ones do not start last
+    # and leave one worker running alone at the end
+    items.sort(key=lambda item: item.get_closest_marker("slow") is None)
 
 
 def pytest_unconfigure(config):

@@ -13,6 +13,7 @@ import pytest
 from tests.conftest import ROOT, assert_user_error, run_cli
 
 
+@pytest.mark.slow
 def test_tiny_density_suite_writes_its_results(tmp_path):
     out = tmp_path / "density"
     proc = run_cli(

@@ -47,6 +47,7 @@ def test_bad_dynamics_and_randomisation_values_are_one_line_errors(args, words):
     assert_user_error(run_cli(*args), *words)
 
 
+@pytest.mark.slow
 def test_train_with_randomisation_records_it_and_flies_its_own_physics(tmp_path):
     run = tmp_path / "run"
     tiny = ["--robots", "3", "--worlds", "4", "--horizon", "5", "--updates", "1", "--eval-every", "1", "--eval-episodes", "2"]

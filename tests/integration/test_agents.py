@@ -112,6 +112,7 @@ def test_short_training_beats_goto_by_margin():
     assert after["eval_reward"] > before["eval_reward"] + 5.0
 
 
+@pytest.mark.slow
 def test_shipped_policy_flies_arrowhead_without_collisions():
     from swarm_sim.apps.fly import FlightRequest, build_scenario, fly_many
     from swarm_sim.learn.controllers import DEFAULT_POLICY
@@ -127,6 +128,7 @@ def test_shipped_policy_flies_arrowhead_without_collisions():
 LATE_OR_RIGID = [("velocity", AirframeConfig(latency=1)), ("quadrotor", AirframeConfig())]
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("dynamics, airframe", LATE_OR_RIGID, ids=["latency-1", "quadrotor"])
 def test_the_default_policy_flies_the_swap_on_a_late_or_rigid_airframe_where_the_previous_one_collides(dynamics, airframe):
     from swarm_sim.apps.fly import FlightRequest, build_scenario, fly_many

@@ -5,6 +5,7 @@ from __future__ import annotations
 import jax
 import jax.numpy as jnp
 import numpy as np
+import pytest
 
 from swarm_sim.config import SwarmConfig
 from swarm_sim.task.env import SwarmEnv
@@ -24,6 +25,7 @@ def test_action_clipping_and_velocity_limit():
     assert int(state.t) == 6
 
 
+@pytest.mark.slow
 def test_closing_velocity_channel_is_observed_the_same_on_the_dense_and_sparse_paths():
     from swarm_sim.config import GraphConfig
     from swarm_sim.scale import ScaleConfig

@@ -175,6 +175,7 @@ def test_tilt_and_yaw_bounded_under_policy_like_commands():
     assert np.mean(np.abs(held - cmds)) < 0.15  # tracking, on average over the run, within 0.15 m/s
 
 
+@pytest.mark.slow
 def test_shipped_quadrotor_policy_lands_every_robot_on_the_quadrotor():
     """policies/gppo_quadrotor_8robots (trained on this airframe) flies an 11-robot arrowhead from random starts on
     the quadrotor with every robot within epsilon of its goal, no collision and a final goal error no worse than

@@ -37,6 +37,7 @@ PROGRAM = textwrap.dedent(
 )
 
 
+@pytest.mark.slow
 def test_scan_over_vmapped_mjx_step_does_not_hang():
     try:
         proc = subprocess.run(

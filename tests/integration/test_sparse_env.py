@@ -107,6 +107,7 @@ def test_sparse_policy_is_permutation_equivariant(shipped):
     np.testing.assert_allclose(np.asarray(permuted.obs), np.asarray(state.obs)[perm], atol=1e-5)
 
 
+@pytest.mark.slow
 def test_an_overflowing_flight_is_detected_and_flown_again(monkeypatch):
     # goto through a swap: every robot crosses the centre, so cells hold far more than the start layout did. In
     # segments of 40 steps the overflow comes mid-flight: only that segment is flown again, from its own start.
