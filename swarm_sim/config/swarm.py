@@ -72,7 +72,7 @@ SHIFTS = ("laplacian", "adjacency", "random_walk")
 REWARDS = ("team", "per_robot")
 """TrainConfig.reward (task/rewards.py)."""
 TRAINING_SCENARIOS = ("training", "density")
-"""TrainConfig.scenario (task/scenarios.py)."""
+"""TrainConfig.scenario (task/scenarios.py builds each; learn/agents/common.py scenario_fn picks one)."""
 
 
 @dataclass(frozen=True)

@@ -16,7 +16,6 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from swarm_sim.config import TRAINING_SCENARIOS
 from swarm_sim.types import Array, ScenarioFn
 
 MAX_LINE_EXTENT = 5.0  # m
@@ -105,6 +104,3 @@ def density_scenario_fn(
         return lift(starts, dim, altitude), lift(goals, dim, altitude)
 
     return sample
-
-
-SCENARIOS = TRAINING_SCENARIOS  # what TrainConfig.scenario may name (config: the CLI's choices come from there)

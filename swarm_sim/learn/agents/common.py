@@ -19,11 +19,11 @@ import optax
 from flax import struct
 from jax.sharding import Mesh
 
-from swarm_sim.config import PolicyConfig, SwarmConfig, TrainConfig
+from swarm_sim.config import TRAINING_SCENARIOS, PolicyConfig, SwarmConfig, TrainConfig
 from swarm_sim.errors import UserError
 from swarm_sim.learn import acting, parallel
 from swarm_sim.task.env import SwarmEnv
-from swarm_sim.task.scenarios import SCENARIOS, density_scenario_fn, training_scenario_fn
+from swarm_sim.task.scenarios import density_scenario_fn, training_scenario_fn
 from swarm_sim.types import Array, PolicyOf
 
 EVAL_SEED = 12345  # evaluation scenarios during training are drawn from this seed, never from the training key
@@ -106,7 +106,7 @@ def scenario_fn(tc: TrainConfig, robots: int, swarm: SwarmConfig):
         return training_scenario_fn(robots, d.dim, d.altitude, swap_fraction=tc.swap_fraction)
     if tc.scenario == "density":
         return density_scenario_fn(robots, d.dim, d.altitude, tc.swap_fraction, tc.area_per_robot)
-    raise UserError(f"unknown training scenario {tc.scenario!r}: choose one of {', '.join(SCENARIOS)}")
+    raise UserError(f"unknown training scenario {tc.scenario!r}: choose one of {', '.join(TRAINING_SCENARIOS)}")
 
 
 def adam(lr: float, steps: int) -> optax.GradientTransformation:
