@@ -15,20 +15,27 @@ def to_dict(cfg) -> dict:
     return dataclasses.asdict(cfg)
 
 
-def from_dict(cls, data: dict):
+def from_dict(cls, data: dict, *, complete: bool = False):
     """Rebuild a (possibly nested) config dataclass from `to_dict` output; unknown keys, or a value of the wrong type
-    (a string for a number, a number for a list, null for a section), are a ValueError."""
+    (a string for a number, a number for a list, null for a section), are a ValueError. `complete`: so is a missing
+    field (a checkpoint holds every field of its version); otherwise it takes its default."""
     if not isinstance(data, dict):
         raise ValueError(f"{cls.__name__} should be a map of fields, not {type(data).__name__}")
     kwargs = {}
     fields = {f.name: f for f in dataclasses.fields(cls)}
+    missing = [name for name in fields if name not in data]
+    if complete and missing:
+        raise ValueError(f"{cls.__name__} lacks field {missing[0]!r}")
     for key, value in data.items():
         if key not in fields:
             raise ValueError(f"unknown field {key!r} for {cls.__name__}")
         ftype = fields[key].type
         ftype = ftype if isinstance(ftype, str) else getattr(ftype, "__name__", str(ftype))
         sub = _DATACLASSES.get(ftype)
-        kwargs[key] = from_dict(sub, value) if sub is not None else _typed(f"{cls.__name__}.{key}", ftype, value)
+        if sub is not None:
+            kwargs[key] = from_dict(sub, value, complete=complete)
+        else:
+            kwargs[key] = _typed(f"{cls.__name__}.{key}", ftype, value)
     return cls(**kwargs)
 
 

@@ -28,8 +28,7 @@ class TaskConfig:
     """Per-robot reward: added on every step a robot ends within epsilon of its goal, so staying there pays."""
     settle_penalty: float = 0.0
     """Per-robot reward: subtracted x speed / v_max on every step a robot ends within epsilon of its goal, so resting
-    on the goal pays more than circling it (what a lagging airframe tempts a policy into). Checkpoints written before
-    this field existed trained without it and load so."""
+    on the goal pays more than circling it (what a lagging airframe tempts a policy into)."""
 
 
 @dataclass(frozen=True)
@@ -50,13 +49,11 @@ class GraphConfig:
     """Neighbours within this distance (m) contribute to the relative-position channel (weighted by `proximity`)."""
     proximity: str = "linear"
     """Weight of a neighbour at distance d in that channel (PROXIMITY): 'linear' 1 - d / sense_radius (the shipped
-    policies'), or 'inverse' 1/d - 1/sense_radius, where the nearest neighbour dominates the sum as it closes in.
-    Checkpoints written before this field existed used 'linear' and load so."""
+    policies'), or 'inverse' 1/d - 1/sense_radius, where the nearest neighbour dominates the sum as it closes in."""
     closing_velocity: bool = False
     """Add a relative-velocity channel to the observation: sum over graph neighbours of w(d) (v_i - v_j) / v_max, with
     the position channel's weight w, so a robot sees how fast the nearest close in, not only where they are. The GCN
-    sees neighbours' velocities otherwise only through S's unweighted differences. Checkpoints written before this
-    field existed had no such channel and load so."""
+    sees neighbours' velocities otherwise only through S's unweighted differences."""
 
     def __post_init__(self):
         if self.proximity not in PROXIMITY:
@@ -84,14 +81,13 @@ class PolicyConfig:
     hidden: tuple[int, ...] = (32, 32)
     """Widths of the hidden graph-filter layers."""
     activation: str = "tanh"
-    """Nonlinearity after each hidden graph filter: 'tanh' or 'relu'. Checkpoints written before this field existed
-    used tanh and load as tanh."""
+    """Nonlinearity after each hidden graph filter: 'tanh' or 'relu'."""
     odd: bool = False
     """Make the actor's mean odd in its observation: (f(x) - f(-x)) / 2. Every feature is a vector (goal offset,
     velocity, neighbour offsets), so -x is the same situation point-reflected (in the plane: turned by 180 degrees),
     a symmetry of the planar task, and the action turns with it. The learned biases cancel: a robot at rest at its
     goal with no neighbour within sense_radius commands exactly 0 and stops on its goal instead of where a bias
-    balances the goal pull. Costs a second pass of the filters. Checkpoints written before this field existed load as False."""
+    balances the goal pull. Costs a second pass of the filters."""
     init_log_std: float = -1.5
     """Initial log standard deviation of the Gaussian head (per action axis): std 0.22 x dv_max = 0.11 m/s per step.
     Exploration is a random walk of the commanded velocity, so this sets how often exploring robots collide: too much
@@ -137,14 +133,12 @@ class TrainConfig:
     (jittered-grid starts and goals at 4 m^2 per robot with crossing paths, plus swaps: the density flights fly at)."""
     area_per_robot: float = 4.0
     """Scenario 'density' only: m^2 per robot of its grid layouts (the density flights fly at 4). Less packs the training
-    worlds tighter, so crossings meet the crowds that long flights at 256+ robots meet in their middle. Checkpoints
-    written before this field existed trained at 4 and load so."""
+    worlds tighter, so crossings meet the crowds that long flights at 256+ robots meet in their middle."""
     curriculum: tuple[int, ...] = ()
     """Swarm sizes to train on in turn (each for an equal share of the updates, smallest first); empty: `robots`
     throughout. Algorithms whose networks serve any N only (gpg, vpg, gppo)."""
     randomise: RandomisationConfig = field(default_factory=RandomisationConfig)
-    """Domain randomisation of the training worlds (none by default; evaluations never randomise). Checkpoints written
-    before this field existed trained without it and load so."""
+    """Domain randomisation of the training worlds (none by default; evaluations never randomise)."""
 
 
 MAX_COMMAND_HISTORY = 8
@@ -159,13 +153,12 @@ class SwarmConfig:
     task: TaskConfig = field(default_factory=TaskConfig)
     graph: GraphConfig = field(default_factory=GraphConfig)
     dynamics: str = "velocity"
-    """The physics under the policy (DYNAMICS). Checkpoints written before this field existed flew 'velocity' and load so."""
+    """The physics under the policy (DYNAMICS)."""
     quadrotor: QuadrotorConfig = field(default_factory=QuadrotorConfig)
     """The airframe and onboard controller of dynamics='quadrotor' (unused by 'velocity')."""
     command_history: int = 0
     """How many of its own last commanded velocities a robot observes (/ v_max, newest first): what a delayed or
-    lagging airframe has yet to act on. 0: none. Checkpoints written before this field existed observed none and
-    load so."""
+    lagging airframe has yet to act on. 0: none."""
 
     def __post_init__(self):
         if self.dynamics not in DYNAMICS:

@@ -1,9 +1,9 @@
 """Checkpoints: msgpack files (never pickle) holding parameters, optimiser state and the configs.
 
 Every algorithm writes the same format. A checkpoint is one msgpack map:
-  format: "swarm-sim-checkpoint", version: 1,
-  algorithm: its name in swarm_sim.registry (absent in files written before it existed: "gpg"),
-  policy / swarm / train: the config dicts it was trained with, agent: the algorithm's own config (or None),
+  format: "swarm-sim-checkpoint", version: VERSION (learn/migrations.py upgrades older files on loading),
+  algorithm: its name in swarm_sim.registry,
+  policy / swarm / train: the config dicts it was trained with, every field, agent: the algorithm's own config (or None),
   params: the Flax state dict, opt_state (optional), update, key (optional),
   meta: free-form JSON-able notes (command, metrics).
 Loading checks the format and rebuilds the parameters against the policy
@@ -25,10 +25,10 @@ from swarm_sim import registry
 from swarm_sim.config import PolicyConfig, SwarmConfig, TrainConfig, from_dict, to_dict
 from swarm_sim.errors import UserError
 from swarm_sim.io_utils import atomic_write_bytes
+from swarm_sim.learn.migrations import VERSION, check_version, migrate
 
 FORMAT = "swarm-sim-checkpoint"
 CHECKPOINT_NAME = "checkpoint.msgpack"  # the file inside a run folder
-VERSION = 1
 
 
 def save(
@@ -74,15 +74,12 @@ def load(path: str | Path) -> dict[str, Any]:
         ) from None
     if not isinstance(blob, dict) or blob.get("format") != FORMAT:
         raise UserError(f"{path} is not a swarm-sim checkpoint: give a file written by 'swarm-sim train'")
-    if blob.get("version") != VERSION:
-        raise UserError(f"checkpoint {path} has version {blob.get('version')}, this swarm-sim reads version {VERSION}")
+    check_version(blob, path)
     try:
-        if isinstance(blob.get("policy"), dict):
-            blob["policy"].setdefault("activation", "tanh")  # written before PolicyConfig.activation existed: tanh
-        blob["policy"] = from_dict(PolicyConfig, blob.get("policy"))
-        blob["swarm"] = from_dict(SwarmConfig, blob.get("swarm"))
-        blob["train"] = from_dict(TrainConfig, blob["train"]) if blob.get("train") is not None else None
-        blob["algorithm"] = blob.get("algorithm", "gpg")
+        blob = migrate(blob)
+        blob["policy"] = from_dict(PolicyConfig, blob.get("policy"), complete=True)
+        blob["swarm"] = from_dict(SwarmConfig, blob.get("swarm"), complete=True)
+        blob["train"] = from_dict(TrainConfig, blob["train"], complete=True) if blob.get("train") is not None else None
         blob["agent"] = _agent_config(blob["algorithm"], blob.get("agent"))
         _check_contents(blob)
     except (KeyError, TypeError, ValueError, AttributeError) as exc:
@@ -116,7 +113,7 @@ def _agent_config(algorithm: str, data):
     if algorithm not in registry.ALGORITHMS:
         raise ValueError(f"unknown algorithm {algorithm!r}")
     cls = registry.ALGORITHMS[algorithm].config
-    return from_dict(cls, data or {}) if cls is not None else None
+    return from_dict(cls, data, complete=True) if cls is not None else None
 
 
 def check_algorithm(blob: dict, algorithm: str, path) -> None:

@@ -1,8 +1,11 @@
-"""Checkpoints: a msgpack map (never pickle), round trips, the algorithm and its config, refusals."""
+"""Checkpoints: a msgpack map (never pickle), round trips, the algorithm and its config, refusals, and older versions
+upgraded on loading."""
 
 from __future__ import annotations
 
+import copy
 import pickle
+from pathlib import Path
 
 import jax
 import msgpack
@@ -10,10 +13,10 @@ import numpy as np
 import pytest
 from flax import serialization
 
-from swarm_sim.agent_config import VPGConfig
+from swarm_sim.agent_config import GPPOConfig, VPGConfig
 from swarm_sim.config import PolicyConfig, SwarmConfig, TrainConfig
 from swarm_sim.errors import UserError
-from swarm_sim.learn import checkpoint
+from swarm_sim.learn import checkpoint, migrations
 from swarm_sim.learn.networks import init_params, make_policy
 
 
@@ -31,7 +34,7 @@ def test_checkpoint_is_a_msgpack_map_and_not_a_pickle(saved):
     path = saved[0]
     raw = path.read_bytes()
     data = msgpack.unpackb(raw, strict_map_key=False)  # flax's arrays come back as ExtType: fine
-    assert isinstance(data, dict) and data["format"] == "swarm-sim-checkpoint" and data["version"] == 1
+    assert isinstance(data, dict) and data["format"] == "swarm-sim-checkpoint" and data["version"] == 2
     assert data["algorithm"] == "gpg" and data["update"] == 7 and data["meta"] == {"note": "x"}
     with pytest.raises(Exception):  # noqa: B017 (whatever pickle raises: it cannot read the file)
         pickle.loads(raw)
@@ -58,10 +61,14 @@ def test_checkpoint_round_trip_and_refusals(saved, tmp_path):
     foreign.write_bytes(msgpack.packb({"format": "something-else"}))
     with pytest.raises(UserError, match="not a swarm-sim checkpoint"):
         checkpoint.load(foreign)
-    future = tmp_path / "v2.msgpack"
-    future.write_bytes(msgpack.packb({"format": checkpoint.FORMAT, "version": 2}))
-    with pytest.raises(UserError, match="has version 2, this swarm-sim reads version 1"):
+    future = tmp_path / "v3.msgpack"
+    future.write_bytes(msgpack.packb({"format": checkpoint.FORMAT, "version": 3}))
+    with pytest.raises(UserError, match=r"is version 3, newer than this swarm-sim reads \(2\): upgrade swarm-sim$"):
         checkpoint.load(future)
+    for version in (None, 0, "2", True):
+        future.write_bytes(msgpack.packb({"format": checkpoint.FORMAT, "version": version}))
+        with pytest.raises(UserError, match="has no valid version"):
+            checkpoint.load(future)
 
 
 def test_algorithm_and_agent_config_are_recorded(saved, tmp_path):
@@ -76,14 +83,78 @@ def test_algorithm_and_agent_config_are_recorded(saved, tmp_path):
         checkpoint.check_algorithm(blob, "gpg", path)
 
 
+def raw(path) -> dict:
+    return serialization.msgpack_restore(Path(path).read_bytes())
+
+
+def rewritten(blob: dict, path: Path) -> Path:
+    path.write_bytes(serialization.msgpack_serialize(blob))
+    return path
+
+
 def test_files_written_before_the_algorithm_field_load_as_gpg(saved, tmp_path):
-    path = saved[0]
-    blob = serialization.msgpack_restore(path.read_bytes())
+    blob = raw(saved[0])
     del blob["algorithm"], blob["agent"]
-    old = tmp_path / "old.msgpack"
-    old.write_bytes(serialization.msgpack_serialize(blob))
-    loaded = checkpoint.load(old)
+    loaded = checkpoint.load(rewritten(dict(blob, version=1), tmp_path / "old.msgpack"))
     assert loaded["algorithm"] == "gpg" and loaded["agent"] is None
+    with pytest.raises(UserError, match="damaged or hand-edited"):  # version 2 files hold every field
+        checkpoint.load(rewritten(blob, tmp_path / "v2.msgpack"))
+
+
+def test_every_shipped_policy_loads():
+    shipped = sorted((Path(__file__).parents[2] / "policies").glob("*.msgpack"))
+    assert len(shipped) >= 6
+    for path in shipped:
+        assert 1 <= raw(path)["version"] <= checkpoint.VERSION
+        blob = checkpoint.load(path)
+        assert blob["version"] == checkpoint.VERSION and blob["algorithm"] in ("gpg", "gppo"), path.name
+
+
+# What a version-1 file written before the quadrotor mode, graph PPO's teacher and the airframes lacks (the shipped
+# gcn_3robots.msgpack lacks most of these).
+OLDER_FIELDS = {
+    "policy": ("activation", "odd"),
+    "swarm": ("dynamics", "quadrotor", "command_history"),
+    "task": ("collision_penalty", "goal_bonus", "settle_penalty"),
+    "graph": ("proximity", "closing_velocity"),
+    "train": ("swap_fraction", "collision_margin", "reward", "scenario", "area_per_robot", "curriculum", "randomise"),
+    "agent": ("teacher", "teacher_coef", "teacher_share"),
+}
+
+
+def strip_older_fields(blob: dict) -> dict:
+    blob = copy.deepcopy(blob)
+    sections = {"task": blob["swarm"]["task"], "graph": blob["swarm"]["graph"]}
+    for name, fields in OLDER_FIELDS.items():
+        section = sections[name] if name in sections else blob[name]
+        for field in fields:
+            del section[field]
+    return blob
+
+
+def test_older_files_migrate_to_what_the_loader_expects(saved, tmp_path):
+    """A version-1 file without the fields added later comes out of migrate() as the version-2 file of the same
+    training; a complete version-1 file changes only its version."""
+    _, params, _, pc, swarm = saved
+    train = TrainConfig(collision_margin=0.0)  # what training counted before the margin existed
+    path = checkpoint.save(tmp_path / "g.msgpack", params, pc, swarm, train, algorithm="gppo", agent=GPPOConfig())
+    current = raw(path)
+    assert current["version"] == 2
+    old = strip_older_fields(dict(current, version=1))
+    assert migrations.migrate(copy.deepcopy(old)).keys() == current.keys()
+    upgraded = migrations.migrate(old)
+    for key in ("version", "algorithm", "agent", "policy", "swarm", "train"):
+        assert upgraded[key] == current[key], key
+    loaded = checkpoint.load(rewritten(strip_older_fields(dict(current, version=1)), tmp_path / "old.msgpack"))
+    assert loaded["swarm"] == swarm and loaded["train"] == train and loaded["agent"] == GPPOConfig()
+    complete = migrations.migrate(dict(copy.deepcopy(current), version=1))
+    assert {k: v for k, v in complete.items() if k not in ("params", "opt_state")} == {
+        k: v for k, v in current.items() if k not in ("params", "opt_state")
+    }
+
+
+def test_every_older_version_has_a_migration():
+    assert sorted(migrations.MIGRATIONS) == list(range(1, migrations.VERSION))
 
 
 def test_resolve_a_run_folder(tmp_path):
