@@ -33,6 +33,7 @@ CHECKPOINT_NAME = "checkpoint.msgpack"  # the file inside a run folder
 
 def save(
     path: str | Path,
+    *,
     params,
     policy: PolicyConfig,
     swarm: SwarmConfig,
@@ -44,6 +45,7 @@ def save(
     algorithm: str = "gpg",
     agent=None,
 ) -> Path:
+    """Write one checkpoint atomically, at VERSION with every config field; the path written."""
     blob = {
         "format": FORMAT,
         "version": VERSION,

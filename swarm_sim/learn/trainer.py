@@ -94,8 +94,9 @@ class RunFolder:
 
 def save(path: Path, agent: Agent, ts: TrainState, meta: dict) -> None:
     checkpoint.save(
-        path, ts.params, agent.policy_cfg, agent.swarm, agent.train_cfg, ts.opt_state, int(ts.update), ts.key, meta,
-        algorithm=agent.algorithm, agent=agent.agent_cfg,
+        path, params=ts.params, policy=agent.policy_cfg, swarm=agent.swarm, train=agent.train_cfg,
+        opt_state=ts.opt_state, update=int(ts.update), key=ts.key, meta=meta, algorithm=agent.algorithm,
+        agent=agent.agent_cfg,
     )  # fmt: skip
 
 

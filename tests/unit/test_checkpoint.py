@@ -26,7 +26,7 @@ def saved(tmp_path_factory):
     model = make_policy(pc, 2)
     params = init_params(model, jax.random.PRNGKey(4), 6)
     path = tmp_path_factory.mktemp("ckpt") / "p.msgpack"
-    checkpoint.save(path, params, pc, swarm, TrainConfig(), update=7, meta={"note": "x"})
+    checkpoint.save(path, params=params, policy=pc, swarm=swarm, train=TrainConfig(), update=7, meta={"note": "x"})
     return path, params, model, pc, swarm
 
 
@@ -74,7 +74,8 @@ def test_checkpoint_round_trip_and_refusals(saved, tmp_path):
 def test_algorithm_and_agent_config_are_recorded(saved, tmp_path):
     _, params, _, pc, swarm = saved
     path = checkpoint.save(
-        tmp_path / "v.msgpack", params, pc, swarm, TrainConfig(), algorithm="vpg", agent=VPGConfig(hidden=(8,))
+        tmp_path / "v.msgpack", params=params, policy=pc, swarm=swarm, train=TrainConfig(), algorithm="vpg",
+        agent=VPGConfig(hidden=(8,)),
     )
     blob = checkpoint.load(path)
     assert blob["algorithm"] == "vpg" and blob["agent"] == VPGConfig(hidden=(8,))
@@ -137,7 +138,9 @@ def test_older_files_migrate_to_what_the_loader_expects(saved, tmp_path):
     training; a complete version-1 file changes only its version."""
     _, params, _, pc, swarm = saved
     train = TrainConfig(collision_margin=0.0)  # what training counted before the margin existed
-    path = checkpoint.save(tmp_path / "g.msgpack", params, pc, swarm, train, algorithm="gppo", agent=GPPOConfig())
+    path = checkpoint.save(
+        tmp_path / "g.msgpack", params=params, policy=pc, swarm=swarm, train=train, algorithm="gppo", agent=GPPOConfig()
+    )
     current = raw(path)
     assert current["version"] == 2
     old = strip_older_fields(dict(current, version=1))

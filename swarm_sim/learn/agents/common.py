@@ -38,7 +38,7 @@ class TrainState:
     update: Array  # () updates done
 
 
-@dataclass(frozen=True, eq=False)
+@dataclass(frozen=True, eq=False, kw_only=True)
 class Agent:
     """One algorithm's run, fixed when it is built: pure `init` and `update`, and what the trainer evaluates."""
 

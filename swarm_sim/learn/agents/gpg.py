@@ -67,8 +67,10 @@ def policy_gradient_agent(
 
     policy_of = actor_policy_of(model, swarm.graph.shift, deterministic=True)
     return Agent(
-        algorithm, env, eval_env, init, update, evaluator(tc, eval_env, policy_of, mesh), policy_of, tc, pc, swarm, agent_cfg
-    )
+        algorithm=algorithm, env=env, eval_env=eval_env, init=init, update=update,
+        evaluate=evaluator(tc, eval_env, policy_of, mesh), policy_of=policy_of,
+        train_cfg=tc, policy_cfg=pc, swarm=swarm, agent_cfg=agent_cfg,
+    )  # fmt: skip
 
 
 def flight_policy(blob: dict, robots: int) -> tuple[PolicyOf, object]:

@@ -78,8 +78,10 @@ def build(
     policy_of = actor_policy_of(actor, swarm.graph.shift, deterministic=True)
     full_policy_of = lambda params: policy_of(params["actor"])  # noqa: E731
     return Agent(
-        "gppo", env, eval_env, init, update, evaluator(tc, eval_env, full_policy_of, mesh), full_policy_of, tc, pc, swarm, cfg
-    )
+        algorithm="gppo", env=env, eval_env=eval_env, init=init, update=update,
+        evaluate=evaluator(tc, eval_env, full_policy_of, mesh), policy_of=full_policy_of,
+        train_cfg=tc, policy_cfg=pc, swarm=swarm, agent_cfg=cfg,
+    )  # fmt: skip
 
 
 def size_update(tc: TrainConfig, swarm: SwarmConfig, actor, critic, cfg: GPPOConfig, optimizer, mesh: Mesh | None):

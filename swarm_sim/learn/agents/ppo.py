@@ -83,8 +83,10 @@ def build(
     policy_of = actor_policy_of(actor, swarm.graph.shift, deterministic=True)
     full_policy_of = lambda params: policy_of(params["actor"])  # noqa: E731
     return Agent(
-        "ppo", env, eval_env, init, update, evaluator(tc, eval_env, full_policy_of, mesh), full_policy_of, tc, pc, swarm, cfg
-    )
+        algorithm="ppo", env=env, eval_env=eval_env, init=init, update=update,
+        evaluate=evaluator(tc, eval_env, full_policy_of, mesh), policy_of=full_policy_of,
+        train_cfg=tc, policy_cfg=pc, swarm=swarm, agent_cfg=cfg,
+    )  # fmt: skip
 
 
 def flight_policy(blob: dict, robots: int) -> tuple[PolicyOf, object]:
