@@ -1,6 +1,6 @@
 """Data parallelism: the world axis sharded over devices with JAX's own `jax.sharding`.
 
-A 1-D mesh named 'worlds' over the first `devices` visible devices. Jitted code
+A 1-D mesh whose axis is task/worlds.py's WORLDS over the first `devices` visible devices. Jitted code
 marks its per-world arrays with `shard_worlds` (a sharding constraint), and
 XLA's SPMD partitioner splits every vmapped world computation across the mesh
 and inserts the all-reduce for the gradient mean. On one device the
@@ -20,9 +20,9 @@ from jax.sharding import Mesh, NamedSharding
 from jax.sharding import PartitionSpec as P
 
 from swarm_sim.errors import UserError
+from swarm_sim.task.worlds import WORLDS
 
 Array = jax.Array
-AXIS = "worlds"
 
 
 def world_mesh(devices: int | None = None) -> Mesh:
@@ -31,14 +31,14 @@ def world_mesh(devices: int | None = None) -> Mesh:
     n = len(available) if devices is None else devices
     if not 1 <= n <= len(available):
         raise UserError(f"--devices {n} asked for, but {len(available)} visible: pass a number from 1 to {len(available)}")
-    return Mesh(available[:n], (AXIS,))
+    return Mesh(available[:n], (WORLDS,))
 
 
 def shard_worlds_fn(mesh: Mesh | None) -> Callable[[Array], Array]:
     """x (W, ...) -> x constrained to be split along its first axis over the mesh."""
     if mesh is None or mesh.size == 1:
         return lambda x: x
-    sharding = NamedSharding(mesh, P(AXIS))
+    sharding = NamedSharding(mesh, P(WORLDS))
     return lambda x: jax.lax.with_sharding_constraint(x, sharding)
 
 

@@ -9,7 +9,8 @@ import jax
 from swarm_sim.types import Array
 
 WORLDS = "worlds"
-"""The `axis_name` of every vmap over worlds (learn/acting.py, learn/flights.py, apps/fly.py)."""
+"""The `axis_name` of every vmap over worlds (learn/acting.py, learn/flights.py, apps/fly.py) and the axis of the device
+mesh the worlds are split over (learn/parallel.py)."""
 
 
 def in_any_world(flag: Array) -> Array:
