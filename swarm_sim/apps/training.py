@@ -1,4 +1,5 @@
-"""`swarm-sim train` around the one trainer: builds the Agent by algorithm name and adds the run's recordings.
+"""`swarm-sim train` around the one trainer: the run's recordings (the Agent comes from learn/agents/common.py
+build_agent).
 
 The trainer (learn/trainer.py) imports no app; recordings come in through its Hooks: one evaluation flight per
 evaluation (recordings/eval-update<N>.rrd, flown by the same flight program as `fly`) and the training scalars
@@ -13,18 +14,8 @@ from typing import Any
 import jax
 import numpy as np
 
-from swarm_sim import registry
-from swarm_sim.config import PolicyConfig, SwarmConfig, TrainConfig
-from swarm_sim.learn import distributed, flights, parallel, trainer
+from swarm_sim.learn import distributed, flights, trainer
 from swarm_sim.learn.agents.common import EVAL_SEED, Agent
-
-
-def build_agent(
-    algo: str, tc: TrainConfig, pc: PolicyConfig, swarm: SwarmConfig, agent_cfg=None, devices: int | None = None
-) -> Agent:
-    """The Agent of algorithm `algo` (registry name), its worlds split over `devices` devices (default: all)."""
-    module = registry.algorithm(algo)
-    return module.build(tc, pc, swarm, agent_cfg, parallel.world_mesh(devices))
 
 
 def train_run(

@@ -84,7 +84,7 @@ def cmd_train(args) -> int:
 
     def prepare():
         algo, tc, pc, swarm, agent_cfg, run = train_settings(args, processes.writer)  # mistakes reported before the build
-        from swarm_sim.apps.training import build_agent
+        from swarm_sim.learn.agents.common import build_agent
 
         return build_agent(algo, tc, pc, swarm, agent_cfg, args.devices), run
 

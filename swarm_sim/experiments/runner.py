@@ -129,7 +129,7 @@ def agent_config(algo: str, m: Matrix):
     return VPGConfig() if algo == "vpg" else None
 
 
-def build_agent(spec: RunSpec, m: Matrix, compiled: dict):
+def agent_and_update(spec: RunSpec, m: Matrix, compiled: dict):
     """(the run's Agent, its jitted update); the update is compiled once per setting and shared across seeds.
 
     The Agent is built with the run's own TrainConfig, seed included: the trainer calls agent.init(train_cfg.seed)
@@ -140,14 +140,12 @@ def build_agent(spec: RunSpec, m: Matrix, compiled: dict):
     """
     import jax
 
-    from swarm_sim import registry
     from swarm_sim.config import PolicyConfig, SwarmConfig
-    from swarm_sim.learn import parallel
+    from swarm_sim.learn.agents.common import build_agent
 
     tc, swarm, agent_cfg = train_config(spec, m), SwarmConfig(dynamics=m.dynamics), agent_config(spec.algo, m)
     policy_cfg = PolicyConfig(hops=spec.hops) if spec.algo == "gpg" else PolicyConfig()
-    # every visible device, as `swarm-sim train` does (on one device the mesh changes nothing)
-    agent = registry.algorithm(spec.algo).build(tc, policy_cfg, swarm, agent_cfg, mesh=parallel.world_mesh())
+    agent = build_agent(spec.algo, tc, policy_cfg, swarm, agent_cfg)
     key = (spec.algo, dataclasses.replace(tc, seed=0), policy_cfg, swarm, agent_cfg)
     if key not in compiled:
         compiled[key] = jax.jit(agent.update)
@@ -163,7 +161,7 @@ def train_one(spec: RunSpec, m: Matrix, runs_dir: Path, progress: bool, compiled
 
     run = runs_dir / spec.id
     t0 = time.perf_counter()
-    agent, update_fn = build_agent(spec, m, compiled)
+    agent, update_fn = agent_and_update(spec, m, compiled)
     summary = trainer.train(run, agent, progress=progress, update_fn=update_fn, writer=writer)
     if not writer:
         return None
@@ -213,7 +211,7 @@ def train_all(
     i, n = shard
     specs = training_runs(m)[i::n]
     reuse = reuse or {}
-    compiled: dict = {}  # jitted updates, one per setting, shared across seeds (build_agent)
+    compiled: dict = {}  # jitted updates, one per setting, shared across seeds (agent_and_update)
     records = []
     for spec in tqdm(specs, desc="training runs", unit="run", disable=not progress, dynamic_ncols=True):
         if spec.id in reuse:

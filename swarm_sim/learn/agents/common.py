@@ -19,6 +19,7 @@ import optax
 from flax import struct
 from jax.sharding import Mesh
 
+from swarm_sim import registry
 from swarm_sim.config import TRAINING_SCENARIOS, PolicyConfig, SwarmConfig, TrainConfig
 from swarm_sim.errors import UserError
 from swarm_sim.learn import acting, parallel
@@ -63,6 +64,14 @@ class Agent:
 
     def eval_keys(self, seed: int = EVAL_SEED) -> Array:
         return jax.random.split(jax.random.PRNGKey(seed), self.train_cfg.eval_episodes)
+
+
+def build_agent(
+    algo: str, tc: TrainConfig, pc: PolicyConfig, swarm: SwarmConfig, agent_cfg=None, devices: int | None = None
+) -> Agent:
+    """The Agent of algorithm `algo` (registry name), its worlds split over `devices` devices (default: all visible,
+    as `swarm-sim train` and `eval` use; on one device the mesh changes nothing)."""
+    return registry.algorithm(algo).build(tc, pc, swarm, agent_cfg, parallel.world_mesh(devices))
 
 
 def training_envs(tc: TrainConfig, swarm: SwarmConfig) -> tuple[SwarmEnv, SwarmEnv]:
