@@ -48,13 +48,17 @@ ALGORITHMS = {
     )
 }
 
+LEARNED = "learned"
+"""The controller that flies a checkpoint, whatever algorithm trained it."""
 CONTROLLERS = {
-    "gcn": "the learned policy of --policy (a checkpoint or run folder of any algorithm; default: the shipped GCN)",
+    LEARNED: "the learned policy of --policy (a checkpoint or run folder of any algorithm; default: the shipped one)",
     "goto": "go-to-goal: straight at the goal, no communication",
     "reactive": "go-to-goal plus a sideways-biased push from neighbours within 1.2 m",
     "orca": "ORCA (optimal reciprocal collision avoidance, RVO2 through pyrvo) toward go-to-goal's velocity",
 }
 """Controllers `fly` and `eval` fly, by name."""
+CONTROLLER_ALIASES = {"gcn": LEARNED}
+"""Other names a controller is accepted by: `gcn`, the learned controller's name when every policy was a GCN."""
 CLASSICAL = ("goto", "reactive", "orca")
 
 
@@ -71,6 +75,8 @@ def check_algorithm(name: str) -> str:
 
 
 def check_controller(name: str) -> str:
+    """The controller's name in CONTROLLERS (an alias gives the name it stands for), else a UserError listing them."""
+    name = CONTROLLER_ALIASES.get(name, name)
     if name not in CONTROLLERS:
         raise UserError(f"unknown controller {name!r}: choose one of {', '.join(CONTROLLERS)}")
     return name

@@ -26,7 +26,7 @@ def main() -> None:
     a = p.parse_args()
     print("| " + " | ".join(COLUMNS) + " |")
     print("|" + "---|" * len(COLUMNS))
-    for ctrl in ("gcn", "goto"):
+    for ctrl in ("learned", "goto"):
         for n, form, start in CASES:
             t0 = time.perf_counter()
             seeds = range(a.seeds) if form != "swap" else range(1)  # the swap has no random draw: one episode says it all

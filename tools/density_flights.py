@@ -19,13 +19,13 @@ from swarm_sim.task.formations import build_scenario
 
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--policies", default="", help="comma-separated run folders or checkpoints (controller gcn)")
+    p.add_argument("--policies", default="", help="comma-separated run folders or checkpoints (controller learned)")
     p.add_argument("--controllers", default="goto,reactive,orca")
     p.add_argument("--robots", default="16,64,256")
     p.add_argument("--seeds", type=int, default=2)
     p.add_argument("--out", default="flights.jsonl")
     a = p.parse_args()
-    flyers = [("gcn", path) for path in a.policies.split(",") if path] + [(c, None) for c in a.controllers.split(",") if c]
+    flyers = [("learned", path) for path in a.policies.split(",") if path] + [(c, None) for c in a.controllers.split(",") if c]
     with open(a.out, "a") as out:
         for controller, policy in flyers:
             for n in map(int, a.robots.split(",")):

@@ -92,6 +92,11 @@ ROUNDED_SINCE_RECORDED = {"mean_dist_m": 4}
 before holds them at full precision, so the check rounds the recorded value the same way: the rest is exact."""
 
 
+RENAMED_SINCE_RECORDED = {"controller": {"gcn": "learned"}}
+"""`fly --json` prints these strings under a new name (issue 24: the learned controller is `learned`, `gcn` before);
+a record made before holds the old name, so the check reads it as the new one: the rest is exact."""
+
+
 FLOAT_RTOL = 1e-5
 """Relative difference two floats may have: about 100 float32 ulps, far below what any change of behaviour moves."""
 FLOAT_ATOL = 1e-5
@@ -116,6 +121,8 @@ def diff(want, got, path: str = "") -> list[str]:
     key = path.rsplit(".", 1)[-1]
     if printed(path) and key in ROUNDED_SINCE_RECORDED and isinstance(want, float):
         want = round(want, ROUNDED_SINCE_RECORDED[key])
+    if printed(path) and key in RENAMED_SINCE_RECORDED and isinstance(want, str):
+        want = RENAMED_SINCE_RECORDED[key].get(want, want)
     if isinstance(want, dict) and isinstance(got, dict):
         out = [f"{path}.{k}: missing" for k in want if k not in got]
         return out + [d for k in want if k in got for d in diff(want[k], got[k], f"{path}.{k}")]

@@ -41,7 +41,7 @@ def scale_for(mode: str) -> ScaleConfig:
 
 
 def measure(robots: int, mode: str, steps: int, repeats: int) -> dict:
-    policy_of, params, swarm, _ = load_controller("gcn", PAPER_POLICY, None, robots)  # the k = 2 GCN docs/scale.md measured
+    policy_of, params, swarm, _ = load_controller("learned", PAPER_POLICY, None, robots)  # the k = 2 GCN docs/scale.md measured
     scn = build_scenario(robots, "random", seed=0)
     scale = neighbour_plan.plan(scn.starts, scn.goals, swarm, scale_for(mode))
     env = SwarmEnv(robots, fixed_scenario_fn(scn.starts, scn.goals, swarm.drone.dim, swarm.drone.altitude), swarm, scale=scale)

@@ -26,7 +26,7 @@ from swarm_sim.learn.controllers import PAPER_POLICY
 from swarm_sim.task.formations import build_scenario
 
 ROOT = Path(__file__).resolve().parents[1]
-CONTROLLERS = ("gcn", "goto", "reactive", "orca")
+CONTROLLERS = ("learned", "goto", "reactive", "orca")
 DYNAMICS = ("velocity", "quadrotor")
 COLUMNS = ["controller", "dynamics", "robots", "formation", "seeds", "at goal", "full successes", "colliding pairs"]
 COLUMNS += ["final goal error (m)", "min separation (m)", "wall (s)"]
@@ -71,7 +71,7 @@ def main() -> None:
     p.add_argument("--formations", default="arrowhead,circle")
     p.add_argument("--controllers", default=",".join(CONTROLLERS))
     p.add_argument("--seeds", type=int, default=3)
-    p.add_argument("--policy", default=str(PAPER_POLICY), help="checkpoint the gcn controller flies (default: the paper's)")
+    p.add_argument("--policy", default=str(PAPER_POLICY), help="checkpoint the learned controller flies (default: the paper's)")
     p.add_argument("--out", default=None, help="also write the rows and the machine to this JSON file")
     a = p.parse_args()
     print("| " + " | ".join(COLUMNS) + " |")

@@ -17,7 +17,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from swarm_sim import config
+from swarm_sim import config, registry
 from swarm_sim.config import AirframeConfig, SwarmConfig
 from swarm_sim.errors import UserError
 from swarm_sim.learn import flights
@@ -42,10 +42,10 @@ sized from what the overflowing run needed, so one rerun is the usual case)."""
 class FlightRequest:
     """What a `fly` call asks for besides its scenarios, passed whole from the CLI down to the flight program."""
 
-    controller: str = "gcn"
-    """A controller of the registry; 'gcn' flies `policy`."""
+    controller: str = registry.LEARNED
+    """A controller of the registry (or an alias of one); 'learned' flies `policy`."""
     policy: str | Path | None = None
-    """A checkpoint or run folder for 'gcn'; None: the shipped default (learn/controllers.py DEFAULT_POLICY)."""
+    """A checkpoint or run folder for 'learned'; None: the shipped default (learn/controllers.py DEFAULT_POLICY)."""
     swarm: SwarmConfig = SwarmConfig()
     """The swarm the classical controllers fly (a learned policy flies its checkpoint's)."""
     dynamics: str | None = None
@@ -100,7 +100,7 @@ def fly_many(
             **numbers[i],
             "seed": s.seed,
             "policy": label,
-            "controller": r.controller,
+            "controller": registry.check_controller(r.controller),
             "dynamics": swarm.dynamics,
             **perturbed,
             **rate,

@@ -56,8 +56,9 @@ def add_fly(sub) -> None:
     f.add_argument("--start", default="random", help="start layout: random, line or circle (default random)")
     f.add_argument(
         "--controller",
-        default="gcn",
-        help="; ".join(f"{k}: {v}" for k, v in registry.CONTROLLERS.items()) + " (default gcn)",
+        default=registry.LEARNED,
+        help="; ".join(f"{k}: {v}" for k, v in registry.CONTROLLERS.items()) + f" (default {registry.LEARNED}; "
+        + ", ".join(f"{old}: another name for {new}" for old, new in registry.CONTROLLER_ALIASES.items()) + ")",
     )
     f.add_argument(
         "--policy",
@@ -184,9 +185,12 @@ def cmd_fly(args) -> int:
     from swarm_sim.io_utils import check_distinct, ensure_writable
     from swarm_sim.task.formations import build_scenario  # NumPy only: input mistakes are reported before JAX loads
 
-    registry.check_controller(args.controller)
-    if args.policy is not None and args.controller != "gcn":
-        raise UserError(f"--policy is what --controller gcn flies; {args.controller} has none: drop --policy, or fly gcn")
+    args.controller = registry.check_controller(args.controller)
+    if args.policy is not None and args.controller != registry.LEARNED:
+        raise UserError(
+            f"--policy is what --controller {registry.LEARNED} flies; {args.controller} has none: drop --policy, "
+            f"or fly {registry.LEARNED}"
+        )
     airframe, physics_hz = airframe_of(args, args.dynamics), physics_rate_of(args)
     if not airframe.nominal and (problem := limits.perturbed_flight_problem(args.robots)):
         raise UserError(f"{problem}: lower --robots or drop the airframe flags")

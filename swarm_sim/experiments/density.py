@@ -7,7 +7,7 @@ Scenarios (planar, `seeds` seeds each, every flyer on the same scenarios):
              rotation is a different flight for them; for the rotation-invariant classical rules it is not)
   random     starts and goals uniform in a square of 4 m^2 per robot, at least 1 m apart (formations.random_pairs)
   arrowhead, circle, figure8, grid   the formations from random starts (build_scenario's defaults)
-Flyers: learned policies (checkpoints or run folders, controller gcn) and the classical controllers
+Flyers: learned policies (checkpoints or run folders, controller learned) and the classical controllers
 goto, reactive and orca, all with the same velocity limits, metrics and flight lengths (episode_steps); the flyers
 named in `shielded` fly a second time with the safety layer under them (task/shield.py), as "<flyer>+shield".
 Airframes: the physics mode and the perturbations of each cell (AIRFRAMES); the density suite flies "nominal".
@@ -71,7 +71,7 @@ class DensitySuite:
     scenarios: tuple[str, ...] = SCENARIOS
     """Scenario names (SCENARIOS)."""
     policies: tuple[str, ...] = DEFAULT_POLICIES
-    """Learned policies: checkpoints or run folders, flown with controller gcn."""
+    """Learned policies: checkpoints or run folders, flown with controller learned."""
     controllers: tuple[str, ...] = registry.CLASSICAL
     """Classical controllers (registry.CLASSICAL)."""
     airframes: tuple[str, ...] = ("nominal",)
@@ -177,7 +177,7 @@ def scenario_of(name: str, robots: int, seed: int):
 def flyers_of(suite: DensitySuite) -> list[tuple[str, str, str | None, bool]]:
     """(label, controller, policy path or None, shielded) of every flyer: learned policies first, then the classical
     controllers, then the shielded flyers again."""
-    learned = [(Path(p).stem if Path(p).suffix else Path(p).name, "gcn", p, False) for p in suite.policies]
+    learned = [(Path(p).stem if Path(p).suffix else Path(p).name, registry.LEARNED, p, False) for p in suite.policies]
     plain = learned + [(c, c, None, False) for c in suite.controllers]
     return plain + [(label + SHIELD_SUFFIX, c, p, True) for label, c, p, _ in plain if label in suite.shielded]
 

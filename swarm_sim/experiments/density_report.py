@@ -11,6 +11,7 @@ import time
 from pathlib import Path
 from typing import Any
 
+from swarm_sim import registry
 from swarm_sim.experiments import density
 from swarm_sim.experiments.density import DensitySuite
 from swarm_sim.experiments.plots import savefig
@@ -211,7 +212,8 @@ def run_density_eval(args) -> int:
     rows, wall = density.run_suite(suite, progress=not args.no_progress)
     out = prepare_out(args.out, runs=False)  # the suite trains nothing
     summary = groups(rows)
-    learned = [label for label, controller, _, shielded in density.flyers_of(suite) if controller == "gcn" and not shielded]
+    flyers = density.flyers_of(suite)
+    learned = [label for label, controller, _, shielded in flyers if controller == registry.LEARNED and not shielded]
     verdicts = verdict(suite, learned, summary)
     machine = machine_info()
     machine["device"] = ", ".join(machine["jax_devices"])

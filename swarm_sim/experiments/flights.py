@@ -12,6 +12,7 @@ import dataclasses
 from pathlib import Path
 from typing import Any
 
+from swarm_sim import registry
 from swarm_sim.experiments.matrix import (
     MAIN_DYNAMIC,
     Cell,
@@ -108,7 +109,7 @@ def load_gcn(run_dir: Path):
     """(params, PolicyConfig, flying swarm config) of a run folder's best checkpoint, as `swarm-sim fly` loads it."""
     from swarm_sim.learn import checkpoint, controllers
 
-    _, params, swarm, _ = controllers.load_controller("gcn", run_dir, None)
+    _, params, swarm, _ = controllers.load_controller(registry.LEARNED, run_dir, None)
     blob = checkpoint.load(controllers.policy_file(run_dir))
     return params, blob["policy"], swarm
 

@@ -28,11 +28,11 @@ def load_controller(
 ):
     """(policy builder, its parameters, swarm config to fly with, label) for a controller name of the registry.
 
-    A learned controller (`gcn`) flies its checkpoint's policy, whatever algorithm trained it, with its physics and
-    graph rule and the graph rebuilt every step (test time). A run folder resolves to its best checkpoint.
+    The learned controller (`learned`, alias `gcn`) flies its checkpoint's policy, whatever algorithm trained it,
+    with its physics and graph rule and the graph rebuilt every step (test time). A run folder resolves to its best checkpoint.
     `dynamics` (a config.DYNAMICS name) flies any controller on that physics instead of its own.
     """
-    registry.check_controller(controller)
+    controller = registry.check_controller(controller)
     if controller == "goto":
         return (lambda params: goto_policy_fn(cfg.drone)), None, cfg.with_dynamics(dynamics), "goto"
     if controller == "reactive":

@@ -8,7 +8,7 @@ import mujoco
 import pytest
 
 from swarm_sim.limits import MAX_ROBOTS
-from tests.conftest import assert_user_error, run_cli
+from tests.conftest import ROOT, assert_user_error, run_cli
 
 
 @pytest.mark.fast
@@ -118,7 +118,17 @@ def test_fly_reactive_passes_head_on(tmp_path):
 @pytest.mark.fast
 def test_fly_unknown_controller():
     proc = run_cli("fly", "--robots", "3", "--controller", "nope")
-    assert_user_error(proc, "unknown controller 'nope'", "gcn", "goto", "reactive")
+    assert_user_error(proc, "unknown controller 'nope'", "learned", "goto", "reactive")
+
+
+def test_gcn_is_another_name_for_the_learned_controller():
+    """`--controller gcn` (the learned controller's older name) flies the checkpoint, and the summary names it
+    `learned`."""
+    flags = ["--robots", "3", "--policy", "policies/gcn_3robots.msgpack", "--duration", "1", "--json"]
+    flown = {name: run_cli("fly", *flags, "--controller", name, cwd=ROOT) for name in ("gcn", "learned")}
+    assert all(proc.returncode == 0 for proc in flown.values()), flown["gcn"].stderr
+    old, new = (json.loads(flown[name].stdout) for name in ("gcn", "learned"))
+    assert old["controller"] == new["controller"] == "learned" and old == new | {"wall_s": old["wall_s"]}
 
 
 def test_bench_json_rows():

@@ -47,7 +47,7 @@ def test_tiny_density_suite_writes_its_results(tmp_path):
         (("--robots", "16"), ("--robots", "not a flag of --suite matrix")),
         (("--suite", "density", "--coordinator", "auto"), ("--coordinator", "not a flag of --suite density")),
         (("--suite", "density", "--scenarios", "swap,hexagon"), ("unknown scenario 'hexagon'", "swap, random")),
-        (("--suite", "density", "--controllers", "gcn"), ("unknown controller 'gcn'", "goto, reactive, orca")),
+        (("--suite", "density", "--controllers", "learned"), ("unknown controller 'learned'", "goto, reactive, orca")),
         (("--suite", "density", "--policies", "no/such.msgpack"), ("no/such.msgpack does not exist",)),
         (("--suite", "density", "--policies", ","), ("--policies", "comma-separated")),
     ],

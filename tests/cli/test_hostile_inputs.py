@@ -87,7 +87,7 @@ CASES: dict[str, tuple[list[str], tuple[str, ...]]] = {
         ("robot-steps", "--record"),
     ),
     "fly unknown controller": (["fly", "--controller", "pid"], ("unknown controller",)),
-    "fly goto with a policy": (["fly", "--controller", "goto", "--policy", "X"], ("--policy", "gcn")),
+    "fly goto with a policy": (["fly", "--controller", "goto", "--policy", "X"], ("--policy", "--controller learned")),
     # two outputs of one command naming one file: the second write would replace the first
     "fly record and video one file": (
         ["fly", "--robots", "3", "--duration", "1", "--controller", "goto", "--record", "same.gif", "--video", "same.gif"],

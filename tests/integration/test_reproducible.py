@@ -43,6 +43,9 @@ def test_the_check_tolerates_last_bits_and_nothing_more():
     last_bits = {"train_rows": [{"loss": 0.03951886668801308, "update": 1}], "flights": [{"min_separation_m": 1.1674}]}
     assert golden.diff(want, last_bits) == []  # what another CPU model gave (2026-12-18)
     assert golden.diff({"eval_flights": [0.006218606140464544]}, {"eval_flights": [0.006214674562215805]}) == []
+    renamed = {"flights": [{"controller": "gcn"}]}  # the learned controller's name when the record was made
+    assert golden.diff(renamed, {"flights": [{"controller": "learned"}]}) == []
+    assert golden.diff(renamed, {"flights": [{"controller": "goto"}]}) and golden.diff(renamed, renamed)
     moved = {"train_rows": [{"loss": 0.0394, "update": 1}], "flights": [{"min_separation_m": 1.1676}]}
     assert len(golden.diff(want, moved)) == 2
     assert golden.diff(want, {"train_rows": [{"loss": 0.03951885923743248, "update": 2}], "flights": want["flights"]})

@@ -28,7 +28,7 @@ SPARSE = ScaleConfig(
 
 @pytest.fixture(scope="module")
 def shipped():
-    policy_of, params, swarm, _ = load_controller("gcn", PAPER_POLICY, None, ROBOTS)  # collides here: both paths count it
+    policy_of, params, swarm, _ = load_controller("learned", PAPER_POLICY, None, ROBOTS)  # collides here: both paths count it
     scn = build_scenario(ROBOTS, "grid", "random", seed=2, spacing=0.5, distance=3.0)
     fn = fixed_scenario_fn(scn.starts, scn.goals, swarm.drone.dim, swarm.drone.altitude)
     dense = SwarmEnv(ROBOTS, fn, swarm)

@@ -59,7 +59,7 @@ def test_avoidance_pushes_apart_and_veers_right():
 
 def test_registry_names():
     assert {"gpg", "vpg", "ppo"} <= set(registry.ALGORITHMS)
-    assert {"gcn", "goto", "reactive"} <= set(registry.CONTROLLERS)
+    assert {"learned", "goto", "reactive"} <= set(registry.CONTROLLERS)
     for name in registry.ALGORITHMS:
         module = registry.algorithm(name)
         assert callable(module.build) and callable(module.flight_policy)
@@ -67,3 +67,4 @@ def test_registry_names():
         registry.algorithm("nope")
     with pytest.raises(UserError, match=f"unknown controller 'nope': choose one of {', '.join(registry.CONTROLLERS)}$"):
         registry.check_controller("nope")
+    assert registry.check_controller("gcn") == registry.check_controller("learned") == "learned"  # the older name
