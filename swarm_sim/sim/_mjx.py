@@ -8,7 +8,15 @@ stdout captured. Everything else imports mjx from here.
 import contextlib
 import io
 
+import jax
+
 with contextlib.redirect_stdout(io.StringIO()):
     from mujoco import mjx  # noqa: F401
 
-__all__ = ["mjx"]
+step = jax.jit(mjx.step)
+"""`mjx.step(model, data)` as one jitted function for the whole process, which every program that steps drones calls
+(under its own vmaps and scans). Tracing MuJoCo's step takes seconds; JAX keeps this function's trace per model
+layout and reuses it in each later flight, training or evaluation program of the process, where a bare mjx.step would
+be traced again every time. The compiled code is the same: XLA inlines the call."""
+
+__all__ = ["mjx", "step"]

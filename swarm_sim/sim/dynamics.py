@@ -26,6 +26,7 @@ from flax import struct
 from swarm_sim.config import DYNAMICS, DroneConfig, QuadrotorConfig, SwarmConfig
 from swarm_sim.sim import linear, physics, quadrotor
 from swarm_sim.sim._mjx import mjx
+from swarm_sim.sim._mjx import step as mjx_step
 from swarm_sim.sim.scene import compile_model
 from swarm_sim.types import Array
 
@@ -117,7 +118,7 @@ class QuadrotorDynamics:
         def one(carry, _):
             d, ob = carry
             thrusts, ob = self._control(d.qpos, d.qvel, cmd, ob)
-            return (jax.vmap(mjx.step, in_axes=(None, 0))(mx, d.replace(ctrl=thrusts)), ob), None
+            return (jax.vmap(mjx_step, in_axes=(None, 0))(mx, d.replace(ctrl=thrusts)), ob), None
 
         return jax.lax.scan(one, (data, onboard), None, length=steps)[0]
 

@@ -29,6 +29,7 @@ import numpy as np
 
 from swarm_sim.config import DroneConfig
 from swarm_sim.sim._mjx import mjx
+from swarm_sim.sim._mjx import step as mjx_step
 from swarm_sim.sim.scene import compile_model
 
 Array = jax.Array
@@ -56,7 +57,7 @@ def step_blocks(mx: mjx.Model, data: mjx.Data, cmd: Array, substeps: int) -> mjx
     data = data.replace(ctrl=cmd)
 
     def one(d, _):
-        return jax.vmap(mjx.step, in_axes=(None, 0))(mx, d), None
+        return jax.vmap(mjx_step, in_axes=(None, 0))(mx, d), None
 
     data, _ = jax.lax.scan(one, data, None, length=substeps)
     return data
@@ -84,7 +85,7 @@ def swarm_step_fn(mx: mjx.Model, substeps: int) -> Callable[[mjx.Data, Array], m
         d = d.replace(ctrl=cmd.reshape(-1))
 
         def one(d, _):
-            return mjx.step(mx, d), None
+            return mjx_step(mx, d), None
 
         return jax.lax.scan(one, d, None, length=substeps)[0]
 
