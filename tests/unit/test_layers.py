@@ -1,5 +1,6 @@
-"""The package's layers: every import points down (cli -> experiments/apps -> learn -> control -> task -> sim), and
-no module imports itself back through others. Also the size rules: modules under ~400 lines, functions under ~60."""
+"""The package's layers: every import points down (cli, interop -> experiments/apps -> learn -> control -> task ->
+sim), nothing imports interop (an outer adapter, like the CLI), and no module imports itself back through others.
+Also the size rules: modules under ~400 lines, functions under ~60."""
 
 from __future__ import annotations
 
@@ -11,7 +12,7 @@ from tests.conftest import ROOT
 PACKAGE = ROOT / "swarm_sim"
 BASE = {"types", "config", "agent_config", "scale", "errors", "io_utils", "argtypes", "registry", "limits", "interrupts"}
 # ^ used by every layer
-RANK = {"sim": 1, "task": 2, "control": 3, "learn": 4, "experiments": 5, "apps": 5, "cli": 6}
+RANK = {"sim": 1, "task": 2, "control": 3, "learn": 4, "experiments": 5, "apps": 5, "cli": 6, "interop": 6}
 MAX_MODULE_LINES, MAX_FUNCTION_LINES = 400, 60
 
 
@@ -50,6 +51,30 @@ def test_every_import_points_down():
             if mine in BASE or mine == "" or RANK[theirs] >= RANK.get(mine, 0):
                 upward.append(f"{name} imports {other}")
     assert not upward, upward
+
+
+def test_nothing_imports_interop():
+    """swarm_sim.interop wraps the package for outside libraries; no command or algorithm may depend on it (nor on
+    pettingzoo, which only it imports)."""
+    users = [n for n, path in MODULES.items() if layer(n) != "interop" and any(layer(m) == "interop" for m in imports(path))]
+    assert users == []
+    outside = [name for name, path in MODULES.items() if layer(name) != "interop" and third_party(path) & INTEROP_ONLY]
+    assert outside == []
+
+
+INTEROP_ONLY = {"pettingzoo", "gymnasium"}
+"""The `interop` extra's packages: only swarm_sim.interop may import them."""
+
+
+def third_party(path: Path) -> set[str]:
+    """The top-level names of every package `path` imports."""
+    found = set()
+    for node in ast.walk(ast.parse(path.read_text())):
+        if isinstance(node, ast.ImportFrom) and node.module and node.level == 0:
+            found.add(node.module.split(".")[0])
+        elif isinstance(node, ast.Import):
+            found |= {a.name.split(".")[0] for a in node.names}
+    return found
 
 
 def test_no_import_cycles():
