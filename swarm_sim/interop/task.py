@@ -1,9 +1,10 @@
 """What both interfaces wrap: the swarm-sim env, per-robot reward and episode length that keyword arguments name.
 
 The arguments are read into the project's own config dataclasses, as `swarm-sim train` reads its flags: a
-TrainConfig field (robots, horizon, reward, scenario, seed, collision_margin, static_graph, randomise, ...) goes to
-TrainConfig, a SwarmConfig field (dynamics, drone, task, graph, quadrotor, command_history) to SwarmConfig, and
-`build_scenario`'s layout arguments (start, spacing, distance, assign) to the fixed formation. Nothing is defaulted
+TrainConfig field that shapes the task (robots, horizon, reward, scenario, seed, collision_margin, static_graph,
+randomise, ...) goes to TrainConfig (those that only steer swarm-sim's trainer, HOW_TO_TRAIN, are refused), a
+SwarmConfig field (dynamics, drone, task, graph, quadrotor, command_history) to SwarmConfig, and `build_scenario`'s
+layout arguments (start, spacing, distance, assign) to the fixed formation. Nothing is defaulted
 here but the reward: the interfaces serve each robot its own reward ('per_robot'), as multi-agent libraries expect.
 
 Without a formation, every reset draws a world from the training scenarios (TrainConfig.scenario), exactly as graph
@@ -36,6 +37,8 @@ REWARD = "per_robot"
 TRAIN_FIELDS = frozenset(f.name for f in dataclasses.fields(TrainConfig))
 SWARM_FIELDS = frozenset(f.name for f in dataclasses.fields(SwarmConfig))
 LAYOUT_FIELDS = frozenset(inspect.signature(build_scenario).parameters) - {"robots", "formation", "seed", "delta"}
+HOW_TO_TRAIN = frozenset({"worlds", "updates", "lr", "gamma", "eval_every", "eval_episodes", "curriculum"})
+"""TrainConfig fields that say how swarm-sim's own trainer runs, not what the task is: refused, not ignored."""
 
 
 @dataclass(frozen=True, eq=False)
@@ -63,8 +66,12 @@ def build_task(robots: int | None = None, formation: str | None = None, test_tim
     """The Task of the interfaces' keyword arguments (see the module docstring); a TypeError names an unknown one."""
     unknown = set(config) - TRAIN_FIELDS - SWARM_FIELDS - LAYOUT_FIELDS
     if unknown:
-        known = ", ".join(sorted(TRAIN_FIELDS | SWARM_FIELDS | LAYOUT_FIELDS))
+        known = ", ".join(sorted((TRAIN_FIELDS - HOW_TO_TRAIN) | SWARM_FIELDS | LAYOUT_FIELDS))
         raise TypeError(f"unknown swarm-sim setting {', '.join(sorted(unknown))}: choose from {known}")
+    idle = set(config) & HOW_TO_TRAIN
+    if idle:
+        names = ", ".join(sorted(idle))
+        raise TypeError(f"{names} set how swarm-sim's trainer runs, not the task: drop them (your algorithm sets its own)")
     layout = {k: v for k, v in config.items() if k in LAYOUT_FIELDS}
     if layout and formation is None:
         raise TypeError(f"{', '.join(sorted(layout))} lay out a formation: pass formation=NAME, or drop them")

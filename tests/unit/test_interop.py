@@ -63,6 +63,7 @@ def test_a_formation_fixes_the_layout_and_the_episode_length():
     "settings, words",
     [
         ({"robots": 3, "warp": 1}, "unknown swarm-sim setting warp"),
+        ({"robots": 3, "worlds": 64}, "worlds set how swarm-sim's trainer runs"),
         ({"robots": 3, "spacing": 1.0}, "pass formation="),
         ({"robots": 2000}, "robots must be from 1 to"),
         ({"robots": 3, "horizon": 0}, "horizon must be at least 1"),
