@@ -15,10 +15,16 @@ A flight recording's entities (timelines `step` and `sim_time` on every temporal
     metrics/<name>         Scalars: reward, mean_dist, max_dist, min_separation, collisions, robots_at_goal
     summary                TextDocument (markdown) of the flight summary (static)
 
+A training recording holds train/<key> Scalars on the `update` timeline and `run`, a TextDocument of notes: which
+run, what its evaluation numbers count, and the evaluation flights' recordings with the command that opens them
+beside it.
+
 Every temporal entity holds exactly one row per control step, so scrubbing to any step shows the whole state. The
-blueprint plots the metrics by unit (METRIC_PLOTS: distances in m, counts, reward), each on its own y-axis, and
-starts playback from the first step (TimePanel play_state "playing": Rerun 0.41's viewer then starts a timeline at
-its beginning instead of following to the last frame; there is no blueprint field for the time cursor itself).
+blueprint puts the summary at the top of the right column, plots the metrics by unit below it (METRIC_PLOTS:
+distances in m, counts, reward), each on its own y-axis over the whole flight, legends in a corner the curves leave
+free, closes the viewer's side panels, and starts playback from the first step (TimePanel play_state "playing":
+Rerun 0.41's viewer then starts a timeline at its beginning instead of following to the last frame; there is no
+blueprint field for the time cursor itself).
 """
 
 from __future__ import annotations
@@ -63,6 +69,11 @@ METRIC_PLOTS = {  # plot title -> entities under metrics/: one y-axis per unit, 
     "robots and pairs": ["robots_at_goal", "collisions"],
     "reward": ["reward"],
 }
+LEGEND_CORNERS = {  # plot title -> where its legend sits: the corner a flight's curves leave empty
+    "distances (m)": "RightTop",  # distances to goal start high on the left and fall
+    "robots and pairs": "LeftTop",  # robots at goal rise to N on the right; pairs stay near 0
+    "reward": "LeftTop",  # one curve, no legend: the title names it
+}
 FLIGHT_METRICS = {  # entity name under metrics/ -> key of traj["metrics"]
     "mean_dist": "mean_dist",
     "max_dist": "max_dist",
@@ -72,37 +83,73 @@ FLIGHT_METRICS = {  # entity name under metrics/ -> key of traj["metrics"]
 }
 
 
+UNPLOTTED = ("time_s",)
+"""metrics.jsonl keys the training recording does not plot: wall time since the start (its steps are noise: compiles,
+evaluations, other jobs on the machine); the run's notes give the total."""
+
+
 def write_flight(path: str | os.PathLike, traj: dict[str, Any], summary: dict[str, Any], task: TaskConfig | None = None) -> Path:
     """Write one flight (`fly(..., keep_trajectory=True)`'s trajectory and summary) to a .rrd file, atomically."""
     task = task or TaskConfig()
-    blueprint = flight_blueprint()
+    blueprint = flight_blueprint(len(traj["pos"]) * float(traj["control_dt"]))
     return _write_atomically(path, blueprint, lambda rec: _log_flight(rec, traj, summary, task))
 
 
-def write_training(path: str | os.PathLike, rows: list[dict[str, Any]]) -> Path:
-    """Write training scalars (one dict per update, as in metrics.jsonl) to a .rrd file, atomically.
+def write_training(path: str | os.PathLike, rows: list[dict[str, Any]], name: str | None = None, notes: str = "") -> Path:
+    """Write training scalars (one dict per update, as in metrics.jsonl) to a .rrd file, atomically: recording `name`
+    (say which run), `notes` (markdown) as the document `run` above the plots.
 
-    Each numeric key but `update` becomes `train/<key>` on the `update` timeline, with a row wherever a dict has it.
+    Each numeric key but `update` (and UNPLOTTED) becomes `train/<key>` on the `update` timeline, with a row wherever
+    a dict has it.
     """
-    keys = _scalar_keys(rows)
-    plots = rrb.Grid(*[rrb.TimeSeriesView(origin=f"train/{k}", name=k) for k in keys])  # one plot each: scales differ
-    blueprint = rrb.Blueprint(plots, rrb.TimePanel(timeline="update"))
-    return _write_atomically(path, blueprint, lambda rec: _log_training(rec, rows, keys))
+    keys = [k for k in _scalar_keys(rows) if k not in UNPLOTTED]
+    last = max((int(r["update"]) for r in rows), default=1)
+    shown = whole_timeline("update", rrb.TimeRangeBoundary.absolute(seq=0), rrb.TimeRangeBoundary.absolute(seq=last))
+    legend = rrb.PlotLegend(visible=False)  # one curve a plot, named by its title
+    plots = rrb.Grid(*[rrb.TimeSeriesView(origin=f"train/{k}", name=k, plot_legend=legend, **shown) for k in keys])
+    blueprint = rrb.Blueprint(
+        rrb.Vertical(rrb.TextDocumentView(origin="run", name="run"), plots, row_shares=[1, 4]),
+        rrb.TimePanel(timeline="update"),
+        *COLLAPSED_PANELS,
+    )
+    return _write_atomically(path, blueprint, lambda rec: _log_training(rec, rows, keys, name, notes))
 
 
-def flight_blueprint() -> rrb.Blueprint:
-    """3-D world beside the metric plots, one per unit (summary below them), played from the start in simulated time."""
+COLLAPSED_PANELS = (rrb.BlueprintPanel(state="collapsed"), rrb.SelectionPanel(state="collapsed"))
+"""The viewer's side panels (streams and blueprint on the left, selection on the right) closed: they took a fifth of
+the width from the views; one click opens them."""
+
+
+def whole_timeline(timeline: str, start: rrb.TimeRangeBoundary, end: rrb.TimeRangeBoundary) -> dict[str, Any]:
+    """A time series view's settings that show every row from `start` to `end` of `timeline`, wherever the time
+    cursor is: Rerun's default follows the cursor with a window, and its y-axis rescales to the window."""
+    every = rrb.TimeRangeBoundary.infinite()
+    return {
+        "time_ranges": rrb.VisibleTimeRange(timeline, start=every, end=every),
+        "axis_x": rrb.TimeAxis(view_range=rr.encodings.TimeRange(start=start, end=end)),
+    }
+
+
+def flight_blueprint(duration_s: float | None = None) -> rrb.Blueprint:
+    """3-D world beside the summary and the metric plots, one per unit, each over the whole flight (`duration_s`),
+    played from the start in simulated time."""
+    end = rrb.TimeRangeBoundary.infinite() if duration_s is None else rrb.TimeRangeBoundary.absolute(seconds=duration_s)
+    shown = whole_timeline("sim_time", rrb.TimeRangeBoundary.absolute(seconds=0.0), end)
     plots = [
-        rrb.TimeSeriesView(origin="metrics", name=title, contents=[f"$origin/{name}" for name in names])
+        rrb.TimeSeriesView(
+            origin="metrics", name=title, contents=[f"$origin/{name}" for name in names],
+            plot_legend=rrb.PlotLegend(corner=LEGEND_CORNERS[title], visible=len(names) > 1), **shown,
+        )
         for title, names in METRIC_PLOTS.items()
-    ]
+    ]  # fmt: skip
     return rrb.Blueprint(
         rrb.Horizontal(
             rrb.Spatial3DView(origin="world", name="swarm"),
-            rrb.Vertical(*plots, rrb.TextDocumentView(origin="summary"), row_shares=[2, 2, 2, 1]),
+            rrb.Vertical(rrb.TextDocumentView(origin="summary", name="summary"), *plots, row_shares=[3, 2, 2, 2]),
             column_shares=[2, 1],
         ),
         rrb.TimePanel(timeline="sim_time", play_state="playing"),
+        *COLLAPSED_PANELS,
     )
 
 
@@ -207,7 +254,11 @@ def recording_name(summary: dict[str, Any], robots: int) -> str:
     return f"{who}: {where}, {robots} robots"
 
 
-def _log_training(rec: rr.RecordingStream, rows: list[dict[str, Any]], keys: list[str]) -> None:
+def _log_training(rec: rr.RecordingStream, rows: list[dict[str, Any]], keys: list[str], name: str | None, notes: str) -> None:
+    if name:
+        rec.send_recording_name(name)
+    if notes:
+        rec.log("run", rr.TextDocument(notes, media_type=rr.MediaType.MARKDOWN), static=True)
     for key in keys:
         logged = [r for r in rows if _is_number(r.get(key))]  # eval_* keys appear only on evaluation rows
         updates = np.array([int(r["update"]) for r in logged], np.int64)

@@ -3,7 +3,7 @@ build_agent).
 
 The trainer (learn/trainer.py) imports no app; recordings come in through its Hooks: one evaluation flight per
 evaluation (recordings/eval-update<N>.rrd, flown by the same flight program as `fly`) and the training scalars
-(training.rrd).
+(training.rrd, named by run, with notes that list those flights and say what the evaluation numbers count).
 """
 
 from __future__ import annotations
@@ -61,9 +61,34 @@ def recording_hooks(run: Path, agent: Agent) -> trainer.Hooks:
         folder.mkdir(exist_ok=True)
         info = {"policy": f"{agent.algorithm} policy at update {update}", "scenario": scenario, "update": update}
         info.update(success=numbers[0]["success"], collisions=numbers[0]["collisions"])
+        episodes = agent.train_cfg.eval_episodes
+        info["of the evaluation"] = f"episode 1 of {episodes}: eval_collisions in training.rrd counts all {episodes}"
         record.write_flight(folder / f"eval-update{update:05d}.rrd", traj, info, swarm.task)
 
     def on_finish(run_dir: Path) -> None:
-        record.write_training(run_dir / "training.rrd", trainer.read_metrics(run_dir))
+        rows = trainer.read_metrics(run_dir)
+        name = f"training {run_dir.name}: {agent.algorithm}, {agent.train_cfg.robots} robots"
+        record.write_training(run_dir / "training.rrd", rows, name, training_notes(run_dir, agent, rows))
 
     return trainer.Hooks(on_evaluation=on_evaluation, on_finish=on_finish)
+
+
+def training_notes(run: Path, agent: Agent, rows: list[dict[str, Any]]) -> str:
+    """The training recording's document: the run, what its evaluation numbers count, its evaluation flights."""
+    tc = agent.train_cfg
+    flights = sorted(p.name for p in (run / "recordings").glob("eval-update*.rrd"))
+    wall = f"; {rows[-1]['time_s']:.0f} s of wall time" if rows and "time_s" in rows[-1] else ""
+    lines = [
+        f"# {run.name}",
+        "",
+        f"{agent.algorithm}, {tc.robots} robots, {len(rows)} updates of {tc.worlds} worlds x {tc.horizon} steps, "
+        f"seed {tc.seed}{wall}.",
+        "",
+        f"**eval_*** numbers are over all {tc.eval_episodes} episodes of each evaluation (seed {EVAL_SEED}): "
+        "eval_collisions counts the collision pairs of all of them. The flight recorded at each evaluation is its "
+        "first episode only, so its own collisions can be fewer.",
+    ]
+    if flights:
+        lines += ["", f"Evaluation flights in recordings/: {', '.join(flights)}. Open them beside this recording:", ""]
+        lines.append(f"    swarm-sim view {run}/training.rrd {run}/recordings/eval-update*.rrd")
+    return "\n".join(lines) + "\n"

@@ -1,4 +1,4 @@
-"""`swarm-sim view`: a recording opened in the Rerun viewer, native or web, as a child process that never outlives us.
+"""`swarm-sim view`: recordings opened in the Rerun viewer, native or web, as a child process that never outlives us.
 
 The viewer binary runs in its own process group with ports picked free (or given and checked), bound to 127.0.0.1;
 `--web` serves the web viewer without opening a browser unless asked. Every way out of `view` (the viewer exits, an
@@ -28,24 +28,31 @@ CHILD_GRACE_S = 5.0
 
 
 def view(
-    path: str | os.PathLike, web: bool = False, port: int | None = None, grpc_port: int | None = None, open_browser: bool = False
+    path: str | os.PathLike | list,
+    web: bool = False,
+    port: int | None = None,
+    grpc_port: int | None = None,
+    open_browser: bool = False,
 ) -> int:
-    """Open a recording in the Rerun viewer (native window, or the web viewer served on 127.0.0.1); returns the viewer's
-    exit code. Ports left out are picked free (the web viewer's prefers WEB_PORT); a given port in use is a UserError.
+    """Open recordings in the Rerun viewer (native window, or the web viewer served on 127.0.0.1), one or a list of
+    them side by side (a training run's training.rrd and its evaluation flights); returns the viewer's exit code.
+    Ports left out are picked free (the web viewer's prefers WEB_PORT); a given port in use is a UserError.
     The viewer is a child in its own process group, ended on every way out: return, exception, Ctrl-C, SIGTERM (and,
     on Linux, SIGKILL of this process, through the kernel's parent-death signal)."""
-    path = Path(path)
-    check_recording(path)
+    paths = [Path(p) for p in (path if isinstance(path, list | tuple) else [path])]
+    for p in paths:
+        check_recording(p)
+    named = " ".join(str(p) for p in paths)
     if not web and sys.platform.startswith("linux") and not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):
-        raise UserError(f"no display for the native viewer (DISPLAY is not set): run 'swarm-sim view {path} --web' instead")
+        raise UserError(f"no display for the native viewer (DISPLAY is not set): run 'swarm-sim view {named} --web' instead")
     # The viewer also starts a gRPC server, which Rerun binds to 0.0.0.0 unless told otherwise.
     grpc = free_port(grpc_port, "--grpc-port")
-    command = [str(rerun_executable()), str(path), "--bind", "127.0.0.1", "--port", str(grpc)]
+    command = [str(rerun_executable()), *map(str, paths), "--bind", "127.0.0.1", "--port", str(grpc)]
     if web:
         http = free_port(port, "--port", preferred=WEB_PORT if grpc != WEB_PORT else None)  # --grpc-port 9090 has it
         # --serve-web hosts the viewer without opening a browser; --web-viewer also opens one (on this machine)
         command += ["--web-viewer" if open_browser else "--serve-web", "--web-viewer-port", str(http)]
-        print(f"serving {path} at {web_viewer_url(http, grpc)} (Ctrl-C to stop)", flush=True)
+        print(f"serving {named} at {web_viewer_url(http, grpc)} (Ctrl-C to stop)", flush=True)
     return run_child(command)
 
 

@@ -133,8 +133,11 @@ def add_eval(sub) -> None:
 
 
 def add_view(sub) -> None:
-    v = sub.add_parser("view", help="open a Rerun recording in the viewer")
-    v.add_argument("recording", help="a .rrd file written by fly or train")
+    v = sub.add_parser("view", help="open Rerun recordings in the viewer")
+    v.add_argument(
+        "recording", nargs="+",
+        help="one or more .rrd files written by fly or train, opened together (e.g. RUN/training.rrd RUN/recordings/*.rrd)",
+    )  # fmt: skip
     v.add_argument("--web", action="store_true", help="serve the web viewer on 127.0.0.1 and print its URL (no browser)")
     v.add_argument(
         "--port", type=argtypes.port, default=None, help="web viewer's HTTP port (default 9090, or a free one if taken)"

@@ -50,6 +50,25 @@ def assert_training_recordings(run, rows: list[dict]) -> None:
     order = np.argsort(updates)
     np.testing.assert_array_equal(updates[order], [r["update"] for r in rows])
     np.testing.assert_allclose(values[order], [r["reward"] for r in rows], rtol=1e-6)
+    static = static_values(run / "training.rrd")
+    assert static["RecordingInfo:name"] == [f"training {run.name}: gpg, 3 robots"]  # named by its run, not by the clock
+    (notes,) = static["TextDocument:text"]
+    assert "eval-update00001.rrd, eval-update00002.rrd" in notes and f"swarm-sim view {run}/training.rrd" in notes
+    assert "eval_collisions counts the collision pairs of all of them" in notes and "2 episodes" in notes
+    (flight_summary,) = static_values(run / "recordings" / "eval-update00001.rrd")["TextDocument:text"]
+    assert "episode 1 of 2" in flight_summary
+
+
+def static_values(path) -> dict:
+    """Every static component of a recording: column name -> its value (one entity holds each of those read here)."""
+    from rerun.chunk import RrdReader
+
+    out = {}
+    for chunk in RrdReader(path).store().stream():
+        if chunk.is_static:
+            batch = chunk.to_record_batch()
+            out |= {name: batch.column(name).to_pylist()[-1] for name in batch.schema.names if ":" in name}
+    return out
 
 
 @pytest.mark.slow

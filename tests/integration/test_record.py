@@ -134,6 +134,29 @@ def test_blueprint_plots_one_unit_per_view_and_plays_from_the_start(flight_rrd):
     assert panel["TimePanelBlueprint:play_state"] == [rrb.components.PlayState.Playing.value]  # not Following (the end)
 
 
+def test_blueprint_puts_the_summary_on_top_closes_the_side_panels_and_plots_the_whole_flight(flight, flight_rrd):
+    _, traj = flight
+    views = blueprint_entities(flight_rrd)
+    collapsed = [rrb.components.PanelState.Collapsed.value]
+    assert views["/blueprint_panel"]["PanelBlueprint:state"] == collapsed  # streams and blueprint, on the left
+    assert views["/selection_panel"]["PanelBlueprint:state"] == collapsed
+    by_name = {row["ViewBlueprint:display_name"][0]: path for path, row in views.items() if "ViewBlueprint:display_name" in row}
+    (column,) = [row for row in views.values() if len(row.get("ContainerBlueprint:contents", [])) == 1 + len(record.METRIC_PLOTS)]
+    assert column["ContainerBlueprint:contents"][0] == by_name["summary"].lstrip("/")  # first in its column
+    assert column["ContainerBlueprint:row_shares"][0] == max(column["ContainerBlueprint:row_shares"])
+    end_ns = round(len(traj["pos"]) * traj["control_dt"] * 1e9)
+    for title, names in record.METRIC_PLOTS.items():
+        view = by_name[title]
+        assert views[f"{view}/VisibleTimeRanges"]["VisibleTimeRanges:ranges"] == [
+            {"timeline": "sim_time", "range": {"start": None, "end": None}}  # unbounded: every row, not a window
+        ]
+        (axis,) = views[f"{view}/TimeAxis"]["TimeAxis:view_range"]
+        assert axis["start"] == 0 and axis["end"] == pytest.approx(end_ns, abs=1)  # take-off to the last step
+        legend = views[f"{view}/PlotLegend"]
+        assert legend["PlotLegend:visible"] == [len(names) > 1]
+        assert legend["PlotLegend:corner"] == [rrb.components.Corner2D[record.LEGEND_CORNERS[title]].value]
+
+
 def static_row(path: Path, entity: str, column: str) -> list:
     """The one static value of `column` on `entity`, as a Python list."""
     (value,) = [
@@ -213,8 +236,15 @@ def test_write_training_round_trip(tmp_path):
     rows = [{"update": u, "time_s": 0.3 * u, "reward": -2.0 + 0.1 * u, "loss": 0.01, "collision_rate": 0.0} for u in range(1, 7)]
     for row in rows[2::3]:
         row |= {"eval_success": 1.0, "eval_collisions": 0, "eval_at_goal": 3.0}
-    path = record.write_training(tmp_path / "train.rrd", rows)
-    assert {f"/train/{k}" for k in rows[2] if k != "update"} <= set(RrdReader(path).store().schema().entity_paths())
+    path = record.write_training(tmp_path / "train.rrd", rows, "training runs/x: gppo, 3 robots", "# runs/x\n")
+    entities = set(RrdReader(path).store().schema().entity_paths())
+    assert {f"/train/{k}" for k in rows[2] if k not in ("update", *record.UNPLOTTED)} <= entities
+    assert "/train/time_s" not in entities  # wall time since the start: noise as a curve
+    assert static_row(path, "/__properties", "RecordingInfo:name") == ["training runs/x: gppo, 3 robots"]
+    assert static_row(path, "/run", "TextDocument:text") == ["# runs/x\n"]
+    views = blueprint_entities(path)
+    ranges = [row["TimeAxis:view_range"] for name, row in views.items() if name.endswith("/TimeAxis")]
+    assert ranges and all(r == [{"start": 0, "end": rows[-1]["update"]}] for r in ranges)  # every update shown
     reward = temporal_table(path, "/train/reward", "update")
     assert len(reward) == len(rows)
     np.testing.assert_array_equal(reward.column("update").to_numpy(), [r["update"] for r in rows])
@@ -229,6 +259,17 @@ def test_view_without_a_display_points_to_the_web_viewer(flight_rrd, monkeypatch
     monkeypatch.setattr(viewer, "run_child", lambda command: pytest.fail(f"launched {command}"))
     with pytest.raises(UserError, match="--web"):
         viewer.view(flight_rrd)
+
+
+def test_view_opens_several_recordings_together(flight_rrd, tmp_path, monkeypatch):
+    other = record.write_training(tmp_path / "training.rrd", [{"update": 1, "reward": -1.0}])
+    launched = []
+    monkeypatch.setattr(viewer, "run_child", lambda command: launched.append(command) or 0)
+    assert viewer.view([other, flight_rrd], web=True) == 0
+    assert launched[0][1:3] == [str(other), str(flight_rrd)]
+    with pytest.raises(UserError, match="missing.rrd"):
+        viewer.view([other, tmp_path / "missing.rrd"], web=True)  # every file is checked before the viewer starts
+    assert len(launched) == 1
 
 
 def test_large_flights_are_recorded_decimated_and_say_so(flight, tmp_path, monkeypatch):
