@@ -3,7 +3,7 @@ build_agent).
 
 The trainer (learn/trainer.py) imports no app; recordings come in through its Hooks: one evaluation flight per
 evaluation (recordings/eval-update<N>.rrd, flown by the same flight program as `fly`) and the training scalars
-(training.rrd).
+(training.rrd), after the caller's own hooks (curve.png: experiments/plots.py curve_hooks, which cli/train.py passes).
 """
 
 from __future__ import annotations
@@ -25,12 +25,15 @@ def train_run(
     progress: bool = True,
     record: bool = True,
     writer: bool = True,
+    hooks: trainer.Hooks = trainer.Hooks(),
 ) -> dict[str, Any]:
-    """Train `agent` into `run` with the trainer; with `record`, Rerun recordings of its evaluations and scalars.
+    """Train `agent` into `run` with the trainer and `hooks`; with `record`, then Rerun recordings of its evaluations
+    and scalars.
 
     `writer` False (a process other than 0 of several): the same training, no files and no recordings.
     """
-    hooks = recording_hooks(Path(run), agent) if record else trainer.Hooks()
+    if record:
+        hooks = trainer.combine(hooks, recording_hooks(Path(run), agent))
     return trainer.train(run, agent, resume=resume, progress=progress, hooks=hooks, writer=writer)
 
 

@@ -95,10 +95,14 @@ def cmd_train(args) -> int:
 
     agent, run = distributed.agreed(processes, prepare, settings_of)
     from swarm_sim.apps.training import train_run
+    from swarm_sim.experiments.plots import curve_hooks
 
     algo, tc = agent.algorithm, agent.train_cfg
     try:
-        result = train_run(run, agent, resume=bool(args.resume), record=not args.no_record, writer=processes.writer)
+        result = train_run(
+            run, agent, resume=bool(args.resume), record=not args.no_record, writer=processes.writer,
+            hooks=curve_hooks(algo),
+        )  # fmt: skip
         interrupts.check()  # a SIGTERM dropped during the held-out evaluation still ends in 143
     except KeyboardInterrupt as exc:
         if processes.writer:

@@ -1,4 +1,5 @@
-"""The report's figures, one function each: training curves, static against dynamic graph, hops, transfer.
+"""The report's figures, one function each: training curves, static against dynamic graph, hops, transfer; and one
+run folder's curve.png, drawn by a trainer hook (`curve_hooks`) for `swarm-sim train` and the matrix's runs alike.
 
 matplotlib (Agg) and NumPy are imported inside the functions; every PNG is written atomically.
 """
@@ -79,6 +80,33 @@ def transfer_figure(m: Matrix, flights: list[dict]):
     _transfer_lines(axes[1], m, flights, controller_order(m), "collisions_per_robot")
     axes[1].set(xlabel="robots", ylabel="colliding pairs per robot", title="transfer: collisions")
     return fig
+
+
+def curve_hooks(algorithm: str):
+    """trainer.Hooks that draw the run folder's curve.png once the run is finished (a resumed one too)."""
+    from swarm_sim.learn import trainer
+
+    return trainer.Hooks(on_finish=lambda run: write_curve(run, algorithm))
+
+
+def write_curve(run: Path, algorithm: str) -> Path:
+    """A run folder's curve.png from its metrics.jsonl: mean reward per update and evaluation success."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from swarm_sim.learn.trainer import read_metrics
+
+    rows = read_metrics(run)
+    fig, ax = plt.subplots(1, 2, figsize=(10, 3.6))
+    ax[0].plot([r["update"] for r in rows], [r["reward"] for r in rows], lw=0.8)
+    ax[0].set(xlabel="update", ylabel="mean reward per step", title=f"{algorithm.upper()} training reward")
+    ev_rows = [r for r in rows if "eval_success" in r]
+    ax[1].plot([r["update"] for r in ev_rows], [r["eval_success"] for r in ev_rows], marker="o")
+    ax[1].set(xlabel="update", ylabel="success rate", ylim=(-0.02, 1.02), title="evaluation (mean action)")
+    savefig(fig, out := run / "curve.png")
+    return out
 
 
 def savefig(fig, path: Path) -> None:

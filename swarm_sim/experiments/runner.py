@@ -157,12 +157,14 @@ def train_one(spec: RunSpec, m: Matrix, runs_dir: Path, progress: bool, compiled
 
     Not the `writer`: the same training, nothing written, no record (None).
     """
+    from swarm_sim.experiments.plots import curve_hooks
     from swarm_sim.learn import trainer
 
     run = runs_dir / spec.id
     t0 = time.perf_counter()
     agent, update_fn = agent_and_update(spec, m, compiled)
-    summary = trainer.train(run, agent, progress=progress, update_fn=update_fn, writer=writer)
+    hooks = curve_hooks(agent.algorithm)
+    summary = trainer.train(run, agent, progress=progress, hooks=hooks, update_fn=update_fn, writer=writer)
     if not writer:
         return None
     wall = time.perf_counter() - t0

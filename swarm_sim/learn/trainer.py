@@ -2,10 +2,11 @@
 
 A run folder holds config.json, metrics.jsonl (one row per update: update, time_s, the update's stats and, on
 evaluation updates, eval_success/eval_collisions/eval_at_goal/eval_reward), checkpoint.msgpack (latest, for
---resume), best.msgpack (the best evaluation so far: what `fly --policy RUN` flies), curve.png and summary.json
-(the held-out evaluation of best.msgpack on fresh scenarios). Ctrl-C or SIGTERM saves a checkpoint that matches the
-log; NaN or inf in an update stops the run (Diverged, a UserError) before anything of that update is logged or saved.
-What an app adds (recordings) comes in through `Hooks`; this module imports no app.
+--resume), best.msgpack (the best evaluation so far: what `fly --policy RUN` flies) and summary.json (the held-out
+evaluation of best.msgpack on fresh scenarios). Ctrl-C or SIGTERM saves a checkpoint that matches the log; NaN or inf
+in an update stops the run (Diverged, a UserError) before anything of that update is logged or saved.
+What a caller adds (the curve.png plot, recordings) comes in through `Hooks`; this module imports no app and plots
+nothing.
 With several processes every one runs this loop on the same numbers and `RunFolder` lets only the writer write.
 """
 
@@ -16,8 +17,8 @@ import io
 import json
 import math
 import time
-from collections.abc import Callable
-from dataclasses import dataclass
+from collections.abc import Callable, Iterable
+from dataclasses import dataclass, field, fields, replace
 from pathlib import Path
 from typing import Any
 
@@ -28,7 +29,7 @@ from tqdm import tqdm
 from swarm_sim import interrupts
 from swarm_sim.config import to_dict
 from swarm_sim.errors import UserError
-from swarm_sim.io_utils import atomic_folder, atomic_output, atomic_write_text
+from swarm_sim.io_utils import atomic_folder, atomic_write_text
 from swarm_sim.learn import checkpoint, parallel
 from swarm_sim.learn.acting import eval_stats
 from swarm_sim.learn.agents.common import EVAL_SEED, HELD_OUT_SEED, Agent, TrainState
@@ -36,17 +37,61 @@ from swarm_sim.learn.agents.common import EVAL_SEED, HELD_OUT_SEED, Agent, Train
 CHECKPOINT = checkpoint.CHECKPOINT_NAME
 BEST = "best.msgpack"
 METRICS = "metrics.jsonl"
-__all__ = ["train", "read_metrics", "write_curve", "EVAL_SEED", "HELD_OUT_SEED", "CHECKPOINT", "BEST", "METRICS", "Hooks"]
+__all__ = [
+    "train", "read_metrics", "EVAL_SEED", "HELD_OUT_SEED", "CHECKPOINT", "BEST", "METRICS", "Hooks", "combine",
+]  # fmt: skip
 
 
 @dataclass(frozen=True)
 class Hooks:
-    """What an app adds to a run without the trainer importing it."""
+    """What a caller adds to a run without the trainer importing it; run by the writer process only."""
 
     on_evaluation: Callable[[int, Any], None] | None = None
     """(update, params) after every evaluation: e.g. record an evaluation flight."""
     on_finish: Callable[[Path], None] | None = None
-    """(run folder) once summary.json is written: e.g. record the training scalars."""
+    """(run folder) once summary.json is written: e.g. plot curve.png, record the training scalars."""
+
+
+def combine(*hooks: Hooks) -> Hooks:
+    """One Hooks that runs each of `hooks`' callbacks in the order given."""
+    return Hooks(**{f.name: _in_turn(getattr(h, f.name) for h in hooks) for f in fields(Hooks)})
+
+
+def _in_turn(calls: Iterable[Callable | None]) -> Callable | None:
+    calls = [c for c in calls if c is not None]
+    if not calls:
+        return None
+
+    def run(*args) -> None:
+        for call in calls:
+            call(*args)
+
+    return run
+
+
+@dataclass(frozen=True)
+class LoopState:
+    """What the host loop carries from one update to the next; Ctrl-C checkpoints exactly this."""
+
+    ts: TrainState
+    """The train state whose metrics row is logged last (params and opt_state: the agent's pytrees)."""
+    best: dict[str, Any] | None = None
+    """The best evaluation so far ({update, eval_success, eval_collisions, ...} as logged), None before the first."""
+    best_params: Any = None
+    """The parameters of `best` (a pytree like ts.params; those of best.msgpack), None until known (before the first
+    evaluation, or resumed before best.msgpack exists; `finish` then reads best.msgpack)."""
+    last_eval: dict[str, Any] = field(default_factory=dict)
+    """The latest logged evaluation (as `best`), {} before the first of this process (also after a resume)."""
+
+    def meta(self) -> dict[str, Any]:
+        """The checkpoints' meta: what a resumed run reads back (best_eval) and what it shows."""
+        return {"last_eval": self.last_eval, "best_eval": self.best}
+
+    def keep_best(self) -> tuple[LoopState, bool]:
+        """(this state with its last evaluation as the best if `better`, whether it is)."""
+        if not better(self.last_eval, self.best):
+            return self, False
+        return replace(self, best=self.last_eval, best_params=self.ts.params), True
 
 
 def run_config(agent: Agent) -> dict[str, Any]:
@@ -70,9 +115,9 @@ class RunFolder:
     def __init__(self, path: Path, agent: Agent, writer: bool):
         self.path, self.agent, self.writer = path, agent, writer
 
-    def create(self, ts: TrainState) -> None:
+    def create(self, state: LoopState) -> None:
         if self.writer:
-            create_run_folder(self.path, self.agent, ts)
+            create_run_folder(self.path, self.agent, state)
 
     def truncate_metrics(self, update: int) -> None:
         if self.writer:
@@ -82,14 +127,13 @@ class RunFolder:
         """The open metrics.jsonl to append rows to (a sink that keeps nothing on other processes)."""
         return open(self.path / METRICS, "a") if self.writer else contextlib.nullcontext(io.StringIO())
 
-    def save(self, name: str, ts: TrainState, meta: dict) -> None:
+    def save(self, name: str, state: LoopState) -> None:
         if self.writer:
-            save(self.path / name, self.agent, ts, meta)
+            save(self.path / name, self.agent, state.ts, state.meta())
 
     def write_summary(self, summary: dict) -> None:
         if self.writer:
             atomic_write_text(self.path / "summary.json", json.dumps(summary, indent=2))
-            write_curve(self.path, self.agent.algorithm)
 
 
 def save(path: Path, agent: Agent, ts: TrainState, meta: dict) -> None:
@@ -100,8 +144,8 @@ def save(path: Path, agent: Agent, ts: TrainState, meta: dict) -> None:
     )  # fmt: skip
 
 
-def start(folder: RunFolder, agent: Agent, resume: bool) -> tuple[TrainState, dict | None, Any]:
-    """(initial or resumed train state, best evaluation so far, its parameters).
+def start(folder: RunFolder, agent: Agent, resume: bool) -> LoopState:
+    """The initial or resumed loop state: train state, best evaluation so far and its parameters.
 
     A new run folder appears whole (io_utils.atomic_folder): config.json and checkpoint.msgpack at update 0 together,
     so an interrupt at any moment leaves either no run folder or one that `--resume` continues. (Only SIGKILL during
@@ -113,8 +157,8 @@ def start(folder: RunFolder, agent: Agent, resume: bool) -> tuple[TrainState, di
     """
     ts = agent.init(agent.train_cfg.seed)
     if not resume:
-        folder.create(ts)
-        return ts, None, None
+        folder.create(state := LoopState(ts))
+        return state
     blob = checkpoint.load(folder.path / CHECKPOINT)
     checkpoint.check_algorithm(blob, agent.algorithm, folder.path / CHECKPOINT)
     best_params = best_of(folder.path, agent) if (folder.path / BEST).is_file() else None
@@ -125,7 +169,7 @@ def start(folder: RunFolder, agent: Agent, resume: bool) -> tuple[TrainState, di
         update=jnp.array(blob["update"]),
     )
     folder.truncate_metrics(blob["update"])
-    return ts, blob["meta"].get("best_eval"), best_params
+    return LoopState(ts, best=blob["meta"].get("best_eval"), best_params=best_params)
 
 
 def best_of(run: Path, agent: Agent):
@@ -133,11 +177,11 @@ def best_of(run: Path, agent: Agent):
     return checkpoint.restore_params(checkpoint.load(run / BEST), agent.init(0).params)
 
 
-def create_run_folder(run: Path, agent: Agent, ts: TrainState) -> None:
+def create_run_folder(run: Path, agent: Agent, state: LoopState) -> None:
     """config.json, the update-0 checkpoint and an empty log, appearing together as `run` (which must not exist)."""
     with atomic_folder(run) as tmp:
         atomic_write_text(tmp / "config.json", json.dumps(run_config(agent), indent=2))
-        save(tmp / CHECKPOINT, agent, ts, {"last_eval": {}, "best_eval": None})
+        save(tmp / CHECKPOINT, agent, state.ts, state.meta())
         (tmp / METRICS).touch()
 
 
@@ -178,49 +222,46 @@ def train(
 
     `update_fn` is jax.jit(agent.update) when the caller already compiled it (eval reuses one per setting).
     `writer` False: one of several processes that is not process 0; it computes the same numbers (and returns the
-    same summary) but writes no file, runs no hook (hooks write recordings) and shows no progress bar.
+    same summary) but writes no file, runs no hook (hooks write files: curve.png, recordings) and shows no progress bar.
     Ctrl-C (or SIGTERM) saves a checkpoint and re-raises KeyboardInterrupt.
     """
     folder, tc = RunFolder(Path(run_dir), agent, writer), agent.train_cfg
     hooks = hooks if writer else Hooks()
-    ts, best, best_params = start(folder, agent, resume)
+    state = start(folder, agent, resume)
     update_fn = update_fn or jax.jit(agent.update)
     eval_keys = agent.eval_keys()
-    state = {"ts": ts, "best": best, "best_params": best_params, "last_eval": {}}
     t0 = time.perf_counter()
     bar = tqdm(
         total=tc.updates,
-        initial=int(ts.update),
+        initial=int(state.ts.update),
         disable=not (progress and writer),
         desc=f"train {agent.algorithm}",
         unit="upd",
         dynamic_ncols=True,
     )
 
-    def checkpoint_now(name: str) -> None:
-        folder.save(name, state["ts"], {"last_eval": state["last_eval"], "best_eval": state["best"]})
-
     try:
         with folder.metrics_log() as log:
-            for u in range(int(ts.update), tc.updates):
-                row, new_ts = one_update(agent, update_fn, state, eval_keys, u, t0)
+            for u in range(int(state.ts.update), tc.updates):
+                row, updated = one_update(agent, update_fn, state, eval_keys, u, t0)
                 log.write(json.dumps(row) + "\n")
                 log.flush()
-                state["ts"] = new_ts  # only once its row is logged: Ctrl-C saves a checkpoint that matches the log
+                state = updated  # only once its row is logged: Ctrl-C saves a checkpoint that matches the log
                 if "eval_success" in row:
-                    after_evaluation(state, checkpoint_now, hooks, u + 1)
-                show_progress(bar, row, state["last_eval"])
+                    state, improved = state.keep_best()
+                    after_evaluation(folder, state, improved, hooks)
+                show_progress(bar, row, state.last_eval)
     except KeyboardInterrupt:  # Ctrl-C or SIGTERM (interrupts.py): the state whose row is logged last
         bar.close()
         with interrupts.deferred():  # a second signal must not cut this save
-            checkpoint_now(CHECKPOINT)
+            folder.save(CHECKPOINT, state)
         raise
     except BaseException:
         bar.leave = False  # on a terminal the error's one line replaces the bar
         raise
     finally:
         bar.close()
-    checkpoint_now(CHECKPOINT)
+    folder.save(CHECKPOINT, state)
     summary = finish(folder, agent, state, time.perf_counter() - t0)
     if hooks.on_finish is not None:
         hooks.on_finish(folder.path)
@@ -233,11 +274,14 @@ def show_progress(bar, row: dict, last_eval: dict) -> None:
     bar.set_postfix(reward=f"{row['reward']:.2f}", success=success, collisions=last_eval.get("eval_collisions", "-"))
 
 
-def one_update(agent: Agent, update_fn, state: dict, eval_keys, u: int, t0: float) -> tuple[dict, TrainState]:
-    """Update u + 1: (its metrics row, with the evaluation on evaluation updates; the new train state)."""
+def one_update(agent: Agent, update_fn, state: LoopState, eval_keys, u: int, t0: float) -> tuple[dict, LoopState]:
+    """Update u + 1: (its metrics row, with the evaluation on evaluation updates; the state after it).
+
+    `state` itself is left as it is: the loop takes the new one once the row is logged.
+    """
     interrupts.check()  # a SIGTERM whose raise was dropped (interrupts.py) stops the run before this update
     tc = agent.train_cfg
-    new_ts, stats = update_fn(state["ts"])
+    new_ts, stats = update_fn(state.ts)
     stats = parallel.to_host(stats)
     row = {"update": u + 1, "time_s": round(time.perf_counter() - t0, 2), **{k: float(v) for k, v in stats.items()}}
     if not (all(math.isfinite(row[k]) for k in stats) and bool(parallel.to_host(all_finite(new_ts.params)))):
@@ -246,10 +290,10 @@ def one_update(agent: Agent, update_fn, state: dict, eval_keys, u: int, t0: floa
             f"(lr {tc.lr:g}, init log std {agent.policy_cfg.init_log_std:g}); nothing of it was saved: train a new run "
             "with a lower --lr or --init-log-std"
         )
-    if (u + 1) % tc.eval_every == 0 or u + 1 == tc.updates:
-        state["last_eval"] = {"update": u + 1, **eval_stats(parallel.to_host(agent.evaluate(new_ts.params, eval_keys)))}
-        row.update(state["last_eval"])
-    return row, new_ts
+    if (u + 1) % tc.eval_every != 0 and u + 1 != tc.updates:
+        return row, replace(state, ts=new_ts)
+    last_eval = {"update": u + 1, **eval_stats(parallel.to_host(agent.evaluate(new_ts.params, eval_keys)))}
+    return {**row, **last_eval}, replace(state, ts=new_ts, last_eval=last_eval)
 
 
 class Diverged(UserError):
@@ -262,29 +306,28 @@ def all_finite(tree) -> jax.Array:
     return jnp.all(jnp.stack([jnp.all(jnp.isfinite(x)) for x in jax.tree_util.tree_leaves(tree)]))
 
 
-def after_evaluation(state: dict, checkpoint_now, hooks: Hooks, update: int) -> None:
-    """Once an evaluation's row is in the log: the best and latest checkpoints, then the app's hook.
+def after_evaluation(folder: RunFolder, state: LoopState, improved: bool, hooks: Hooks) -> None:
+    """Once an evaluation's row is in the log: best.msgpack (if `improved`) and the latest checkpoint, then the hook.
 
     The row is written first, so Ctrl-C or a kill anywhere leaves a checkpoint no newer than the log.
     """
-    if better(state["last_eval"], state["best"]):
-        state["best"], state["best_params"] = state["last_eval"], state["ts"].params
-        checkpoint_now(BEST)
-    checkpoint_now(CHECKPOINT)  # a crash or kill loses at most eval_every updates
+    if improved:
+        folder.save(BEST, state)
+    folder.save(CHECKPOINT, state)  # a crash or kill loses at most eval_every updates
     if hooks.on_evaluation is not None:
-        hooks.on_evaluation(update, parallel.to_host(state["ts"].params))
+        hooks.on_evaluation(state.last_eval["update"], parallel.to_host(state.ts.params))
 
 
-def finish(folder: RunFolder, agent: Agent, state: dict, wall: float) -> dict[str, Any]:
-    """Held-out evaluation of the best parameters (those of best.msgpack) on fresh scenarios, summary.json, the curve."""
+def finish(folder: RunFolder, agent: Agent, state: LoopState, wall: float) -> dict[str, Any]:
+    """Held-out evaluation of the best parameters (those of best.msgpack) on fresh scenarios, then summary.json."""
     tc = agent.train_cfg
-    params = state["best_params"] if state["best_params"] is not None else best_of(folder.path, agent)
+    params = state.best_params if state.best_params is not None else best_of(folder.path, agent)
     held_out = parallel.to_host(agent.evaluate(params, agent.eval_keys(HELD_OUT_SEED)))
     summary = {
         "algorithm": agent.algorithm,
         "updates": tc.updates,
         "wall_s": round(wall, 1),
-        "best": state["best"],
+        "best": state.best,
         **eval_stats(held_out, prefix="held_out_"),
         "held_out_episodes": tc.eval_episodes,
         "held_out_seed": HELD_OUT_SEED,
@@ -296,25 +339,3 @@ def finish(folder: RunFolder, agent: Agent, state: dict, wall: float) -> dict[st
 def read_metrics(run: Path) -> list[dict]:
     path = run / METRICS
     return [json.loads(line) for line in path.read_text().splitlines() if line.strip()] if path.exists() else []
-
-
-def write_curve(run: Path, algorithm: str = "gpg") -> Path:
-    """Training-curve PNG: mean reward per update and evaluation success."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    rows = read_metrics(run)
-    fig, ax = plt.subplots(1, 2, figsize=(10, 3.6))
-    ax[0].plot([r["update"] for r in rows], [r["reward"] for r in rows], lw=0.8)
-    ax[0].set(xlabel="update", ylabel="mean reward per step", title=f"{algorithm.upper()} training reward")
-    ev_rows = [r for r in rows if "eval_success" in r]
-    ax[1].plot([r["update"] for r in ev_rows], [r["eval_success"] for r in ev_rows], marker="o")
-    ax[1].set(xlabel="update", ylabel="success rate", ylim=(-0.02, 1.02), title="evaluation (mean action)")
-    fig.tight_layout()
-    out = run / "curve.png"
-    with atomic_output(out) as tmp:
-        fig.savefig(tmp, dpi=110, format="png")
-    plt.close(fig)
-    return out

@@ -108,6 +108,8 @@ def test_eval_writes_report_json_and_plots(tiny_results):
         assert (out / name).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n", name
         assert f"]({name})" in report
     assert sorted(res["plots"]) == sorted(p.name for p in out.glob("*.png"))
+    for run in res["runs"]:  # every run folder has its own curve (the trainer's hook, as for `swarm-sim train`)
+        assert (out / run["dir"] / "curve.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n", run["id"]
     assert not list(out.glob(".*.tmp")), "a temporary file was left behind"
     # machine, seeds, timing and the reproducing command are recorded
     assert res["machine"]["cpu_count"] >= 1 and res["machine"]["jax_devices"]

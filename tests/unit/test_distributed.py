@@ -105,8 +105,8 @@ def test_only_the_writer_touches_the_run_folder(tmp_path):
     from swarm_sim.learn.trainer import METRICS, RunFolder
 
     reader = RunFolder(tmp_path / "new", agent=None, writer=False)
-    reader.create(ts=None)
-    reader.save("checkpoint.msgpack", ts=None, meta={})
+    reader.create(state=None)
+    reader.save("checkpoint.msgpack", state=None)
     reader.write_summary({})
     with reader.metrics_log() as log:
         log.write("a row\n")
