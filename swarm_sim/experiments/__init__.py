@@ -6,7 +6,7 @@
   flights     the reference controllers and the transfer flights
   tables      every table as data, from the raw numbers
   report      the Markdown report and the headline
-  plots       training curves, static against dynamic graph, hops, transfer
+  plots       training curves, static against dynamic graph, hops, transfer; each run folder's curve.png (a hook)
   command     `swarm-sim eval`: its arguments and the whole run
 
 The results folder:

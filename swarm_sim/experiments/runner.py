@@ -1,6 +1,7 @@
 """Training the matrix's runs into a results folder: runs/<id>/ per run, every algorithm through the one trainer
-(learn/trainer.py: config.json, metrics.jsonl, checkpoint.msgpack, best.msgpack, curve.png, summary.json), plus
-record.json once a run is done, which --resume and --shard reuse when the settings match.
+(learn/trainer.py: config.json, metrics.jsonl, checkpoint.msgpack, best.msgpack, summary.json; curve.png by
+plots.curve_hooks, as for `swarm-sim train`), plus record.json once a run is done, which --resume and --shard reuse
+when the settings match.
 
 Runs that differ only in their seed share one compiled update.
 """
