@@ -84,7 +84,7 @@ class LoopState:
     """The latest logged evaluation (as `best`), {} before the first of this process (also after a resume)."""
 
     def meta(self) -> dict[str, Any]:
-        """The checkpoints' meta: what a resumed run reads back (best_eval) and what it shows."""
+        """The checkpoints' meta: best_eval is what a resumed run starts from; last_eval only informs a reader."""
         return {"last_eval": self.last_eval, "best_eval": self.best}
 
     def keep_best(self) -> tuple[LoopState, bool]:
