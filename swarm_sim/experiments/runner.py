@@ -1,6 +1,7 @@
 """Training the matrix's runs into a results folder: runs/<id>/ per run, every algorithm through the one trainer
-(learn/trainer.py: config.json, metrics.jsonl, checkpoint.msgpack, best.msgpack, curve.png, summary.json), plus
-record.json once a run is done, which --resume and --shard reuse when the settings match.
+(learn/trainer.py: config.json, metrics.jsonl, checkpoint.msgpack, best.msgpack, summary.json; curve.png by
+plots.curve_hooks, as for `swarm-sim train`), plus record.json once a run is done, which --resume and --shard reuse
+when the settings match.
 
 Runs that differ only in their seed share one compiled update.
 """
@@ -157,12 +158,14 @@ def train_one(spec: RunSpec, m: Matrix, runs_dir: Path, progress: bool, compiled
 
     Not the `writer`: the same training, nothing written, no record (None).
     """
+    from swarm_sim.experiments.plots import curve_hooks
     from swarm_sim.learn import trainer
 
     run = runs_dir / spec.id
     t0 = time.perf_counter()
     agent, update_fn = agent_and_update(spec, m, compiled)
-    summary = trainer.train(run, agent, progress=progress, update_fn=update_fn, writer=writer)
+    hooks = curve_hooks(agent.algorithm)
+    summary = trainer.train(run, agent, progress=progress, hooks=hooks, update_fn=update_fn, writer=writer)
     if not writer:
         return None
     wall = time.perf_counter() - t0
