@@ -104,12 +104,20 @@ def collect(
             kept["labels"] = label(state, action)
         return kept
 
-    def one(key):
-        k_reset, k_run = jax.random.split(key)
-        return unroll(env, policy_fn, env.reset(k_reset), k_run, horizon, record)[1]
+    def one(state, k_run):
+        return unroll(env, policy_fn, state, k_run, horizon, record)[1]
 
-    out = jax.vmap(one, out_axes=1, axis_name=WORLDS)(shard(jax.random.split(key, worlds)))
-    return Transitions(**out)
+    states, k_run = reset_worlds(env, shard(jax.random.split(key, worlds)))
+    return Transitions(**jax.vmap(one, out_axes=1, axis_name=WORLDS)(states, k_run))
+
+
+def reset_worlds(env: SwarmEnv, keys: Array) -> tuple[EnvState, Array]:
+    """(first states, batched over worlds; run keys (W, 2)): each world's key (W, 2) split into its reset key and its
+    run key. The states come out of a vmap of their own, so every leaf is batched over the worlds, and an unroll
+    vmapped over them has JAX batch its step's program once: a scan whose carry has a leaf that is the same in every
+    world is batched a second time."""
+    k_reset, k_run = jnp.moveaxis(jax.vmap(jax.random.split)(keys), 1, 0)
+    return jax.vmap(env.reset, axis_name=WORLDS)(k_reset), k_run
 
 
 def collect_worlds(
@@ -150,12 +158,15 @@ def episode_summary(state: EnvState, robots: int, control_dt: float) -> dict[str
 def evaluate_fn(env: SwarmEnv, policy_of: PolicyOf, steps: int, shard: Callable = lambda x: x) -> Callable:
     """jit(params, keys (E, 2)) -> per-episode summaries plus the mean reward per step, episodes from env.reset."""
 
-    def one(params, key):
-        k_reset, k_run = jax.random.split(key)
-        state, rewards = unroll(env, policy_of(params), env.reset(k_reset), k_run, steps)
+    def one(params, first, k_run):
+        state, rewards = unroll(env, policy_of(params), first, k_run, steps)
         return {**episode_summary(state, env.robots, env.cfg.drone.control_dt), "mean_reward": jnp.mean(rewards)}
 
-    return jax.jit(lambda params, keys: jax.vmap(one, in_axes=(None, 0), axis_name=WORLDS)(params, shard(keys)))
+    def run(params, keys):
+        states, k_run = reset_worlds(env, shard(keys))
+        return jax.vmap(one, in_axes=(None, 0, 0), axis_name=WORLDS)(params, states, k_run)
+
+    return jax.jit(run)
 
 
 def eval_stats(summary: dict[str, Array], prefix: str = "eval_") -> dict[str, float]:

@@ -143,14 +143,14 @@ def flights_fn(
     """
     program = flight_program(env, policy_of, keep_trajectory, training_delta)
 
-    def one(params, starts, goals, limit, key, steps):
-        first = program.start(starts, goals)
+    def one(params, first, limit, key, steps):
         final, record = program.advance(params, first, jax.random.split(key, steps), limit)
         return program.finish(final, limit), record, first.state
 
     def run(params, starts, goals, limits, keys, steps):
-        in_axes = (0 if batched_params else None, 0, 0, 0, 0, None)
-        summ, traj, first = jax.vmap(one, in_axes=in_axes, axis_name=WORLDS)(params, starts, goals, limits, keys, steps)
+        first = jax.vmap(program.start, axis_name=WORLDS)(starts, goals)  # batched in every leaf: see reset_worlds
+        in_axes = (0 if batched_params else None, 0, 0, 0, None)
+        summ, traj, first = jax.vmap(one, in_axes=in_axes, axis_name=WORLDS)(params, first, limits, keys, steps)
         if not keep_trajectory:
             return summ, None
         return summ, (jax.tree_util.tree_map(lambda x: x[0], traj), first.pos[0], first.goals[0])

@@ -71,9 +71,7 @@ def check_version(blob: dict, path) -> None:
     if not isinstance(version, int) or isinstance(version, bool) or version < 1:
         raise UserError(f"checkpoint {path} has no valid version ({version!r}): retrain, or restore the file")
     if version > VERSION:
-        raise UserError(
-            f"checkpoint {path} is version {version}, newer than this swarm-sim reads ({VERSION}): upgrade swarm-sim"
-        )
+        raise UserError(f"checkpoint {path} is version {version}, newer than this swarm-sim reads ({VERSION}): upgrade swarm-sim")
 
 
 def migrate(blob: dict) -> dict:
