@@ -124,3 +124,18 @@ def creatable_folder(folder: str | os.PathLike, what: str) -> Path:
     except OSError as exc:
         raise UserError(f"{what}: cannot create folders in {base} ({exc.strerror}); choose a writable path") from None
     return folder
+
+
+def read_user_text(path: Path, what: str, max_bytes: int, holds: str) -> str:
+    """The text of a user's input file `path` (`what`: 'formation file', ...), or a UserError naming the problem: a
+    folder, a missing file, one over `max_bytes` (it should hold `holds`), unreadable or not UTF-8."""
+    if path.is_dir():
+        raise UserError(f"{what} {path} is a folder: give a .csv or .json file")
+    if not path.is_file():
+        raise UserError(f"{what} {path} not found: give an existing .csv or .json file")
+    try:
+        if path.stat().st_size > max_bytes:
+            raise UserError(f"{what} {path} is over {max_bytes >> 20} MiB: it should hold {holds}")
+        return path.read_text()
+    except (OSError, UnicodeDecodeError) as exc:
+        raise UserError(f"cannot read {what} {path} ({getattr(exc, 'strerror', None) or exc}): give a UTF-8 text file") from None

@@ -45,6 +45,13 @@ MAX_COORDINATE_M = 1e5
 below the 0.2 m goal radius and 0.3 m collision distance; beyond it distances lose the precision the metrics need."""
 MAX_FORMATION_FILE_BYTES = 16 << 20
 """A formation file holds one x,y pair per robot: 16 MiB is far more than MAX_ROBOTS rows."""
+MAX_OBSTACLES = 10_000
+"""Obstacles of one layout: every robot is tested against every obstacle each step (task/obstacle_geometry.py), so a
+1,024-robot flight among this many does 10 M distance tests a step."""
+MAX_POLYGON_VERTICES = 64
+"""Vertices of one obstacle polygon: every polygon is padded to the largest's count in the traced arrays."""
+MAX_OBSTACLE_FILE_BYTES = 16 << 20
+"""An obstacle file holds at most MAX_OBSTACLES shapes: 16 MiB is far more."""
 
 
 def training_size_problem(robots: int, worlds: int, horizon: int, eval_episodes: int) -> str | None:

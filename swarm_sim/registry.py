@@ -70,6 +70,16 @@ def check_algorithm(name: str) -> str:
     return name
 
 
+def refuse_unsensed(controller: str, obstacles) -> None:
+    """A UserError if `controller` would fly among `obstacles` (sim.obstacles.Obstacles or None) without sensing
+    them: the learned policies observe no obstacles yet."""
+    if obstacles is not None and controller not in CLASSICAL:
+        raise UserError(
+            f"the {controller} controller does not sense obstacles yet: fly --controller orca, reactive or goto among "
+            "them, or drop --obstacles"
+        )
+
+
 def check_controller(name: str) -> str:
     if name not in CONTROLLERS:
         raise UserError(f"unknown controller {name!r}: choose one of {', '.join(CONTROLLERS)}")

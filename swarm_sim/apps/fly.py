@@ -23,7 +23,9 @@ from swarm_sim.errors import UserError
 from swarm_sim.learn import flights
 from swarm_sim.learn.controllers import DEFAULT_POLICY, load_controller
 from swarm_sim.limits import MAX_RECORDED_ROBOT_STEPS, perturbed_flight_problem
+from swarm_sim.registry import refuse_unsensed
 from swarm_sim.scale import ScaleConfig
+from swarm_sim.sim.obstacles import Obstacles
 from swarm_sim.task import neighbour_plan, scenarios, sparse_step
 from swarm_sim.task.env import SwarmEnv
 from swarm_sim.task.formations import Scenario, build_scenario, episode_steps
@@ -62,6 +64,9 @@ class FlightRequest:
     """Return the first scenario's per-step trajectory (recordings, videos, plots)."""
     progress: bool = False
     """A progress bar over a sparse flight's segments (large swarms)."""
+    obstacles: Obstacles | None = None
+    """Static obstacles every scenario flies among (task/obstacle_layouts.py lays them out); None: none. The learned
+    controller does not sense them yet and refuses them."""
 
 
 def fly(scn: Scenario, request: FlightRequest = FlightRequest()) -> tuple[dict[str, Any], dict[str, np.ndarray] | None]:
@@ -79,6 +84,7 @@ def fly_many(
     """
     r = request
     robots = len(scns[0].starts)
+    refuse_unsensed(r.controller, r.obstacles)
     policy_of, params, swarm, label = load_controller(r.controller, r.policy, r.swarm, robots, r.dynamics)
     if r.physics_hz is not None:
         swarm = dataclasses.replace(swarm, drone=swarm.drone.at_rate(r.physics_hz))
@@ -94,6 +100,9 @@ def fly_many(
     perturbed = {"airframe": config.to_dict(r.airframe)} if not r.airframe.nominal else {}
     rate = {"physics_hz": r.physics_hz} if r.physics_hz is not None else {}
     shielded = {"shield": dataclasses.asdict(r.shield)} if r.shield is not None else {}
+    among = {"obstacles": r.obstacles.describe()} if r.obstacles is not None else {}
+    if r.obstacles is not None and traj is not None:
+        traj.update(obstacles=r.obstacles.outlines(), obstacle_height=r.obstacles.height)
     summaries = [
         {
             "robots": robots,
@@ -105,6 +114,7 @@ def fly_many(
             **perturbed,
             **rate,
             **shielded,
+            **among,
             "formation": s.formation,
             "start": s.start,
             "steps": steps,
@@ -145,7 +155,9 @@ def fly_scenarios(
             raise UserError(f"{problem}: lower --robots or drop the airframe flags")
         scale = dataclasses.replace(scale, sparse_from=robots + 1, linear_from=robots + 1)
     scale = neighbour_plan.plan(np.concatenate([s.starts for s in scns]), np.concatenate([s.goals for s in scns]), swarm, scale)
-    env = SwarmEnv(robots, scenario_fn, swarm, scale=scale, airframe=request.airframe, shield=request.shield)
+    env = SwarmEnv(
+        robots, scenario_fn, swarm, scale=scale, airframe=request.airframe, shield=request.shield, obstacles=request.obstacles
+    )
     if env.sparse:
         return fly_in_segments(env, policy_of, params, scns, steps, keep_trajectory, progress)
     run = flights.flights_fn(env, policy_of, keep_trajectory)
@@ -183,7 +195,9 @@ def fly_in_segments(env: SwarmEnv, policy_of: PolicyOf, params, scns: list[Scena
                 except CapacityOverflow as exc:
                     last = exc
                     scale = neighbour_plan.grow(env.scale, exc.load, robots)
-                    env = SwarmEnv(robots, env.scenario_fn, swarm, env.dynamics, scale=scale, shield=env.shield)
+                    env = SwarmEnv(
+                        robots, env.scenario_fn, swarm, env.dynamics, scale=scale, shield=env.shield, obstacles=env.obstacles
+                    )
                     parts = segment_program(env, policy_of, keep)
                     carry = carry.replace(state=sparse_step.resized(carry.state, scale))
             else:

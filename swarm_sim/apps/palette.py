@@ -19,6 +19,7 @@ STATUS_COLOURS: dict[int, tuple[str, RGB]] = {
 GOAL: RGB = (150, 70, 210)
 TRAIL: RGB = (150, 150, 150)
 GRAPH: RGB = (255, 170, 0)
+OBSTACLE: RGB = (140, 115, 90)
 
 
 def unit(rgb: RGB) -> tuple[float, float, float]:

@@ -1,7 +1,8 @@
 """`fly --plot`: one static figure of a whole flight from its plain trajectory arrays.
 
-Every robot's start (hollow circle), goal (cross) and path (a thin line from start to its final position), and a red
-dot wherever a robot was in collision. Written to a temporary file and renamed, like every other output.
+Every robot's start (hollow circle), goal (cross) and path (a thin line from start to its final position), a red
+dot wherever a robot was in collision (with another robot or an obstacle), and the obstacles as brown shapes. Written
+to a temporary file and renamed, like every other output.
 """
 
 from __future__ import annotations
@@ -12,7 +13,7 @@ from typing import Any
 
 import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
-from matplotlib.collections import LineCollection
+from matplotlib.collections import LineCollection, PolyCollection
 from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 
@@ -51,6 +52,16 @@ def collision_points(pos: np.ndarray, status: np.ndarray) -> np.ndarray:
     return pos[t, i, :2].reshape(-1, 2)
 
 
+def add_obstacles(ax, traj: dict[str, Any]) -> int:
+    """Draw the trajectory's obstacle outlines (traj["obstacles"], each (V, 2); none if absent) on `ax`, under
+    everything else; returns how many."""
+    outlines = traj.get("obstacles") or []
+    if outlines:
+        colour = palette.unit(palette.OBSTACLE)
+        ax.add_collection(PolyCollection(outlines, facecolors=[(*colour, 0.55)], edgecolors=[colour], linewidths=0.5, zorder=0))
+    return len(outlines)
+
+
 def paths_figure(traj: dict[str, Any], summary: dict[str, Any], size_in: float = PLOT_SIZE_IN) -> Figure:
     pos = np.concatenate([traj["pos0"][None], traj["pos"]])[..., :2]  # (T + 1, N, 2)
     starts, goals = pos[0], np.asarray(traj["goals"])[:, :2]
@@ -65,6 +76,7 @@ def paths_figure(traj: dict[str, Any], summary: dict[str, Any], size_in: float =
     hits = collision_points(pos[1:], traj["status"])
     red = palette.unit(palette.STATUS_COLOURS[palette.IN_COLLISION][1])
     ax.scatter(*hits.T, s=10, color=red, linewidths=0, zorder=3)
+    obstacles = add_obstacles(ax, traj)
     ax.set_aspect("equal")
     ax.autoscale_view()
     ax.set_xlabel("x (m)")
@@ -81,6 +93,9 @@ def paths_figure(traj: dict[str, Any], summary: dict[str, Any], size_in: float =
         Line2D([], [], color=palette.unit(palette.TRAIL), label="path"),
         Line2D([], [], ls="", marker="o", color=red, label=f"in collision ({len(hits)} robot-steps)"),
     ]
+    if obstacles:
+        colour = palette.unit(palette.OBSTACLE)
+        handles.append(Line2D([], [], ls="", marker="s", color=colour, label=f"obstacle ({obstacles})"))
     ax.legend(handles=handles, loc="best", fontsize=8, framealpha=0.85)
     fig.tight_layout()
     return fig

@@ -12,6 +12,7 @@ A flight recording's entities (timelines `step` and `sim_time` on every temporal
     world/graph            LineStrips3D, one 2-point strip per undirected communication edge
     world/goals            Points3D at the goals (static), purple: an arrived (green) drone doesn't hide its goal
     world/goal_zones       LineStrips3D circles of radius TaskConfig.epsilon around the goals (static)
+    world/obstacles        Mesh3D of every obstacle's prism, floor to top (static, logged once; only among obstacles)
     metrics/<name>         Scalars: reward, mean_dist, max_dist, min_separation, collisions, robots_at_goal
     summary                TextDocument (markdown) of the flight summary (static)
 
@@ -170,6 +171,8 @@ def _log_flight(rec: rr.RecordingStream, traj: dict[str, Any], summary: dict[str
     rec.log("world/goals", rr.Points3D(goals, radii=rr.Radius.ui_points(3.0), colors=palette.GOAL), static=True)
     zones = rr.LineStrips3D(circles(goals, task.epsilon), radii=rr.Radius.ui_points(1.0), colors=palette.GOAL)
     rec.log("world/goal_zones", zones, static=True)
+    if traj.get("obstacles"):
+        rec.log("world/obstacles", prism_mesh(traj["obstacles"], traj["obstacle_height"]), static=True)
 
     rec.send_columns("metrics/reward", indexes, rr.Scalars.columns(scalars=finite_or_nan(traj["reward"][kept])))
     for name, key in FLIGHT_METRICS.items():
@@ -254,6 +257,26 @@ def status_annotations() -> rr.AnnotationContext:
     """Colour and label of each drone status class (apps/palette.py: the same as videos and plots)."""
     return rr.AnnotationContext(
         [rr.AnnotationInfo(id=code, label=label, color=rgb) for code, (label, rgb) in palette.STATUS_COLOURS.items()]
+    )
+
+
+def prism_mesh(outlines: list[np.ndarray], height: float) -> rr.Mesh3D:
+    """One mesh of vertical prisms on convex outlines (each (V, 2), counterclockwise) from z = 0 to `height`: their
+    walls and tops (the floor hides the bottoms)."""
+    vertices, triangles, base = [], [], 0
+    for outline in outlines:
+        v = len(outline)
+        ring = np.asarray(outline, np.float32)
+        vertices.append(np.concatenate([np.c_[ring, np.zeros(v)], np.c_[ring, np.full(v, height)]]))
+        k, nxt = np.arange(v), (np.arange(v) + 1) % v  # bottom vertex k is row k, top vertex k is row v + k
+        walls = np.concatenate([np.stack([k, nxt, v + nxt], 1), np.stack([k, v + nxt, v + k], 1)])
+        top = np.stack([np.full(v - 2, v), v + k[1:-1], v + k[2:]], 1)
+        triangles.append(np.concatenate([walls, top]) + base)
+        base += 2 * v
+    return rr.Mesh3D(
+        vertex_positions=np.concatenate(vertices).astype(np.float32),
+        triangle_indices=np.concatenate(triangles).astype(np.uint32),
+        albedo_factor=palette.OBSTACLE,
     )
 
 

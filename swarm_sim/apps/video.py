@@ -1,10 +1,11 @@
 """`fly --video`: a top-down animation of a flight from its plain trajectory arrays, written as .mp4 or .gif.
 
 Each frame shows the drones as discs of the collision radius coloured by status (flying, at goal, in collision), the
-goals, fading trails, the communication graph, a clock and the live metrics. Speed at 1001 drones comes from drawing
-little: the static part (axes, goals, legend) is rendered once and restored every frame (blitting), and each moving
-layer is one compound path (all trails of one age, all graph edges) rather than thousands of small artists. Frames
-stream to ffmpeg (the binary bundled with imageio-ffmpeg) or Pillow, into a temporary file renamed at the end.
+goals, the obstacles, fading trails, the communication graph, a clock and the live metrics. Speed at 1001 drones
+comes from drawing little: the static part (axes, goals, obstacles, legend) is rendered once and restored every frame
+(blitting), and each moving layer is one compound path (all trails of one age, all graph edges) rather than thousands
+of small artists. Frames stream to ffmpeg (the binary bundled with imageio-ffmpeg) or Pillow, into a temporary file
+renamed at the end.
 """
 
 from __future__ import annotations
@@ -24,6 +25,7 @@ from matplotlib.lines import Line2D
 from matplotlib.path import Path as MplPath
 
 from swarm_sim.apps import palette
+from swarm_sim.apps.paths_plot import add_obstacles
 from swarm_sim.config import TaskConfig
 from swarm_sim.errors import UserError
 from swarm_sim.io_utils import atomic_output
@@ -162,6 +164,7 @@ class FlightScene:
         self.disc_px = max(self.task.delta / 2 * px_per_m, self.cfg.min_disc_px)
         ax.scatter(*self.goals.T, s=(self.disc_px * 1.6 * 72 / DPI) ** 2, marker="x", color=palette.unit(palette.GOAL),
                    linewidths=1.0, zorder=1)  # fmt: skip
+        add_obstacles(ax, self.traj)
         s = self.summary
         title = f"{robots} robots · {s.get('formation', '')} from {s.get('start', '')} · {s.get('controller', '')}"
         self.fig.text(0.01, 0.975, title, fontsize=10, weight="bold", va="center")
@@ -169,6 +172,8 @@ class FlightScene:
             Line2D([], [], ls="", marker="o", color=palette.unit(c), label=lab) for lab, c in palette.STATUS_COLOURS.values()
         ]
         handles.append(Line2D([], [], ls="", marker="x", color=palette.unit(palette.GOAL), label="goal"))
+        if self.traj.get("obstacles"):
+            handles.append(Line2D([], [], ls="", marker="s", color=palette.unit(palette.OBSTACLE), label="obstacle"))
         self.fig.legend(handles=handles, loc="lower center", bbox_to_anchor=(0.5, 0.0), fontsize=7, frameon=False, ncols=4)
 
     def _moving(self) -> None:
@@ -227,7 +232,8 @@ def clock_text(traj: dict[str, Any], step: int, t: float, robots: int) -> str:
     m = traj["metrics"]
     sep = float(m["min_separation"][step])
     sep_text = f"{sep:5.2f} m" if np.isfinite(sep) else "  n/a  "
+    hits = f"   on obstacles {int(m['obstacle_contacts'][step])}" if "obstacle_contacts" in m else ""
     return (
-        f"t {t:6.1f} s   at goal {int(m['at_goal'][step])}/{robots}   pairs in collision {int(m['collisions'][step])}\n"
+        f"t {t:6.1f} s   at goal {int(m['at_goal'][step])}/{robots}   pairs in collision {int(m['collisions'][step])}{hits}\n"
         f"min separation {sep_text}   mean distance to goal {float(m['mean_dist'][step]):6.2f} m"
     )

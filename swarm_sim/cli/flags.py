@@ -146,3 +146,50 @@ def airframe_of(args, dynamics: str | None):
     if "lag" in given and dynamics == "quadrotor":
         raise UserError("--lag sets the velocity actuator's time constant; the quadrotor has its own response: drop it")
     return AirframeConfig(**given)
+
+
+def add_obstacle_flags(parser, supported: bool = True) -> None:
+    """--obstacles none|forest|walls|FILE and --obstacle-density (config/obstacles.py); `supported` False: accepted,
+    and refused unless none (`refuse_obstacles`), by a command that cannot fly among them yet."""
+    from swarm_sim.config.obstacles import MAX_OBSTACLE_DENSITY, ObstacleConfig
+
+    later = "" if supported else "; not supported here yet"
+    parser.add_argument(
+        "--obstacles",
+        default="none",
+        metavar="none|forest|walls|FILE",
+        help="static obstacles: none, forest (random trees kept clear of starts and goals), walls (walls with doors "
+        f"between the start and goal regions) or a .json/.csv file of circles, boxes and polygons (default none{later})",
+    )
+    parser.add_argument(
+        "--obstacle-density",
+        type=argtypes.float_in(0.0, MAX_OBSTACLE_DENSITY),
+        default=None,
+        metavar="F",
+        help=f"share of the area a forest covers, 0 to {MAX_OBSTACLE_DENSITY:g} (default {ObstacleConfig().density:g})",
+    )
+
+
+def refuse_obstacles(args, command: str) -> None:
+    """A UserError if a command that cannot fly among obstacles yet was given some."""
+    from swarm_sim.errors import UserError
+
+    if args.obstacles != "none" or args.obstacle_density is not None:
+        raise UserError(f"{command} does not support obstacles yet (swarm-sim fly does): drop --obstacles and --obstacle-density")
+
+
+def obstacles_of(args, starts, goals, drone):
+    """The obstacles of --obstacles for a flight from `starts` to `goals` (the flight's --seed draws a forest), or
+    None; a UserError for flags that do not go together or a layout that does not fit."""
+    import dataclasses
+
+    from swarm_sim.config.obstacles import ObstacleConfig
+    from swarm_sim.errors import UserError
+    from swarm_sim.task.obstacle_layouts import layout_obstacles
+
+    if args.obstacle_density is not None and args.obstacles != "forest":
+        raise UserError("--obstacle-density sets how much of the area a forest covers: add --obstacles forest, or drop it")
+    cfg = ObstacleConfig()
+    if args.obstacle_density is not None:
+        cfg = dataclasses.replace(cfg, density=args.obstacle_density)
+    return layout_obstacles(args.obstacles, starts, goals, args.seed, drone.collision_radius + cfg.clearance, cfg)

@@ -14,7 +14,16 @@ import sys
 from pathlib import Path
 
 from swarm_sim import argtypes, interrupts, limits, registry
-from swarm_sim.cli.flags import add_airframe_flags, add_dynamics_flag, add_physics_rate_flag, airframe_of, physics_rate_of
+from swarm_sim.cli.flags import (
+    add_airframe_flags,
+    add_dynamics_flag,
+    add_obstacle_flags,
+    add_physics_rate_flag,
+    airframe_of,
+    obstacles_of,
+    physics_rate_of,
+    refuse_obstacles,
+)
 from swarm_sim.cli.train import cmd_train
 from swarm_sim.cli.train_flags import add_train
 from swarm_sim.errors import UserError
@@ -47,6 +56,13 @@ def add_scene(sub) -> None:
     s.add_argument("-o", "--output", default="scene.xml", help="output .xml path (default scene.xml)")
     s.add_argument("--3d", dest="three_d", action="store_true", help="3-D mode: actuate x, y and z (default planar)")
     add_dynamics_flag(s, "physics of the scene", default="velocity")
+    add_obstacle_flags(s)
+    s.add_argument(
+        "--seed",
+        type=argtypes.seed,
+        default=0,
+        help="with --obstacles: the seed of `fly`'s default flight the obstacles are laid out for, drones at its starts",
+    )
 
 
 def add_fly(sub) -> None:
@@ -87,6 +103,7 @@ def add_fly(sub) -> None:
     add_dynamics_flag(f, "physics to fly on", default=None)
     add_physics_rate_flag(f)
     add_airframe_flags(f)
+    add_obstacle_flags(f)
     f.add_argument("--json", action="store_true", help="print one JSON object on stdout instead of the summary")
     f.add_argument(
         "--record",
@@ -129,6 +146,7 @@ def add_eval(sub) -> None:
     from swarm_sim.experiments.command import add_eval_arguments
 
     add_eval_arguments(e)
+    add_obstacle_flags(e, supported=False)
 
 
 def add_view(sub) -> None:
@@ -175,8 +193,15 @@ def cmd_scene(args) -> int:
     out = ensure_writable(args.output)
     if out.suffix.lower() != ".xml":
         raise UserError(f"scene output {out} must end in .xml")
-    write_scene(out, args.robots, DroneConfig(planar=not args.three_d), dynamics=args.dynamics)
-    print(f"wrote {out} ({args.robots} quadrotors, {args.dynamics} dynamics) and {out.parent / 'quadrotor.stl'}")
+    drone, obstacles, home = DroneConfig(planar=not args.three_d), None, None
+    if args.obstacles != "none" or args.obstacle_density is not None:
+        from swarm_sim.task.formations import build_scenario
+
+        scn = build_scenario(args.robots, seed=args.seed)  # fly's default flight: its obstacles, drones at its starts
+        obstacles, home = obstacles_of(args, scn.starts, scn.goals, drone), scn.starts
+    write_scene(out, args.robots, drone, dynamics=args.dynamics, obstacles=obstacles, home=home)
+    among = f", {obstacles.count} obstacles ({obstacles.source})" if obstacles is not None else ""
+    print(f"wrote {out} ({args.robots} quadrotors, {args.dynamics} dynamics{among}) and {out.parent / 'quadrotor.stl'}")
     return 0
 
 
@@ -185,6 +210,8 @@ def cmd_fly(args) -> int:
     from swarm_sim.task.formations import build_scenario  # NumPy only: input mistakes are reported before JAX loads
 
     registry.check_controller(args.controller)
+    if args.obstacles != "none":
+        registry.refuse_unsensed(args.controller, args.obstacles)
     if args.policy is not None and args.controller != "gcn":
         raise UserError(f"--policy is what --controller gcn flies; {args.controller} has none: drop --policy, or fly gcn")
     airframe, physics_hz = airframe_of(args, args.dynamics), physics_rate_of(args)
@@ -198,13 +225,16 @@ def cmd_fly(args) -> int:
         ensure_writable(record)
     pictures = picture_outputs(args)
     scn = build_scenario(args.robots, args.formation, args.start, args.seed, args.spacing, args.distance, args.assign)
+    from swarm_sim.config import DroneConfig
+
+    obstacles = obstacles_of(args, scn.starts, scn.goals, DroneConfig())
     from swarm_sim.apps.fly import FlightRequest, fly
     from swarm_sim.task.shield import ShieldConfig
 
     request = FlightRequest(
         controller=args.controller, policy=args.policy, dynamics=args.dynamics, airframe=airframe,
         shield=ShieldConfig() if args.shield else None, physics_hz=physics_hz, duration=args.duration,
-        keep_trajectory=record is not None or bool(pictures), progress=not args.json,
+        keep_trajectory=record is not None or bool(pictures), progress=not args.json, obstacles=obstacles,
     )  # fmt: skip
     summary, traj = fly(scn, request)
     if record is not None:
@@ -261,6 +291,11 @@ def format_summary(s: dict) -> str:
         f"  success:            {'yes' if s['success'] else 'no'}",
         f"  robots at goal:     {s['robots_at_goal']} / {s['robots']}",
         f"  collisions:         {s['collisions']} pairs",
+        *(
+            [f"  obstacle hits:      {s['obstacle_collisions']} robots touched one of {obstacle_count(s['obstacles'])}"]
+            if "obstacles" in s
+            else []
+        ),
         f"  min separation:     {sep}",
         f"  time to formation:  {ttf}",
         f"  mean goal error:    {s['mean_dist_m']:.3f} m at the end",
@@ -279,6 +314,12 @@ def format_summary(s: dict) -> str:
         lines.append(f"  recording:          {s['recording']}  (open with: swarm-sim view {s['recording']})")
     lines += [f"  {key + ':':<20}{s[key]}" for key in ("video", "plot") if key in s]
     return "\n".join(lines)
+
+
+def obstacle_count(described: dict) -> str:
+    """'12 obstacles (forest)' from a flight summary's `obstacles`."""
+    count = sum(described[k] for k in ("circles", "boxes", "polygons"))
+    return f"{count} obstacles ({described['source']})"
 
 
 def cmd_bench(args) -> int:
@@ -313,6 +354,7 @@ def cmd_view(args) -> int:
 
 
 def cmd_eval(args) -> int:
+    refuse_obstacles(args, "eval")
     from swarm_sim.experiments.command import run_eval
 
     return run_eval(args)

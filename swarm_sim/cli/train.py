@@ -12,6 +12,7 @@ import sys
 from pathlib import Path
 
 from swarm_sim import interrupts, limits, registry
+from swarm_sim.cli.flags import refuse_obstacles
 from swarm_sim.errors import UserError
 from swarm_sim.learn import distributed
 
@@ -80,6 +81,7 @@ def given(args) -> dict:
 
 
 def cmd_train(args) -> int:
+    refuse_obstacles(args, "train")
     processes = distributed.start(args)  # one process (JAX not loaded yet), or join the others before any device is used
 
     def prepare():

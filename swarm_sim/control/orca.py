@@ -6,6 +6,10 @@ preferred one that avoids every neighbour for `time_horizon` seconds; the action
 velocity toward it, clipped by the env like every controller's. The solver is C++ on the host, called from the
 rollout with `jax.pure_callback`, so ORCA flies in the same programs as the other controllers (the worlds of a
 vmapped batch in one host call per step, one after the other). Planar only: RVO2 is 2-D.
+
+Among obstacles RVO2 also gets every obstacle as a counterclockwise polygon (circles as circumscribed
+`CIRCLE_SIDES`-gons, which contain them) and keeps velocities free of them for `time_horizon_obst`; the solver is
+built afresh every step, obstacles included (RVO2 builds its obstacle tree in O(M log M)).
 """
 
 from __future__ import annotations
@@ -17,6 +21,7 @@ from flax import struct
 
 from swarm_sim.config import DroneConfig
 from swarm_sim.errors import UserError
+from swarm_sim.sim.obstacles import FAR, circle_polygon
 from swarm_sim.task.env import EnvState
 from swarm_sim.types import Array, PolicyFn, PolicyOf
 
@@ -31,6 +36,8 @@ class ORCAParams:
     """At most this many nearest neighbours per robot."""
     time_horizon: float = struct.field(pytree_node=False, default=2.0)
     """Velocities must be collision-free for this long (s) against other robots."""
+    time_horizon_obst: float = struct.field(pytree_node=False, default=1.0)
+    """Velocities must be collision-free for this long (s) against obstacles."""
     margin: float = struct.field(pytree_node=False, default=0.15)
     """ORCA's robot radius is delta / 2 plus this (m): pairs keep at least delta + 2 margin apart."""
     turn: float = struct.field(pytree_node=False, default=0.3)
@@ -53,11 +60,23 @@ def pyrvo_module():
     return pyrvo
 
 
-def orca_velocities(pos, vel, preferred, params: ORCAParams, radius: float, v_max: float, dt: float) -> np.ndarray:
-    """(N, 2) ORCA velocities for robots at `pos` moving at `vel` that would like `preferred`, from RVO2."""
+CIRCLE_SIDES = 12
+"""Sides of the polygon RVO2 gets for a circular obstacle (circumscribed: at most 3.5% wider than the circle)."""
+
+
+def orca_velocities(
+    pos, vel, preferred, params: ORCAParams, radius: float, v_max: float, dt: float, polygons: list = ()
+) -> np.ndarray:
+    """(N, 2) ORCA velocities for robots at `pos` moving at `vel` that would like `preferred`, from RVO2, among
+    obstacle `polygons` (each (V, 2), counterclockwise)."""
     sim = pyrvo_module().RVOSimulator()
     sim.set_time_step(dt)
-    sim.set_agent_defaults(float(params.neighbor_dist), params.max_neighbors, float(params.time_horizon), 1.0, radius, v_max)
+    horizons = float(params.time_horizon), float(params.time_horizon_obst)
+    sim.set_agent_defaults(float(params.neighbor_dist), params.max_neighbors, *horizons, radius, v_max)
+    for poly in polygons:
+        sim.add_obstacle([(float(x), float(y)) for x, y in poly])
+    if len(polygons):
+        sim.process_obstacles()
     for p, v, u in zip(np.asarray(pos, np.float64), np.asarray(vel, np.float64), np.asarray(preferred, np.float64), strict=True):
         i = sim.add_agent((float(p[0]), float(p[1])))
         sim.set_agent_velocity(i, (float(v[0]), float(v[1])))
@@ -86,19 +105,35 @@ def orca_policy_fn(drone: DroneConfig, params: ORCAParams = ORCA, delta: float =
         turned = jnp.stack([c * preferred[:, 0] - s_ * preferred[:, 1], s_ * preferred[:, 0] + c * preferred[:, 1]], axis=-1)
         preferred = jnp.where(far, turned, preferred)
         shape = jax.ShapeDtypeStruct(state.pos.shape, jnp.float32)
+        among = not isinstance(state.obstacles, tuple)  # fixed when the env is built
+        shapes = (state.obstacles.circles, state.obstacles.polygons) if among else ()
 
-        def host(pos, vel, pref):  # (..., N, 2) each: every world of the batch in one call from the device
-            worlds = [
-                orca_velocities(p, v, u, params, radius, speed, drone.control_dt)
-                for p, v, u in zip(*(np.reshape(x, (-1, *x.shape[-2:])) for x in (pos, vel, pref)), strict=True)
-            ]
+        def host(pos, vel, pref, *obstacles):  # (..., N, 2) each: every world of the batch in one call from the device
+            per_world = [np.reshape(x, (-1, *x.shape[-2:])) for x in (pos, vel, pref)]
+            if among:
+                circles, polys = obstacles[0].reshape(-1, *obstacles[0].shape[-2:]), obstacles[1]
+                polys = polys.reshape(-1, *polys.shape[-3:])
+                per_world.append([obstacle_polygons(c, p) for c, p in zip(circles, polys, strict=True)])
+            dt = drone.control_dt
+            worlds = [orca_velocities(*w[:3], params, radius, speed, dt, *w[3:]) for w in zip(*per_world, strict=True)]
             return np.stack(worlds).reshape(pos.shape)
 
         # broadcast_all: one host call per step for all worlds; per world, the calls cost more than RVO2 (docs/learning.md)
-        v = jax.pure_callback(host, shape, state.pos, state.vel, preferred, vmap_method="broadcast_all")
+        v = jax.pure_callback(host, shape, state.pos, state.vel, preferred, *shapes, vmap_method="broadcast_all")
         return (v - state.cmd) / drone.dv_max
 
     return policy
+
+
+def obstacle_polygons(circles: np.ndarray, polygons: np.ndarray) -> list[np.ndarray]:
+    """One world's ObstacleArrays (circles (C, 3), polygons (P, V, 2)) as RVO2's counterclockwise polygons: circles
+    circumscribed, padding vertices and the far-away stand-ins of absent kinds (sim/obstacles.py FAR) dropped."""
+    out = [circle_polygon(c, CIRCLE_SIDES, circumscribed=True) for c in np.asarray(circles, np.float64) if abs(c[0]) < FAR / 2]
+    for poly in np.asarray(polygons, np.float64):
+        if abs(poly[0, 0]) < FAR / 2:
+            keep = np.any(poly != np.roll(poly, 1, axis=0), axis=1)  # a repeat of the vertex before it is padding
+            out.append(poly[keep | (np.arange(len(poly)) == 0)])
+    return out
 
 
 def orca_policy_of(drone: DroneConfig, delta: float) -> PolicyOf:

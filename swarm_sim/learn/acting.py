@@ -135,11 +135,17 @@ def episode_summary(state: EnvState, robots: int, control_dt: float) -> dict[str
     collided_pairs = ever.pairs() if sets else jnp.sum(ever) // 2
     ever_any = ever.any() if sets else jnp.any(ever, axis=-1)
     at_goal = state.metrics["at_goal"]
+    success, unsafe = (at_goal == robots) & (collided_pairs == 0), ever_any
+    touched = jnp.zeros((), jnp.int32)
+    if not isinstance(state.ever_touched, tuple):  # among obstacles (fixed when the env is built)
+        touched = jnp.sum(state.ever_touched).astype(jnp.int32)
+        success, unsafe = success & (touched == 0), ever_any | state.ever_touched
     out = {
         "robots_at_goal": at_goal,
-        "success": (at_goal == robots) & (collided_pairs == 0),
+        "success": success,
         "collisions": collided_pairs,
-        "safe_robots": jnp.sum(~ever_any),  # never closer than delta to another
+        "obstacle_collisions": touched,  # robots that ever came closer to an obstacle's surface than their radius
+        "safe_robots": jnp.sum(~unsafe),  # never closer than delta to another, nor touched an obstacle
         "min_separation_m": state.min_separation,
         "time_to_formation_s": jnp.where(state.formation_step >= 0, state.formation_step * control_dt, jnp.nan),
         "mean_dist_m": state.metrics["mean_dist"],

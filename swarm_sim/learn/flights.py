@@ -22,7 +22,7 @@ from flax import struct
 
 from swarm_sim.config import GraphConfig, SwarmConfig
 from swarm_sim.learn.acting import Observe, episode_summary, unroll_keys
-from swarm_sim.task import graph, metrics, scenarios
+from swarm_sim.task import graph, metrics, obstacle_geometry, scenarios
 from swarm_sim.task.env import EnvState, SwarmEnv
 from swarm_sim.task.neighbours import CapacityOverflow
 from swarm_sim.task.worlds import WORLDS
@@ -41,6 +41,9 @@ def flight_observer(cfg: SwarmConfig, max_degree: int, sparse_view=None) -> Obse
             dist = metrics.pairwise_distances(nxt.pos)
             idx, valid = graph.edge_list(nxt.adjacency, dist, max_degree)
             status = metrics.robot_status(nxt.pos, nxt.goals, dist, cfg.task.delta, cfg.task.epsilon)
+        if not isinstance(nxt.obstacles, tuple):  # touching an obstacle shows as a collision
+            hit = obstacle_geometry.touching(nxt.pos, nxt.obstacles, cfg.drone.collision_radius)
+            status = jnp.where(hit, metrics.STATUS_COLLISION, status).astype(status.dtype)
         return {
             "pos": nxt.pos,
             "vel": nxt.vel,
@@ -260,6 +263,7 @@ def flight_numbers(summ: dict, j: int, ndigits: int | None = None) -> dict[str, 
         "robots_at_goal": int(summ["robots_at_goal"][j]),
         "success": bool(summ["success"][j]),
         "collisions": int(summ["collisions"][j]),
+        "obstacle_collisions": int(summ["obstacle_collisions"][j]),
         "safe_robots": int(summ["safe_robots"][j]),
         "min_separation_m": finite(summ["min_separation_m"][j]),
         "time_to_formation_s": finite(summ["time_to_formation_s"][j]),

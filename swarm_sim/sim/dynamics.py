@@ -26,6 +26,7 @@ from flax import struct
 from swarm_sim.config import DYNAMICS, DroneConfig, QuadrotorConfig, SwarmConfig
 from swarm_sim.sim import linear, physics, quadrotor
 from swarm_sim.sim._mjx import mjx
+from swarm_sim.sim.obstacles import Obstacles
 from swarm_sim.sim.scene import compile_model
 from swarm_sim.types import Array
 
@@ -91,11 +92,13 @@ class QuadrotorDynamics:
     drone: DroneConfig
     quad: QuadrotorConfig = field(default_factory=QuadrotorConfig)
     mx: mjx.Model = field(default=None)
+    obstacles: Obstacles | None = None
+    """Static obstacles in every block (geoms of its world body, contacts on): the drones hit them."""
     name = "quadrotor"
 
     def __post_init__(self):
         if self.mx is None:
-            object.__setattr__(self, "mx", quadrotor_block_model(self.drone, self.quad)[1])
+            object.__setattr__(self, "mx", quadrotor_block_model(self.drone, self.quad, self.obstacles)[1])
         object.__setattr__(self, "_control", quadrotor.controller_fn(self.drone, self.quad))
 
     def init(self, pos: Array, vel: Array) -> tuple[mjx.Data, quadrotor.Onboard]:
@@ -165,17 +168,21 @@ class LinearDynamics:
 Dynamics = VelocityDynamics | QuadrotorDynamics | LinearDynamics
 
 
-def quadrotor_block_model(drone: DroneConfig, quad: QuadrotorConfig) -> tuple[mujoco.MjModel, mjx.Model]:
-    """The one-drone block of the quadrotor scene (the drone's home at the origin), in MuJoCo C and on the device."""
-    m = compile_model(1, drone, home=np.zeros((1, 2)), dynamics="quadrotor", quad=quad)
+def quadrotor_block_model(
+    drone: DroneConfig, quad: QuadrotorConfig, obstacles: Obstacles | None = None
+) -> tuple[mujoco.MjModel, mjx.Model]:
+    """The one-drone block of the quadrotor scene (the drone's home at the origin, among `obstacles`), in MuJoCo C
+    and on the device."""
+    m = compile_model(1, drone, home=np.zeros((1, 2)), dynamics="quadrotor", quad=quad, obstacles=obstacles)
     return m, mjx.put_model(m, device=jax.local_devices()[0])  # this process's device (physics.drone_block_model)
 
 
-def dynamics_for(swarm: SwarmConfig, linear_engine: bool = False) -> Dynamics:
+def dynamics_for(swarm: SwarmConfig, linear_engine: bool = False, obstacles: Obstacles | None = None) -> Dynamics:
     """The dynamics object of a swarm config's physics mode; `linear_engine`: the velocity mode as its exact linear
-    map (large swarms; the quadrotor is not linear and keeps MJX)."""
+    map (large swarms; the quadrotor is not linear and keeps MJX). `obstacles` are physical in quadrotor mode only:
+    velocity-mode bodies track their commanded velocity through them, and the metrics score it."""
     if swarm.dynamics == "velocity":
         return LinearDynamics(swarm.drone) if linear_engine else VelocityDynamics(swarm.drone)
     if swarm.dynamics == "quadrotor":
-        return QuadrotorDynamics(swarm.drone, swarm.quadrotor)
+        return QuadrotorDynamics(swarm.drone, swarm.quadrotor, obstacles=obstacles)
     raise ValueError(f"unknown dynamics {swarm.dynamics!r}: choose one of {', '.join(DYNAMICS)}")

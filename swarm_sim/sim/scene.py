@@ -9,7 +9,8 @@
 Each drone is its own kinematic tree, so the mass matrix is block-diagonal; the scene asks for a sparse Jacobian
 and the Euler integrator, which keep MJX's cost per robot flat as N grows (see docs/benchmarks.md). Drone-drone
 collisions are scored from positions (`metrics.py`), not simulated as impacts: contacts are disabled, which also
-spares MJX an all-pairs collision pass.
+spares MJX an all-pairs collision pass. Static obstacles (sim/obstacles.py) are geoms of the world body; a quadrotor
+scene with obstacles turns contacts on for drone-obstacle pairs only, so its drones hit them.
 """
 
 from __future__ import annotations
@@ -25,6 +26,7 @@ from swarm_sim.config import DroneConfig, QuadrotorConfig
 from swarm_sim.errors import UserError
 from swarm_sim.io_utils import atomic_output, atomic_write_bytes
 from swarm_sim.sim.mesh import ASSET_DIR, MESH_FILE, mesh_bytes
+from swarm_sim.sim.obstacles import Obstacles, mjcf_assets, mjcf_geoms
 
 AXES = ("x", "y", "z")
 
@@ -50,32 +52,38 @@ def scene_xml(
     home: np.ndarray | None = None,
     dynamics: str = "velocity",
     quad: QuadrotorConfig = QuadrotorConfig(),
+    obstacles: Obstacles | None = None,
 ) -> str:
-    """MJCF text for a swarm of `robots` quadrotors in physics mode `dynamics`; the mesh file is referenced by name."""
+    """MJCF text for a swarm of `robots` quadrotors in physics mode `dynamics` among `obstacles` (None or none: the
+    empty world, the same text as before obstacles existed); the mesh file is referenced by name."""
     if robots < 1:
         raise ValueError("robots must be at least 1")
     if dynamics not in ("velocity", "quadrotor"):
         raise ValueError(f"unknown dynamics {dynamics!r}")
     home = default_home(robots) if home is None else np.asarray(home, float)
-    lines = _header(drone)
+    obstacles = obstacles if obstacles is not None and obstacles.count else None
+    lines = _header(drone, obstacles, physical=dynamics == "quadrotor")
     bodies, actuators = [], []
     for i in range(robots):
         if dynamics == "velocity":
-            body, acts = _velocity_drone(i, home[i], drone)
+            body, acts = _velocity_drone(i, home[i], drone, obstacles is not None)
         else:
-            body, acts = _quadrotor_drone(i, home[i], drone, quad)
+            body, acts = _quadrotor_drone(i, home[i], drone, quad, obstacles is not None)
         bodies += body
         actuators += acts
     lines += bodies + ["  </worldbody>", "  <actuator>", *actuators, "  </actuator>", "</mujoco>", ""]
     return "\n".join(lines)
 
 
-def _header(drone: DroneConfig) -> list[str]:
+def _header(drone: DroneConfig, obstacles: Obstacles | None, physical: bool) -> list[str]:
+    """Everything before the drones: options, assets, light, floor and the obstacles; contacts stay off unless the
+    obstacles are `physical` (quadrotor mode)."""
+    contact = "" if obstacles is not None and physical else 'contact="disable" '
     return [
         '<mujoco model="swarm">',
         '  <compiler angle="radian" autolimits="true"/>',
         f'  <option timestep="{drone.physics_dt}" integrator="Euler" jacobian="sparse">',
-        '    <flag contact="disable" eulerdamp="disable"/>',
+        f'    <flag {contact}eulerdamp="disable"/>',
         "  </option>",
         '  <visual><global offwidth="1280" offheight="720"/></visual>',
         "  <asset>",
@@ -83,23 +91,28 @@ def _header(drone: DroneConfig) -> list[str]:
         '    <texture name="grid" type="2d" builtin="checker" rgb1=".2 .3 .4" rgb2=".1 .2 .3" width="512" height="512"/>',
         '    <material name="grid" texture="grid" texrepeat="8 8" reflectance=".1"/>',
         '    <material name="hull" rgba=".15 .15 .18 1"/>',
+        *(mjcf_assets(obstacles) if obstacles is not None else []),
         "  </asset>",
         "  <worldbody>",
         '    <light pos="0 0 30" dir="0 0 -1" directional="true"/>',
         '    <geom name="floor" type="plane" size="0 0 0.1" material="grid" contype="0" conaffinity="0"/>',
+        *(mjcf_geoms(obstacles) if obstacles is not None else []),
     ]
 
 
-def _geoms(i: int, drone: DroneConfig) -> list[str]:
+def _geoms(i: int, drone: DroneConfig, among_obstacles: bool) -> list[str]:
+    """The drone's mesh and collision sphere; among obstacles the sphere has conaffinity 0: it touches obstacles
+    (conaffinity 1), never another drone's sphere."""
+    affinity = ' contype="1" conaffinity="0"' if among_obstacles else ""
     return [
         f'      <geom name="drone{i}_visual" type="mesh" mesh="quadrotor" material="hull" '
         'contype="0" conaffinity="0" group="2" mass="0"/>',
         f'      <geom name="drone{i}_collision" type="sphere" size="{drone.collision_radius}" '
-        'rgba=".9 .5 .1 .15" group="3" mass="0"/>',
+        f'rgba=".9 .5 .1 .15" group="3" mass="0"{affinity}/>',
     ]
 
 
-def _velocity_drone(i: int, home: np.ndarray, drone: DroneConfig) -> tuple[list[str], list[str]]:
+def _velocity_drone(i: int, home: np.ndarray, drone: DroneConfig, among_obstacles: bool) -> tuple[list[str], list[str]]:
     """The velocity-mode body (slide joints, gravcomp) and its velocity actuators."""
     axes = AXES[: drone.dim]
     inertia = drone.mass * (2 * drone.arm_length) ** 2 / 12
@@ -110,7 +123,7 @@ def _velocity_drone(i: int, home: np.ndarray, drone: DroneConfig) -> tuple[list[
     for axis in axes:
         vec = " ".join("1" if a == axis else "0" for a in AXES)
         body.append(f'      <joint name="drone{i}_{axis}" type="slide" axis="{vec}"/>')
-    body += _geoms(i, drone) + ["    </body>"]
+    body += _geoms(i, drone, among_obstacles) + ["    </body>"]
     acts = [
         f'    <velocity name="drone{i}_v{axis}" joint="drone{i}_{axis}" kv="{drone.kv:.6g}" '
         f'ctrlrange="{-drone.v_max} {drone.v_max}"/>'
@@ -119,7 +132,9 @@ def _velocity_drone(i: int, home: np.ndarray, drone: DroneConfig) -> tuple[list[
     return body, acts
 
 
-def _quadrotor_drone(i: int, home: np.ndarray, drone: DroneConfig, quad: QuadrotorConfig) -> tuple[list[str], list[str]]:
+def _quadrotor_drone(
+    i: int, home: np.ndarray, drone: DroneConfig, quad: QuadrotorConfig, among_obstacles: bool
+) -> tuple[list[str], list[str]]:
     """The quadrotor-mode body (free joint, rotor sites) and its four rotor actuators."""
     hubs, spin = rotor_layout(drone.arm_length)
     ixx, iyy, izz = quad.inertia
@@ -127,7 +142,7 @@ def _quadrotor_drone(i: int, home: np.ndarray, drone: DroneConfig, quad: Quadrot
         f'    <body name="drone{i}" pos="{home[0]:.6g} {home[1]:.6g} {drone.altitude:.6g}">',
         f'      <freejoint name="drone{i}_free"/>',
         f'      <inertial pos="0 0 0" mass="{drone.mass}" diaginertia="{ixx:.6g} {iyy:.6g} {izz:.6g}"/>',
-        *_geoms(i, drone),
+        *_geoms(i, drone, among_obstacles),
         *(f'      <site name="drone{i}_rotor{k}" pos="{x:.6g} {y:.6g} 0" size="0.004"/>' for k, (x, y) in enumerate(hubs)),
         "    </body>",
     ]
@@ -146,9 +161,10 @@ def compile_model(
     home: np.ndarray | None = None,
     dynamics: str = "velocity",
     quad: QuadrotorConfig = QuadrotorConfig(),
+    obstacles: Obstacles | None = None,
 ) -> mujoco.MjModel:
     """Compile the swarm scene in memory (the mesh comes from assets/)."""
-    xml = scene_xml(robots, drone, home, dynamics, quad)
+    xml = scene_xml(robots, drone, home, dynamics, quad, obstacles)
     return mujoco.MjModel.from_xml_string(xml, assets={MESH_FILE: mesh_bytes()})
 
 
@@ -158,6 +174,8 @@ def write_scene(
     drone: DroneConfig = DroneConfig(),
     dynamics: str = "velocity",
     quad: QuadrotorConfig = QuadrotorConfig(),
+    obstacles: Obstacles | None = None,
+    home: np.ndarray | None = None,
 ) -> Path:
     """Write scene XML and the mesh beside it, both or neither (each to a temporary file, then both renamed).
 
@@ -165,7 +183,7 @@ def write_scene(
     changes); any other file or a folder of that name is the user's, and is a UserError, before anything is written.
     """
     path = Path(path)
-    xml = scene_xml(robots, drone, dynamics=dynamics, quad=quad)
+    xml = scene_xml(robots, drone, home, dynamics, quad, obstacles)
     mesh_target = path.parent / MESH_FILE
     ours = mesh_bytes()
     if mesh_target.resolve() == (ASSET_DIR / MESH_FILE).resolve() or _holds(mesh_target, ours):

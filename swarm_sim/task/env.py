@@ -20,6 +20,10 @@ physics (sim/dynamics.py) flies it: MuJoCo velocity actuators with time
 constant tau, or a rigid-body quadrotor whose onboard controller tracks it,
 through the airframe's delay, gain and shaping if it has any (task/airframe.py).
 Either way the env sees positions and velocities of dimension `dim`.
+
+Obstacles (sim/obstacles.py), when the env has them, ride in the state as fixed-size arrays (`EnvState.obstacles`),
+and every step records which robots touched one (`ever_touched`, task/obstacle_geometry.py); in quadrotor mode the
+block model holds them as geoms too, so drones hit them. Without obstacles both fields are () and nothing is computed.
 """
 
 from __future__ import annotations
@@ -35,7 +39,8 @@ from swarm_sim.config import AirframeConfig, RandomisationConfig, SwarmConfig
 from swarm_sim.scale import ScaleConfig
 from swarm_sim.sim._mjx import mjx
 from swarm_sim.sim.dynamics import Dynamics, dynamics_for
-from swarm_sim.task import airframe, graph, metrics, sparse_step
+from swarm_sim.sim.obstacles import Obstacles
+from swarm_sim.task import airframe, graph, metrics, obstacle_geometry, sparse_step
 from swarm_sim.task.neighbours import PartnerSet
 from swarm_sim.task.shield import ShieldConfig, nearest, shield_fn
 from swarm_sim.task.sparse_graph import NeighbourGraph
@@ -62,6 +67,8 @@ class EnvState:
     load: dict[str, Array] = struct.field(default_factory=dict)  # sparse: largest counts seen (neighbours.py); dense: {}
     near: Any = ()  # sparse knn graphs: the Verlet list of the last rebuild (neighbours.NeighbourList); () otherwise
     earlier: Any = ()  # (command_history - 1, robots, dim) the commands issued before cmd, newest first; () if unobserved
+    obstacles: Any = ()  # sim.obstacles.ObstacleArrays of this world (circles (C, 3), polygons (P, V, 2)); () if none
+    ever_touched: Any = ()  # (robots,) bool: robots that came closer to an obstacle than their collision radius; ()
 
 
 @dataclass(frozen=True, eq=False)
@@ -81,6 +88,8 @@ class SwarmEnv:
     """From which N the graph is sparse and the velocity physics linear (never what is computed, only how)."""
     shield: ShieldConfig | None = None
     """A safety filter on every commanded velocity (task/shield.py), whatever the controller; None: none."""
+    obstacles: Obstacles | None = None
+    """Static obstacles every world flies among (scored in every step; physical in quadrotor mode); None: none."""
 
     def __post_init__(self):
         model = airframe.model_for(self.randomise, self.airframe, self.cfg.drone, self.cfg.dynamics)
@@ -89,9 +98,11 @@ class SwarmEnv:
         object.__setattr__(self, "airframe_model", model)
         if self.shield is not None:
             object.__setattr__(self, "shield_filter", shield_fn(self.shield, self.cfg.task.delta, self.cfg.drone.v_max))
+        among = self.obstacles if self.obstacles is not None and self.obstacles.count else None
+        object.__setattr__(self, "obstacle_arrays", among.arrays() if among is not None else None)
         if self.dynamics is None:
             linear = self.robots >= self.scale.linear_from and model is None
-            object.__setattr__(self, "dynamics", dynamics_for(self.cfg, linear))
+            object.__setattr__(self, "dynamics", dynamics_for(self.cfg, linear, among))
         if self.dynamics.name != self.cfg.dynamics:
             raise ValueError(f"dynamics {self.dynamics.name!r} given for a {self.cfg.dynamics!r} swarm")
         neighbour_features = graph.neighbour_features_fn(self.cfg.graph, self.cfg.drone.v_max)  # chosen here, not traced
@@ -132,7 +143,7 @@ class SwarmEnv:
         features = self.features_with(zeros, earlier)
         if self.sparse:
             fields = self.sparse_view.reset(data, starts, goals, features)
-            return EnvState(**fields, onboard=onboard, airframe=(), earlier=earlier)
+            return self._touched(EnvState(**fields, onboard=onboard, airframe=(), earlier=earlier), self.obstacle_arrays)
         af = ()
         if self.airframe_model is not None:
             af = self.airframe_model.draw(jax.random.PRNGKey(0) if key is None else key, self.robots, self.dim)
@@ -140,7 +151,7 @@ class SwarmEnv:
         seen_pos, seen_vel, seen_dist, af = self._seen(af, starts, zeros, dist)
         adjacency = graph.adjacency_fn(self.cfg.graph)(dist)
         m = metrics.step_metrics(starts, goals, dist, self.cfg.task.delta, self.cfg.task.epsilon)
-        return EnvState(
+        state = EnvState(
             data=data,
             onboard=onboard,
             airframe=af,
@@ -154,6 +165,7 @@ class SwarmEnv:
             earlier=earlier,
             **metrics.first_progress(m, self.robots, self.cfg.task.beta),
         )
+        return self._touched(state, self.obstacle_arrays)
 
     def step(self, state: EnvState, action: Array) -> EnvState:
         d, task = self.cfg.drone, self.cfg.task
@@ -165,12 +177,13 @@ class SwarmEnv:
         earlier = self._earlier(state.cmd, state.earlier)
         features = self.features_with(cmd, earlier)
         if self.sparse:
-            return self.sparse_view.step(state, data, cmd, pos, vel, features).replace(onboard=onboard, earlier=earlier)
+            nxt = self.sparse_view.step(state, data, cmd, pos, vel, features).replace(onboard=onboard, earlier=earlier)
+            return self._touched(nxt, state.obstacles, state.ever_touched)
         dist = metrics.pairwise_distances(pos)
         seen_pos, seen_vel, seen_dist, af = self._seen(af, pos, vel, dist)
         adjacency = graph.adjacency_fn(self.cfg.graph)(dist) if self.cfg.graph.dynamic else state.adjacency
         m = metrics.step_metrics(pos, state.goals, dist, task.delta, task.epsilon)
-        return state.replace(
+        nxt = state.replace(
             data=data,
             onboard=onboard,
             airframe=af,
@@ -183,6 +196,17 @@ class SwarmEnv:
             earlier=earlier,
             **metrics.next_progress(state, m, self.robots, task.beta),
         )
+        return self._touched(nxt, state.obstacles, state.ever_touched)
+
+    def _touched(self, state: EnvState, obstacles, ever=()) -> EnvState:
+        """`state` among `obstacles` (ObstacleArrays, or () / None: none), with the robots touching one now added to
+        `ever` and counted in its metrics (`obstacle_contacts`)."""
+        if obstacles is None or isinstance(obstacles, tuple):
+            return state
+        now = obstacle_geometry.touching(state.pos, obstacles, self.cfg.drone.collision_radius)
+        touched = now if isinstance(ever, tuple) else ever | now
+        m = {**state.metrics, "obstacle_contacts": jnp.sum(now)}
+        return state.replace(obstacles=obstacles, ever_touched=touched, metrics=m)
 
     def _advance(self, state: EnvState, cmd: Array):
         """(data, onboard, airframe) after one control step of the physics under command `cmd`: through the airframe's

@@ -18,6 +18,7 @@ from scipy.optimize import linear_sum_assignment
 
 from swarm_sim.config import SwarmConfig, TaskConfig
 from swarm_sim.errors import UserError
+from swarm_sim.io_utils import read_user_text
 from swarm_sim.limits import MAX_COORDINATE_M, MAX_FORMATION_FILE_BYTES, MAX_STEPS
 
 FORMATIONS = ("line", "arrowhead", "circle", "figure8", "grid", "swap", "random")
@@ -150,20 +151,7 @@ def load_points(path: str | Path, n: int, delta: float = TaskConfig.delta) -> np
     robots, booleans, non-finite numbers, two points closer than `delta` (robots there would collide), a file over
     MAX_FORMATION_FILE_BYTES."""
     path = Path(path)
-    if path.is_dir():
-        raise UserError(f"formation file {path} is a folder: give a .csv or .json file")
-    if not path.is_file():
-        raise UserError(f"formation file {path} not found: give an existing .csv or .json file")
-    try:
-        if path.stat().st_size > MAX_FORMATION_FILE_BYTES:
-            raise UserError(
-                f"formation file {path} is over {MAX_FORMATION_FILE_BYTES >> 20} MiB: it should hold one x,y pair per robot"
-            )
-        text = path.read_text()
-    except (OSError, UnicodeDecodeError) as exc:
-        raise UserError(
-            f"cannot read formation file {path} ({getattr(exc, 'strerror', None) or exc}): give a UTF-8 text file"
-        ) from None
+    text = read_user_text(path, "formation file", MAX_FORMATION_FILE_BYTES, "one x,y pair per robot")
     try:
         rows = _json_rows(text) if path.suffix.lower() == ".json" else _csv_rows(text)
         pts = np.asarray([[_coordinate(v) for v in r] for r in rows], dtype=float)
