@@ -36,6 +36,7 @@ def summarise(rows: list[dict[str, Any]]) -> dict[str, Any]:
         "share_at_goal": _mean([r["robots_at_goal"] / n for r in rows]),
         "share_safe": _mean([r["safe_robots"] / n for r in rows]),
         "colliding_pairs": _mean([r["collisions"] for r in rows]),
+        "obstacle_collisions": _mean([r.get("obstacle_collisions", 0) for r in rows]),  # robots that touched one
         "min_separation_m": min((r["min_separation_m"] for r in rows if r["min_separation_m"] is not None), default=None),
         "makespan_s": _mean([r["time_to_formation_s"] for r in rows]),  # over the flights that formed
         "path_ratio": _mean([r["path_ratio"] for r in rows]),

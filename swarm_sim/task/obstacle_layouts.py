@@ -18,6 +18,7 @@ import numpy as np
 
 from swarm_sim.config.obstacles import MAX_OBSTACLE_DENSITY, OBSTACLE_LAYOUTS, ObstacleConfig
 from swarm_sim.errors import UserError
+from swarm_sim.limits import MAX_OBSTACLES
 from swarm_sim.sim.obstacles import Obstacles
 
 OBSTACLE_STREAM = 26
@@ -37,10 +38,17 @@ def layout_obstacles(
     starts, goals = np.asarray(starts, float)[:, :2], np.asarray(goals, float)[:, :2]
     if kind == "none":
         return None
-    if kind == "forest":
-        return forest(starts, goals, np.random.default_rng([seed, OBSTACLE_STREAM]), keep, cfg)
-    if kind == "walls":
-        return walls(starts, goals, keep, cfg)
+    if kind in ("forest", "walls"):
+        if kind == "forest":
+            obstacles = forest(starts, goals, np.random.default_rng([seed, OBSTACLE_STREAM]), keep, cfg)
+        else:
+            obstacles = walls(starts, goals, keep, cfg)
+        if obstacles.count > MAX_OBSTACLES:
+            raise UserError(
+                f"the {kind} would hold {obstacles.count:,} obstacles, over the {MAX_OBSTACLES:,} one layout may have: "
+                "lower --obstacle-density, --robots or --distance"
+            )
+        return obstacles
     if not kind.lower().endswith((".json", ".csv")):
         raise UserError(f"unknown obstacle layout {kind!r}: choose one of {', '.join(OBSTACLE_LAYOUTS)} or a .json/.csv file")
     from swarm_sim.task.obstacle_files import load_obstacles
@@ -107,6 +115,11 @@ def walls(starts: np.ndarray, goals: np.ndarray, keep: float, cfg: ObstacleConfi
     v = np.array([-u[1], u[0]])
     near, far = float(np.max(starts @ u)) + keep, float(np.min(goals @ u)) - keep
     t = cfg.wall_thickness
+    if far - near + 2 * keep <= 0:
+        raise UserError(
+            "walls go between the start and the goal regions, but these overlap along the flight (random pairs, or "
+            "goals beside the starts): raise --distance, choose another --formation or --obstacles forest"
+        )
     if far - near < t:
         need = t + 2 * keep
         raise UserError(

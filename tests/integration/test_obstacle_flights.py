@@ -110,3 +110,31 @@ def test_the_quadrotor_scene_with_obstacles_steps_in_mjx_like_mujoco_c():
     assert float(np.min(np.asarray(contact.dist))) == pytest.approx(
         d.contact[0].dist, abs=1e-3
     )  # MJX: sphere-cylinder approximated
+
+
+def test_recordings_videos_and_plots_draw_the_obstacles(tmp_path):
+    from rerun.chunk import RrdReader
+
+    from swarm_sim.apps import palette, record
+    from swarm_sim.apps.paths_plot import paths_figure
+    from swarm_sim.apps.video import FlightScene, VideoConfig
+    from swarm_sim.config import TaskConfig
+
+    triangle = np.array([[0.0, -1.0], [1.0, -1.0], [0.5, 0.0]])
+    obstacles = Obstacles(circles=np.array([[0.0, 2.0, 0.5]]), polygons=(triangle,), height=2.5)
+    scn = Scenario(np.array([[-3.0, 0.0], [-3.0, 3.0]]), np.array([[3.0, 0.0], [3.0, 3.0]]), "pair", "line", 0)
+    summary, traj = fly_many([scn], FlightRequest("goto", duration=2.0, obstacles=obstacles, keep_trajectory=True))
+    summary = summary[0]
+    path = record.write_flight(tmp_path / "flight.rrd", traj, summary)
+    (mesh,) = [c for c in RrdReader(path).store().stream() if c.entity_path == "/world/obstacles"]
+    assert mesh.is_static  # logged once
+    vertices = np.asarray(mesh.to_record_batch().column("Mesh3D:vertex_positions").to_pylist()[-1])
+    sides = 2 * (len(triangle) + len(traj["obstacles"][0]))  # floor and top ring of each prism
+    assert vertices.shape == (sides, 3) and set(np.round(vertices[:, 2], 6)) == {0.0, 2.5}
+    assert np.allclose(vertices[vertices[:, 2] == 2.5][-3:, :2], triangle)
+
+    frame = FlightScene(traj, summary, VideoConfig(size_px=320), TaskConfig()).frame(0)
+    brown = np.all(np.abs(frame.astype(int) - np.array(palette.OBSTACLE)) < 40, axis=-1)
+    assert brown.sum() > 50  # the obstacles fill part of the frame
+    ax = paths_figure(traj, summary).axes[0]
+    assert any(type(c).__name__ == "PolyCollection" and len(c.get_paths()) == 2 for c in ax.collections)
