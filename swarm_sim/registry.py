@@ -71,8 +71,8 @@ def check_algorithm(name: str) -> str:
 
 
 def refuse_unsensed(controller: str, obstacles) -> None:
-    """A UserError if `controller` would fly among `obstacles` (sim.obstacles.Obstacles or None) without sensing
-    them: the learned policies observe no obstacles yet."""
+    """A UserError if `controller` would fly among `obstacles` (any value but None: a layout, or the name of one)
+    without sensing them: the learned policies observe no obstacles yet."""
     if obstacles is not None and controller not in CLASSICAL:
         raise UserError(
             f"the {controller} controller does not sense obstacles yet: fly --controller orca, reactive or goto among "

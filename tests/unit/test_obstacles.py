@@ -200,3 +200,12 @@ def test_mjcf_loads_every_obstacle_as_a_world_geom_in_mujoco():
         mujoco.mj_forward(m, d)
         pentagon = m.geom("obstacle_polygon0").id  # the mesh prism stands where its vertices say
         np.testing.assert_allclose(d.geom_xpos[pentagon][:2], obstacles.polygons[0].mean(0), atol=0.3)
+
+
+def test_a_scene_without_obstacles_is_the_empty_world():
+    from swarm_sim.sim.scene import scene_xml
+
+    for dynamics in ("velocity", "quadrotor"):
+        empty = scene_xml(3, dynamics=dynamics)
+        assert scene_xml(3, dynamics=dynamics, obstacles=Obstacles()) == empty
+        assert "obstacle" not in empty and 'contact="disable"' in empty
