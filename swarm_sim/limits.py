@@ -46,8 +46,8 @@ below the 0.2 m goal radius and 0.3 m collision distance; beyond it distances lo
 MAX_FORMATION_FILE_BYTES = 16 << 20
 """A formation file holds one x,y pair per robot: 16 MiB is far more than MAX_ROBOTS rows."""
 MAX_OBSTACLES = 10_000
-"""Obstacles of one layout: every robot is tested against every obstacle each step (task/obstacle_geometry.py), so a
-1,024-robot flight among this many does 10 M distance tests a step."""
+"""Obstacles of one layout: its grid is built on the host obstacle by obstacle (sim/obstacles.py), ORCA's solver takes
+every one each step, and in quadrotor mode each drone's MJX block holds every one as a geom."""
 MAX_POLYGON_VERTICES = 64
 """Vertices of one obstacle polygon: every polygon is padded to the largest's count in the traced arrays."""
 MAX_OBSTACLE_FILE_BYTES = 16 << 20

@@ -6,6 +6,8 @@ from dataclasses import dataclass
 
 OBSTACLE_LAYOUTS = ("none", "forest", "walls")
 """`--obstacles` names; anything else is a .json or .csv file of circles, boxes and polygons (task/obstacle_files.py)."""
+MAX_GRID_CELLS = 1 << 20
+"""Cells of an obstacle grid at most: a few MB of indices, whatever area a layout spans."""
 MAX_OBSTACLE_DENSITY = 0.5
 """`--obstacle-density` at most this share of the area: denser forests leave no room to fly between the trees."""
 
@@ -16,6 +18,11 @@ class ObstacleConfig:
 
     height: float = 3.0
     """Every obstacle is a vertical prism from the floor to this height (m), above the 1 m flight altitude."""
+    reach: float = 1.0
+    """m from a robot within which the traced code sees every obstacle (sim/obstacles.py's grid lists them per cell):
+    at least the collision radius and the reactive rule's obstacle_radius, which it covers."""
+    grid_cell: float = 1.0
+    """Side (m) of the cells of that grid; doubled until the grid has at most MAX_GRID_CELLS."""
     density: float = 0.1
     """Forest: the share of the layout's area the trees cover."""
     tree_radius: tuple[float, float] = (0.2, 0.5)

@@ -29,7 +29,8 @@ class ReactiveParams:
     swirl: float = 0.5
     """Sideways share of the push, always to the same side: two robots meeting head-on both veer right."""
     obstacle_radius: float = 0.6
-    """Obstacle surfaces closer than this (m) to a robot's centre push it, `gain` at its collision radius."""
+    """Obstacle surfaces closer than this (m) to a robot's centre push it, `gain` at its collision radius; at most
+    ObstacleConfig.reach (1 m), within which a robot sees every obstacle."""
 
 
 REACTIVE = ReactiveParams()

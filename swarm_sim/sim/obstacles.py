@@ -6,9 +6,12 @@
 
 `Obstacles` is the host form (NumPy, any number of each; layouts and files make it, the scene and the pictures read
 it). `ObstacleArrays` is the fixed-size form the traced code reads (task/obstacle_geometry.py): circles and every box
-and polygon as one padded (P, V, 2) array of convex polygons, with a far-away stand-in where a kind is absent, so
-shapes never depend on which kinds a layout has. It is a pytree: it rides in the env state (`EnvState.obstacles`), one
-set per world, so worlds of one batch may later fly different layouts of the same padded size.
+and polygon as one padded (P, V, 2) array of convex polygons, each followed by a far-away stand-in (so shapes never
+depend on which kinds a layout has), and a static grid over them: a uniform grid of cells, each listing the circles
+and polygons that come within ObstacleConfig.reach of any point in it (the stand-in fills the rest of a row; cells
+outside the grid read an empty row). A robot reads its cell's lists only, so a step costs O(N m) with m the most
+obstacles one cell lists, not O(N M). It is a pytree: it rides in the env state (`EnvState.obstacles`), one per world,
+so worlds of one batch may later fly different layouts of the same padded sizes.
 
 In the MJCF the obstacles are geoms of the world body (cylinder, box, and a mesh prism per polygon), so MuJoCo, MJX
 and `python -m mujoco.viewer` load them. They collide with the drones' collision spheres only (contype 0, conaffinity
@@ -23,7 +26,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from flax import struct
 
-from swarm_sim.config.obstacles import ObstacleConfig
+from swarm_sim.config.obstacles import MAX_GRID_CELLS, ObstacleConfig
 
 FAR = 1.0e6
 """m from the origin of the stand-in obstacle of an absent kind: beyond every coordinate a scenario may reach
@@ -57,15 +60,19 @@ class Obstacles:
         polygons. What the pictures draw."""
         return [circle_polygon(c, sides) for c in self.circles] + self.convex_polygons()
 
-    def arrays(self) -> ObstacleArrays:
-        """The fixed-size form for traced code."""
-        circles = np.asarray(self.circles, np.float32).reshape(-1, 3)
-        if len(circles) == 0:
-            circles = np.array([[FAR, FAR, 1.0]], np.float32)
-        polys = self.convex_polygons() or [np.array([[FAR, -FAR], [FAR + 1.0, -FAR], [FAR, 1.0 - FAR]])]
+    def arrays(self, cfg: ObstacleConfig = ObstacleConfig()) -> ObstacleArrays:
+        """The fixed-size form for traced code, with its grid of cfg.grid_cell cells seeing cfg.reach around."""
+        circles = np.concatenate([np.asarray(self.circles, float).reshape(-1, 3), [[FAR, FAR, 1.0]]])
+        polys = [*self.convex_polygons(), np.array([[FAR, -FAR], [FAR + 1.0, -FAR], [FAR, 1.0 - FAR]])]
         width = max(len(p) for p in polys)
         padded = np.stack([np.concatenate([p, np.repeat(p[-1:], width - len(p), axis=0)]) for p in polys])
-        return ObstacleArrays(circles, padded.astype(np.float32), float(self.height))
+        bounds = [(c[:2] - c[2], c[:2] + c[2]) for c in circles[:-1]] + [(p.min(0), p.max(0)) for p in polys[:-1]]
+        origin, cell, cols, rows = grid_frame(bounds, cfg)
+        near = cell_lists(bounds, circles, origin, cell, cols, rows, cfg.reach)
+        return ObstacleArrays(
+            circles.astype(np.float32), padded.astype(np.float32), origin.astype(np.float32), *near,
+            float(self.height), cell, cols, rows,
+        )  # fmt: skip
 
     def describe(self) -> dict:
         """What a flight summary says of them."""
@@ -74,11 +81,66 @@ class Obstacles:
 
 @struct.dataclass
 class ObstacleArrays:
-    """Obstacles as fixed-size arrays (see the module docstring); a kind that is absent holds one far-away stand-in."""
+    """Obstacles as fixed-size arrays and their grid (see the module docstring)."""
 
-    circles: np.ndarray  # (C, 3) x, y, radius (m), C >= 1
-    polygons: np.ndarray  # (P, V, 2) convex, counterclockwise, each padded to V vertices with its last one, P >= 1
+    circles: np.ndarray  # (C + 1, 3) x, y, radius (m); the last a far-away stand-in
+    polygons: np.ndarray  # (P + 1, V, 2) convex, counterclockwise, padded with each one's last vertex; the last a stand-in
+    origin: np.ndarray  # (2,) m, the grid's lower-left corner
+    near_circles: np.ndarray  # (rows x cols + 1, Kc) int32 circles each cell lists (C: none); the last row: outside
+    near_polygons: np.ndarray  # (rows x cols + 1, Kp) int32 polygons each cell lists (P: none); the last row: outside
     height: float = struct.field(pytree_node=False, default=ObstacleConfig.height)  # m, the prisms' top
+    cell: float = struct.field(pytree_node=False, default=ObstacleConfig.grid_cell)  # m, side of a grid cell
+    cols: int = struct.field(pytree_node=False, default=1)  # grid cells along x
+    rows: int = struct.field(pytree_node=False, default=1)  # grid cells along y
+
+
+def grid_frame(bounds: list, cfg: ObstacleConfig) -> tuple[np.ndarray, float, int, int]:
+    """(origin (2,), cell side, columns, rows) of a grid over the obstacles' boxes `bounds` ((lo (2,), hi (2,)) each)
+    and cfg.reach around them, its cells cfg.grid_cell wide or doubled until there are at most MAX_GRID_CELLS."""
+    if not bounds:
+        return np.zeros(2), cfg.grid_cell, 1, 1
+    lo = np.min([b[0] for b in bounds], axis=0) - cfg.reach
+    hi = np.max([b[1] for b in bounds], axis=0) + cfg.reach
+    cell = cfg.grid_cell
+    while np.prod(np.ceil((hi - lo) / cell)) > MAX_GRID_CELLS:
+        cell *= 2
+    cols, rows = (max(1, int(v)) for v in np.ceil((hi - lo) / cell))
+    return lo, cell, cols, rows
+
+
+def cell_lists(bounds: list, circles: np.ndarray, origin: np.ndarray, cell: float, cols: int, rows: int, reach: float):
+    """(near_circles, near_polygons) of ObstacleArrays: a cell lists obstacle j when j's surface (a circle's exactly,
+    a polygon's bounding box, which holds it) comes within reach plus half the cell's diagonal of the cell's centre,
+    so every obstacle within `reach` of any point of the cell is listed."""
+    count_c = len(circles) - 1
+    pairs: list[list[np.ndarray]] = [[], []]  # per kind: (cells, obstacle) rows
+    within = reach + cell * np.sqrt(0.5)
+    for j, (lo, hi) in enumerate(bounds):
+        (x0, y0), (x1, y1) = (np.clip(np.floor((b - origin) / cell).astype(int), 0, [cols - 1, rows - 1]) for b in
+                              (lo - within, hi + within))  # fmt: skip
+        ix, iy = np.meshgrid(np.arange(x0, x1 + 1), np.arange(y0, y1 + 1), indexing="ij")
+        centre = origin + (np.stack([ix, iy], -1) + 0.5) * cell
+        if j < count_c:
+            gap = np.linalg.norm(centre - circles[j, :2], axis=-1) - circles[j, 2]
+        else:
+            gap = np.linalg.norm(np.maximum(np.maximum(lo - centre, centre - hi), 0.0), axis=-1)
+        kind, index = (0, j) if j < count_c else (1, j - count_c)
+        cells = (iy * cols + ix)[gap <= within]
+        pairs[kind].append(np.stack([cells, np.full(len(cells), index)], axis=1))
+    stand_ins = (count_c, len(bounds) - count_c)
+    return tuple(_table(p, stand_in, rows * cols) for p, stand_in in zip(pairs, stand_ins, strict=True))
+
+
+def _table(pairs: list[np.ndarray], stand_in: int, cells: int) -> np.ndarray:
+    """(cells + 1, K) int32: each cell's obstacles from (cell, obstacle) rows, padded with `stand_in` to the most
+    any cell has, and an empty last row for positions outside the grid."""
+    rows = np.concatenate(pairs) if pairs else np.zeros((0, 2), int)
+    rows = rows[np.argsort(rows[:, 0], kind="stable")]
+    count = np.bincount(rows[:, 0], minlength=cells)
+    rank = np.arange(len(rows)) - (np.cumsum(count) - count)[rows[:, 0]]  # place of each row within its cell
+    out = np.full((cells + 1, max(1, int(count.max(initial=0)))), stand_in, np.int32)
+    out[rows[:, 0], rank] = rows[:, 1]
+    return out
 
 
 def box_corners(box: np.ndarray) -> np.ndarray:

@@ -1,16 +1,17 @@
 """Distances from robots to obstacle surfaces (pure JAX, over sim/obstacles.py's fixed-size `ObstacleArrays`).
 
 A robot touches an obstacle when its centre comes closer to the obstacle's surface than its collision radius (inside
-one counts too). Distances are signed: negative inside. Every robot is tested against every obstacle, O(N M) per
-step with M obstacles, on the dense and the sparse path alike: a few flops per pair, far below a step's physics for
-the layouts `fly` builds (a 10% forest around 1,024 robots holds about 800 trees). Range sensing (issue 26) is to
-read the obstacles near a robot from a cell list instead.
+one counts too). Distances are signed: negative inside. A robot is tested against the obstacles its cell of the
+obstacles' static grid lists (sim/obstacles.py): every obstacle within ObstacleConfig.reach of it, and a few beyond,
+which are then farther than reach. So a step costs O(N m), m the most obstacles a cell lists, on the dense and the
+sparse path alike, not O(N M); `all_surfaces` is the test against every obstacle (the reference).
 
 In 3-D a robot above a prism's top is that far from it (the top face); in the plane every robot flies below it.
 """
 
 from __future__ import annotations
 
+import jax
 import jax.numpy as jnp
 
 from swarm_sim.sim.obstacles import ObstacleArrays
@@ -22,18 +23,20 @@ def _cross(a: Array, b: Array) -> Array:
 
 
 def circle_surfaces(xy: Array, circles: Array) -> tuple[Array, Array]:
-    """(signed distance (N, C), outward unit normal (N, C, 2)) from points `xy` (N, 2) to circles (C, 3)."""
-    off = xy[:, None, :] - circles[None, :, :2]
+    """(signed distance (N, C), outward unit normal (N, C, 2)) from points `xy` (N, 2) to circles (C, 3), or to
+    each point's own circles (N, C, 3)."""
+    circles = circles if circles.ndim == 3 else circles[None]
+    off = xy[:, None, :] - circles[..., :2]
     norm = jnp.sqrt(jnp.maximum(jnp.sum(off * off, axis=-1), 1e-18))
-    return norm - circles[None, :, 2], off / norm[..., None]
+    return norm - circles[..., 2], off / norm[..., None]
 
 
 def polygon_surfaces(xy: Array, polygons: Array) -> tuple[Array, Array]:
     """(signed distance (N, P), outward unit normal (N, P, 2)) from points `xy` (N, 2) to convex counterclockwise
-    polygons (P, V, 2): the nearest point of any edge; inside when left of (or on) every edge. An edge of length 0
-    (padding) is a point, and on the left of everything."""
-    a = polygons[None]  # (1, P, V, 2)
-    edge = jnp.roll(polygons, -1, axis=1)[None] - a
+    polygons (P, V, 2), or to each point's own polygons (N, P, V, 2): the nearest point of any edge; inside when left
+    of (or on) every edge. An edge of length 0 (padding) is a point, and on the left of everything."""
+    a = polygons if polygons.ndim == 4 else polygons[None]  # (N or 1, P, V, 2)
+    edge = jnp.roll(a, -1, axis=2) - a
     p = xy[:, None, None, :] - a  # (N, P, V, 2)
     length2 = jnp.sum(edge * edge, axis=-1)
     t = jnp.clip(jnp.sum(p * edge, axis=-1) / jnp.maximum(length2, 1e-18), 0.0, 1.0)
@@ -46,21 +49,42 @@ def polygon_surfaces(xy: Array, polygons: Array) -> tuple[Array, Array]:
     return jnp.where(inside, -dist, dist), jnp.where(inside[..., None], -direction, direction)
 
 
+def grid_rows(xy: Array, obstacles: ObstacleArrays) -> Array:
+    """(N,) int32 row of the grid's tables for points `xy` (N, 2): their cell's, or the empty last row outside."""
+    ij = jnp.floor((xy - obstacles.origin) / obstacles.cell).astype(jnp.int32)
+    inside = (ij[:, 0] >= 0) & (ij[:, 0] < obstacles.cols) & (ij[:, 1] >= 0) & (ij[:, 1] < obstacles.rows)
+    return jnp.where(inside, ij[:, 1] * obstacles.cols + ij[:, 0], obstacles.cols * obstacles.rows)
+
+
 def surfaces(pos: Array, obstacles: ObstacleArrays) -> tuple[Array, Array]:
-    """(signed distance (N, M), outward unit normal in the plane (N, M, 2)) to every obstacle, circles first; M =
-    C + P. In 3-D the distance is to the prism (its top face above `height`); the normal stays horizontal."""
+    """(signed distance (N, m), outward unit normal in the plane (N, m, 2)) to the obstacles each robot's grid cell
+    lists, circles first (slots past a cell's list hold the far stand-in). Every obstacle within reach is among them.
+    In 3-D the distance is to the prism (its top face above `height`); the normal stays horizontal."""
+    o = jax.tree_util.tree_map(jnp.asarray, obstacles)  # host arrays (an env's first state) gather as device ones
+    row = grid_rows(pos[:, :2], o)
+    near = (o.circles[o.near_circles[row]], o.polygons[o.near_polygons[row]])
+    return _prisms(pos, *near, obstacles.height)
+
+
+def all_surfaces(pos: Array, obstacles: ObstacleArrays) -> tuple[Array, Array]:
+    """`surfaces` against every obstacle, (N, C + P + 2) with the two stand-ins: O(N M), the grid's reference."""
+    return _prisms(pos, obstacles.circles, obstacles.polygons, obstacles.height)
+
+
+def _prisms(pos: Array, circles: Array, polygons: Array, height: float) -> tuple[Array, Array]:
     xy = pos[:, :2]
-    d_c, n_c = circle_surfaces(xy, obstacles.circles)
-    d_p, n_p = polygon_surfaces(xy, obstacles.polygons)
+    d_c, n_c = circle_surfaces(xy, circles)
+    d_p, n_p = polygon_surfaces(xy, polygons)
     dist, normal = jnp.concatenate([d_c, d_p], axis=1), jnp.concatenate([n_c, n_p], axis=1)
     if pos.shape[1] == 3:
-        above = jnp.maximum(pos[:, 2:3] - obstacles.height, 0.0)
+        above = jnp.maximum(pos[:, 2:3] - height, 0.0)
         dist = jnp.where(above > 0, jnp.sqrt(jnp.maximum(dist, 0.0) ** 2 + above**2), dist)
     return dist, normal
 
 
 def nearest_surface(pos: Array, obstacles: ObstacleArrays) -> Array:
-    """(N,) signed distance from every robot to the nearest obstacle surface."""
+    """(N,) signed distance from every robot to the nearest obstacle surface, exact within reach (beyond it, some
+    distance beyond reach)."""
     return jnp.min(surfaces(pos, obstacles)[0], axis=1)
 
 

@@ -40,23 +40,50 @@ def brute_distance(p: np.ndarray, outline: np.ndarray) -> float:
     return -best if inside else best
 
 
+def real_columns(obstacles: Obstacles) -> np.ndarray:
+    """Columns of `all_surfaces` that are obstacles, not the stand-ins that follow the circles and the polygons."""
+    c = len(obstacles.circles)
+    return np.r_[np.arange(c), c + 1 + np.arange(len(obstacles.convex_polygons()))]
+
+
+def brute_force(pts: np.ndarray, obstacles: Obstacles) -> np.ndarray:
+    """(N, M) signed distances, circles then boxes and polygons, by loops."""
+    circles = [np.linalg.norm(pts - c[:2], axis=1) - c[2] for c in obstacles.circles]
+    polygons = [np.array([brute_distance(p, poly) for p in pts]) for poly in obstacles.convex_polygons()]
+    return np.stack([*circles, *polygons], axis=1)
+
+
 def test_signed_distances_match_brute_force_inside_and_out():
     obstacles = mixed()
     pts = np.random.default_rng(0).uniform(-4.0, 6.0, size=(400, 2))
-    dist, normal = obstacle_geometry.surfaces(pts.astype(np.float32), obstacles.arrays())
-    dist = np.asarray(dist)
-    circles = [np.linalg.norm(pts - c[:2], axis=1) - c[2] for c in obstacles.circles]
-    polygons = [[brute_distance(p, poly) for p in pts] for poly in obstacles.convex_polygons()]
-    want = np.stack([*circles, *map(np.array, polygons)], axis=1)
+    dist, normal = obstacle_geometry.all_surfaces(pts.astype(np.float32), obstacles.arrays())
+    cols = real_columns(obstacles)
+    dist, normal = np.asarray(dist)[:, cols], np.asarray(normal)[:, cols]
+    want = brute_force(pts, obstacles)
     np.testing.assert_allclose(dist, want, atol=1e-5)
     assert (want < 0).any() and (want > 0).any()  # points inside and outside were both tested
-    # the normal points where the distance grows: a small step along it adds about the step
-    step = 1e-3
-    moved, _ = obstacle_geometry.surfaces((pts[:, None, :] + step * np.asarray(normal)).reshape(-1, 2).astype(np.float32),
-                                          obstacles.arrays())  # fmt: skip
-    grown = np.asarray(moved).reshape(len(pts), -1, want.shape[1])[:, np.arange(want.shape[1]), np.arange(want.shape[1])]
-    away = np.abs(want) > 0.05  # off the medial axis and the surface
+    # the normal points where the distance grows: a small step along it adds the step
+    step, m = 1e-3, want.shape[1]
+    moved = (pts[:, None, :] + step * normal).reshape(-1, 2).astype(np.float32)
+    grown = np.asarray(obstacle_geometry.all_surfaces(moved, obstacles.arrays())[0])[:, cols].reshape(len(pts), m, m)
+    grown = grown[:, np.arange(m), np.arange(m)]
+    away = np.abs(want) > 0.05  # off the surface
     np.testing.assert_allclose((grown - want)[away], step, atol=2e-4)
+
+
+@pytest.mark.parametrize("cell", [0.5, 1.0, 3.0])
+def test_the_grid_sees_every_obstacle_within_reach(cell):
+    scn, forest, _ = forest_of(8, 5, 0.2)
+    obstacles = Obstacles(forest.circles, boxes=mixed().boxes, polygons=mixed().polygons)
+    cfg = ObstacleConfig(grid_cell=cell)
+    pts = np.random.default_rng(2).uniform(-12.0, 22.0, size=(3000, 2))  # beyond the grid too
+    near = np.asarray(obstacle_geometry.nearest_surface(pts.astype(np.float32), obstacles.arrays(cfg)))
+    want = brute_force(pts, obstacles).min(axis=1)
+    close = want <= cfg.reach
+    assert close.sum() > 500 and (~close).sum() > 500
+    np.testing.assert_allclose(near[close], want[close], atol=1e-5)
+    assert (near[~close] > cfg.reach - 1e-5).all()
+    assert obstacles.arrays(cfg).near_circles.shape[1] < len(obstacles.circles) / 3  # a cell lists a few, not all
 
 
 def test_touching_is_within_the_radius_of_the_nearest_surface_and_ignores_padding():
@@ -68,8 +95,9 @@ def test_touching_is_within_the_radius_of_the_nearest_surface_and_ignores_paddin
 
 def test_three_d_distance_is_to_the_prism_top_above_it():
     tree = Obstacles(circles=np.array([[0.0, 0.0, 1.0]]), height=3.0)
-    pts = np.array([[0.0, 0.0, 3.5], [2.0, 0.0, 3.0 + 0.75], [0.0, 0.0, 1.0]], np.float32)
-    np.testing.assert_allclose(np.asarray(obstacle_geometry.nearest_surface(pts, tree.arrays())), [0.5, 1.25, -1.0], atol=1e-6)
+    pts = np.array([[0.0, 0.0, 3.5], [1.5, 0.0, 3.5], [0.0, 0.0, 1.0]], np.float32)
+    want = [0.5, np.sqrt(0.5), -1.0]
+    np.testing.assert_allclose(np.asarray(obstacle_geometry.nearest_surface(pts, tree.arrays())), want, atol=1e-6)
 
 
 def signed_area(poly: np.ndarray) -> float:
