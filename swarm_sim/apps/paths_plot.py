@@ -82,9 +82,10 @@ def paths_figure(traj: dict[str, Any], summary: dict[str, Any], size_in: float =
     ax.set_xlabel("x (m)")
     ax.set_ylabel("y (m)")
     s = summary
+    touched = f", {s.get('obstacle_collisions', '?')} touched an obstacle" if "obstacles" in s else ""
     ax.set_title(
         f"{robots} robots, {s.get('formation', '')} from {s.get('start', '')} start, {s.get('controller', '')}: "
-        f"{s.get('robots_at_goal', '?')}/{robots} at goal, {s.get('collisions', '?')} collision pairs",
+        f"{s.get('robots_at_goal', '?')}/{robots} at goal, {s.get('collisions', '?')} collision pairs{touched}",
         fontsize=10,
     )
     handles = [
