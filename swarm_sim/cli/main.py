@@ -72,8 +72,9 @@ def add_fly(sub) -> None:
     f.add_argument("--start", default="random", help="start layout: random, line or circle (default random)")
     f.add_argument(
         "--controller",
-        default="gcn",
-        help="; ".join(f"{k}: {v}" for k, v in registry.CONTROLLERS.items()) + " (default gcn)",
+        default=registry.LEARNED,
+        help="; ".join(f"{k}: {v}" for k, v in registry.CONTROLLERS.items()) + f" (default {registry.LEARNED}; "
+        + ", ".join(f"{old}: another name for {new}" for old, new in registry.CONTROLLER_ALIASES.items()) + ")",
     )
     f.add_argument(
         "--policy",
@@ -150,8 +151,11 @@ def add_eval(sub) -> None:
 
 
 def add_view(sub) -> None:
-    v = sub.add_parser("view", help="open a Rerun recording in the viewer")
-    v.add_argument("recording", help="a .rrd file written by fly or train")
+    v = sub.add_parser("view", help="open Rerun recordings in the viewer")
+    v.add_argument(
+        "recording", nargs="+",
+        help="one or more .rrd files written by fly or train, opened together (e.g. RUN/training.rrd RUN/recordings/*.rrd)",
+    )  # fmt: skip
     v.add_argument("--web", action="store_true", help="serve the web viewer on 127.0.0.1 and print its URL (no browser)")
     v.add_argument(
         "--port", type=argtypes.port, default=None, help="web viewer's HTTP port (default 9090, or a free one if taken)"
@@ -209,11 +213,14 @@ def cmd_fly(args) -> int:
     from swarm_sim.io_utils import check_distinct, ensure_writable
     from swarm_sim.task.formations import build_scenario  # NumPy only: input mistakes are reported before JAX loads
 
-    registry.check_controller(args.controller)
+    args.controller = registry.check_controller(args.controller)
     if args.obstacles != "none":
         registry.refuse_unsensed(args.controller, args.obstacles)
-    if args.policy is not None and args.controller != "gcn":
-        raise UserError(f"--policy is what --controller gcn flies; {args.controller} has none: drop --policy, or fly gcn")
+    if args.policy is not None and args.controller != registry.LEARNED:
+        raise UserError(
+            f"--policy is what --controller {registry.LEARNED} flies; {args.controller} has none: drop --policy, "
+            f"or fly {registry.LEARNED}"
+        )
     airframe, physics_hz = airframe_of(args, args.dynamics), physics_rate_of(args)
     if not airframe.nominal and (problem := limits.perturbed_flight_problem(args.robots)):
         raise UserError(f"{problem}: lower --robots or drop the airframe flags")
