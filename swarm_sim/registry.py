@@ -74,6 +74,16 @@ def check_algorithm(name: str) -> str:
     return name
 
 
+def refuse_unsensed(controller: str, obstacles) -> None:
+    """A UserError if `controller` would fly among `obstacles` (any value but None: a layout, or the name of one)
+    without sensing them: the learned policies observe no obstacles yet."""
+    if obstacles is not None and controller not in CLASSICAL:
+        raise UserError(
+            f"the {controller} controller does not sense obstacles yet: fly --controller orca, reactive or goto among "
+            "them, or drop --obstacles"
+        )
+
+
 def check_controller(name: str) -> str:
     """The controller's name in CONTROLLERS (an alias gives the name it stands for), else a UserError listing them."""
     name = CONTROLLER_ALIASES.get(name, name)
