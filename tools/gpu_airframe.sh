@@ -1,39 +1,80 @@
 #!/usr/bin/env bash
-# Airframe-robust graph PPO on one GPU in one device call (device tool): variants of the recipe trained side by side
-# on randomised airframes (latency, lag, gain, a second-order stage, noise, quadrotor worlds), then a validation slice
-# of the robustness grid at a swarm size the benchmark does not report (32 robots), so the pick is not made on
-# the benchmark's own flights. Results in $OUT: runs.tgz, validation.json (the suite's results), the run logs.
-# VARIANTS="A B" trains only those; TRAIN=0 with runs.tgz carried validates only.
+# Airframe-robust graph PPO on one GPU in one device call (device tool): variants of the shipped recipe
+# (policies/gppo_airframe_16robots.json) trained side by side on randomised airframes, then a validation slice aimed
+# at where the shipped policy still collides (64-robot random crossings under latency and on the quadrotor; swaps
+# for what must not regress): 64 robots, 3 seeds, five cells, each variant's last checkpoint against the shipped
+# policy and ORCA. Each flyer flies the velocity cells and the quadrotor cells in two `eval` processes of their own,
+# all at once, each within FLY_LIMIT and the call's deadline (TOTAL), so one that runs out loses only itself.
+# Results in $OUT (at most 8 files come back): versions.txt, train.log (every run's log tail and summary),
+# validation.json (tools/validation_table.py's merge), validation.md (its table), validation.log, runs.tgz (the run
+# folders and each flyer's results folder).
+#   VARIANTS="dense3 teach08" trains only those; TRAIN=0 with runs.tgz carried validates only.
+#   LIMIT (training, s; the trainer saves its checkpoint on SIGTERM, so a run cut short still flies), FLY_LIMIT (each
+#   validation process, s); VAL_ROBOTS, VAL_SEEDS and VAL_CELLS (;-separated parts) resize the slice (a local smoke
+#   test: 8, 1, nominal).
 source "$(dirname "$0")/gpu_env.sh"  # OUT, the wheels, PYTHONPATH, versions.txt, gpu_train
-export XLA_PYTHON_CLIENT_MEM_FRACTION=${MEM_FRACTION:-0.12}
+[ -f CODE_VERSION ] && cat CODE_VERSION >> "$OUT/versions.txt"
+export XLA_PYTHON_CLIENT_MEM_FRACTION=${MEM_FRACTION:-0.1}
 LIMIT=${LIMIT:-330}
+SHIPPED=policies/gppo_airframe_16robots.msgpack
 mkdir -p runs
 [ -f runs.tgz ] && tar xzf runs.tgz
-base=(--algo gppo --reward per_robot --scenario density --robots 16 --k 6 --proximity inverse --closing-velocity
-      --teacher orca --worlds 64 --updates "${UPDATES:-200}" --eval-every 25 --eval-episodes 50)
-rand=(--latency 2 --randomise-lag 0.05,0.3 --randomise-gain 0.8,1.1 --second-order-share 0.3 --pos-noise 0.01
-      --vel-noise 0.02)
-common=("${base[@]}" "${rand[@]}" --command-history 3 --quadrotor-share 0.25 --settle-penalty 0.5 --odd)
-declare -A recipe=(
-  [A]="${common[*]}"
-  [B]="${common[*]} --collision-margin 0.3"
-  [C]="${common[*]} --teacher-share 0.8"
-  [D]="${common[*]} --collision-margin 0.3 --teacher-share 0.8 --updates 400"
-  [E]="${common[*]} --collision-margin 0.3 --collision-penalty 10"
-  [F]="${base[*]} ${rand[*]} --command-history 3 --settle-penalty 0.5 --odd --collision-margin 0.3"
+# The shipped recipe, flag for flag but evaluating every 100 updates, not 25 (evaluations train nothing); a variant's
+# flags come after it and win (argparse keeps the last).
+shipped=(--algo gppo --reward per_robot --scenario density --robots 16 --k 6 --proximity inverse --closing-velocity
+         --teacher orca --worlds 64 --updates 200 --eval-every 100 --eval-episodes 50
+         --latency 2 --randomise-lag 0.05,0.3 --randomise-gain 0.8,1.1 --second-order-share 0.3 --pos-noise 0.01
+         --vel-noise 0.02 --command-history 3 --quadrotor-share 0.25 --settle-penalty 0.5 --odd)
+# Shipped: 4 m^2 per robot, swap share 0.5, teacher over 40% of 200 updates, quadrotor share 0.25, penalty 5.
+declare -A change=(
+  [dense3]="--area-per-robot 3 --updates 300"                                     # denser crowds
+  [dense25]="--area-per-robot 2.5 --teacher-share 0.6 --updates 300"              # denser still, longer teacher
+  [teach08]="--teacher-share 0.8 --updates 400"                                   # a long ORCA phase, more updates
+  [quad05]="--quadrotor-share 0.5 --teacher-share 0.6 --updates 300"              # half the worlds quadrotors
+  [dense3pen]="--area-per-robot 3 --quadrotor-share 0.4 --teacher-share 0.6 --collision-penalty 10 --updates 300"
+  [dense3rand]="--area-per-robot 3 --swap-fraction 0.25 --quadrotor-share 0.4 --teacher-share 0.7 --updates 400"
 )
+variants=${VARIANTS:-dense3 dense25 teach08 quad05 dense3pen dense3rand}
 if [ "${TRAIN:-1}" = 1 ]; then
-  for v in ${VARIANTS:-A B C D E F}; do
-    # shellcheck disable=SC2086  # the recipe is a list of flags
-    gpu_train "air-$v" ${recipe[$v]} &
+  for v in $variants; do
+    # shellcheck disable=SC2086  # a variant's change is a list of flags
+    LOG_DIR=/tmp/trainlogs gpu_train "air-$v" "${shipped[@]}" ${change[$v]} &
   done
   wait
-  tar czf "$OUT/runs.tgz" runs
 fi
-runs=$(ls -d runs/air-*/ 2>/dev/null | sed 's:/$::' | tr '\n' ',' | sed 's/,$//')
-timeout "${FLY_LIMIT:-200}" python3 -m swarm_sim.cli eval --suite robustness --robots 32 --flight-seeds 3 \
-  --scenarios swap,random --airframes nominal,latency-1,latency-2,overshoot-0.5,quadrotor,quadrotor-latency-1-gain-0.9 \
-  --policies "$runs" --controllers orca --shielded none --out /tmp/validation --no-progress > /tmp/validation.log 2>&1
-echo "validation exit $?"; tail -n 3 /tmp/validation.log
-cp /tmp/validation/results.json "$OUT/validation.json" 2>/dev/null
-cat /tmp/air-*.log > "$OUT/train.log" 2>/dev/null
+{ for v in $variants; do echo "=== air-$v: ${change[$v]}"; cat "/tmp/trainlogs/air-$v.log" "/tmp/trainlogs/air-$v.summary.json" 2>/dev/null
+    echo; tail -n 1 "runs/air-$v/metrics.jsonl" 2>/dev/null; done; } > "$OUT/train.log"
+tar czf "$OUT/runs.tgz" runs  # the checkpoints come back even if the validation runs out of time
+# The last checkpoint of each run (what shipped; best.msgpack picks by 16-robot success in the 10 s training horizon),
+# under the variant's name: the suite labels a policy by its file's stem.
+mkdir -p runs/last /tmp/val
+flyers=()
+for v in $variants; do
+  cp "runs/air-$v/checkpoint.msgpack" "runs/last/air-$v.msgpack" 2>/dev/null && flyers+=("runs/last/air-$v.msgpack")
+done
+# Each validation process ends by FLY_LIMIT and by the call's deadline (TOTAL s after this script started).
+fly_limit=$(( ${TOTAL:-565} - SECONDS - 25 )); fly_limit=$(( fly_limit < ${FLY_LIMIT:-260} ? fly_limit : ${FLY_LIMIT:-260} ))
+echo "validation: ${#flyers[@]} variants, the shipped policy and ORCA, ${fly_limit} s"
+export XLA_PYTHON_CLIENT_MEM_FRACTION=${VAL_MEM_FRACTION:-0.05}  # two processes a flyer at once
+cells=${VAL_CELLS:-nominal,latency-1,latency-2;quadrotor,quadrotor-latency-1-gain-0.9}  # ;-separated parts
+fly() {  # name, then the suite's flyer flags: one validation process per part of the cells
+  local name=$1 part=0 group; shift
+  IFS=';' read -ra groups <<< "$cells"
+  for group in "${groups[@]}"; do
+    part=$((part + 1))
+    /usr/bin/time -f "$name-$part wall_s=%e" timeout "$fly_limit" python3 -m swarm_sim.cli eval --suite robustness \
+      --robots "${VAL_ROBOTS:-64}" --flight-seeds "${VAL_SEEDS:-3}" --scenarios swap,random --shielded none \
+      --airframes "$group" --out "/tmp/val/$name-$part" --no-progress --compile-cache none "$@" \
+      > "/tmp/val/$name-$part.log" 2>&1 &
+  done
+  wait
+}
+for f in "${flyers[@]}"; do fly "$(basename "$f" .msgpack)" --policies "$f" --controllers none & done
+fly shipped --policies "$SHIPPED" --controllers orca &  # the baseline first, then ORCA, in one process a part
+wait
+tail -n 3 /tmp/val/*.log > "$OUT/validation.log"
+python3 tools/validation_table.py /tmp/val/*/results.json --out "$OUT/validation.json" > "$OUT/validation.md"
+cat "$OUT/validation.md"
+cp -r /tmp/val runs/validation
+tar czf "$OUT/runs.tgz" runs
+echo "script wall_s=$SECONDS"
