@@ -47,7 +47,7 @@ fi
 tar czf "$OUT/runs.tgz" runs  # the checkpoints come back even if the validation runs out of time
 # The last checkpoint of each run (what shipped; best.msgpack picks by 16-robot success in the 10 s training horizon),
 # under the variant's name: the suite labels a policy by its file's stem.
-mkdir -p runs/last /tmp/val
+rm -rf /tmp/val runs/validation && mkdir -p runs/last /tmp/val  # a warm machine keeps the last call's folders
 flyers=()
 for v in $variants; do
   cp "runs/air-$v/checkpoint.msgpack" "runs/last/air-$v.msgpack" 2>/dev/null && flyers+=("runs/last/air-$v.msgpack")

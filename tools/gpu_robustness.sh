@@ -10,7 +10,7 @@ source "$(dirname "$0")/gpu_env.sh"  # OUT, the wheels, PYTHONPATH, versions.txt
 [ -f CODE_VERSION ] && cat CODE_VERSION >> "$OUT/versions.txt"
 IFS=',' read -ra cells <<< "${CELLS:-nominal,latency-1,latency-2,quadrotor}"
 export XLA_PYTHON_CLIENT_MEM_FRACTION=${MEM_FRACTION:-$(python3 -c "print(round(0.8 / ${#cells[@]}, 3))")}
-mkdir -p /tmp/robustness
+rm -rf /tmp/robustness && mkdir -p /tmp/robustness  # a warm machine keeps the last call's folders
 for cell in "${cells[@]}"; do
   # shellcheck disable=SC2086  # the optional flags are lists
   /usr/bin/time -f "$cell wall_s=%e" timeout "${LIMIT:-540}" python3 -m swarm_sim.cli eval --suite robustness \
