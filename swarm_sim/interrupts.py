@@ -9,7 +9,8 @@ SIGKILL cannot be caught: what it can leave behind is documented where files are
 The raise alone can be lost: Python may run the handler inside a callback that reports and drops exceptions (a gc
 callback, such as JAX's `_xla_gc_callback`: "Exception ignored in ..."), and the command then runs on. So the handler
 also records the signal, and `check()`, called where a long command can stop cleanly (between training updates,
-between flight groups), raises it again: a SIGTERM always stops the command, at the latest at the next check. JAX's
+between flight groups), raises it again: a SIGTERM always stops the command, at the latest at the next check; and
+`received()` tells an error that a SIGTERM caused from another (the trainer saves its checkpoint for both). JAX's
 distributed runtime installs its own SIGTERM handler (its preemption notifier) in `jax.distributed.initialize`;
 `install()` is called again after it (learn/distributed.py).
 """
@@ -50,6 +51,13 @@ def check() -> None:
     """Raise Terminated if a SIGTERM arrived since install(): again, in case its first raise was dropped."""
     if _received:
         raise Terminated(_received[0])
+
+
+def received() -> bool:
+    """Did a SIGTERM arrive since install()? Also when its raise came out as another error: raised inside a host
+    callback that compiled code calls (the ORCA teacher's `jax.pure_callback`), Terminated reaches the caller as
+    JAX's runtime error, which no `except KeyboardInterrupt` catches."""
+    return bool(_received)
 
 
 def exit_code(exc: KeyboardInterrupt) -> int:

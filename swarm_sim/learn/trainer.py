@@ -209,13 +209,15 @@ def train(
                 if "eval_success" in row:
                     after_evaluation(state, checkpoint_now, hooks, u + 1)
                 show_progress(bar, row, state["last_eval"])
-    except KeyboardInterrupt:  # Ctrl-C or SIGTERM (interrupts.py): the state whose row is logged last
+    except BaseException as exc:
+        if not stopped_by_signal(exc):
+            bar.leave = False  # on a terminal the error's one line replaces the bar
+            raise
         bar.close()
         with interrupts.deferred():  # a second signal must not cut this save
-            checkpoint_now(CHECKPOINT)
-        raise
-    except BaseException:
-        bar.leave = False  # on a terminal the error's one line replaces the bar
+            checkpoint_now(CHECKPOINT)  # the state whose row is logged last
+        if not isinstance(exc, KeyboardInterrupt):
+            interrupts.check()  # Terminated, chained to the error it came out as
         raise
     finally:
         bar.close()
@@ -224,6 +226,12 @@ def train(
     if hooks.on_finish is not None:
         hooks.on_finish(folder.path)
     return summary
+
+
+def stopped_by_signal(exc: BaseException) -> bool:
+    """Ctrl-C or SIGTERM (interrupts.py), also a SIGTERM that comes out of an update as another error: raised inside a
+    host callback (the ORCA teacher's `jax.pure_callback`), Terminated reaches the caller as JAX's own error."""
+    return isinstance(exc, KeyboardInterrupt) or interrupts.received()
 
 
 def show_progress(bar, row: dict, last_eval: dict) -> None:

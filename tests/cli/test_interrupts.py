@@ -260,3 +260,46 @@ def test_sigterm_stops_a_coordinated_run(tmp_path):
         proc.send_signal(signal.SIGTERM)
         assert proc.wait(timeout=EXIT_S) == 143, stderr_of(proc)[-2000:]
         assert stderr_of(proc).strip().splitlines()[-1].startswith(f"swarm-sim: interrupted; checkpoint saved in {run}")
+
+
+@pytest.mark.slow
+def test_a_sigterm_inside_the_orca_teachers_callback_still_saves_the_checkpoint(tmp_path):
+    """`timeout` sends its SIGTERM wherever the process is; a gppo run with ORCA as teacher spends much of each update
+    in the teacher's host callback, where the Terminated raised comes out of the jitted update as JAX's own error.
+    The trainer still saves the state whose row is logged last, and stops with Terminated (exit 143)."""
+    import jax
+    import jax.numpy as jnp
+
+    from swarm_sim.apps.training import build_agent
+    from swarm_sim.cli.main import build_parser
+    from swarm_sim.cli.train import train_settings
+    from swarm_sim.learn import trainer
+
+    argv = ["train", "--algo", "gppo", "--teacher", "orca", *TINY, "--updates", "5", "--eval-every", "100"]
+    algo, tc, pc, swarm, agent_cfg, run = train_settings(build_parser().parse_args([*argv, "--out", str(tmp_path / "run")]))
+    agent = build_agent(algo, tc, pc, swarm, agent_cfg)
+    update = jax.jit(agent.update)
+
+    def terminate(x):  # a host callback during which SIGTERM arrives, as in the teacher's
+        os.kill(os.getpid(), signal.SIGTERM)
+        return x
+
+    in_callback = jax.jit(lambda x: jax.pure_callback(terminate, jax.ShapeDtypeStruct((), jnp.float32), x))
+    calls = []
+
+    def update_fn(ts):
+        calls.append(1)
+        if len(calls) == 3:
+            in_callback(jnp.float32(0.0)).block_until_ready()
+        return update(ts)
+
+    handler = signal.getsignal(signal.SIGTERM)
+    interrupts.install()
+    try:
+        with pytest.raises(interrupts.Terminated):
+            trainer.train(run, agent, progress=False, update_fn=update_fn)
+    finally:
+        interrupts.install()  # forgets the SIGTERM, for the tests after this one in the process
+        signal.signal(signal.SIGTERM, handler)
+    assert logged_updates(Path(run)) == [1, 2]
+    assert checkpoint_update(Path(run)) == 2
