@@ -73,13 +73,15 @@ def add_fly(sub) -> None:
     f.add_argument(
         "--controller",
         default=registry.LEARNED,
-        help="; ".join(f"{k}: {v}" for k, v in registry.CONTROLLERS.items()) + f" (default {registry.LEARNED}; "
-        + ", ".join(f"{old}: another name for {new}" for old, new in registry.CONTROLLER_ALIASES.items()) + ")",
+        help="; ".join(f"{k}: {v}" for k, v in registry.CONTROLLERS.items())
+        + f" (default {registry.LEARNED}; "
+        + ", ".join(f"{old}: another name for {new}" for old, new in registry.CONTROLLER_ALIASES.items())
+        + ")",
     )
     f.add_argument(
         "--policy",
         default=None,
-        help="policy checkpoint or run folder (default policies/gppo_airframe_16robots.msgpack, for both --dynamics; "
+        help="policy checkpoint or run folder (default policies/gppo_airframe2_16robots.msgpack, for both --dynamics; "
         "the paper's GPG policy is policies/gcn_3robots.msgpack)",
     )
     f.add_argument("--seed", type=argtypes.seed, default=0, help="seed of the start layout (default 0)")

@@ -33,8 +33,8 @@ POLICIES = Path(__file__).resolve().parents[2] / "policies"  # the shipped ones,
 DEFAULT_POLICIES = tuple(
     str(POLICIES / name) for name in ("gppo_closing_16robots.msgpack", "gppo_16robots.msgpack", "gcn_3robots.msgpack")
 )
-ROBUST_POLICIES = (str(POLICIES / "gppo_airframe_16robots.msgpack"), DEFAULT_POLICIES[0])
-"""The learned policies the robustness suite flies by default: the airframe-robust policy, the previous default."""
+ROBUST_POLICIES = tuple(str(POLICIES / name) for name in ("gppo_airframe2_16robots.msgpack", "gppo_airframe_16robots.msgpack"))
+"""The learned policies the robustness suite flies by default: the default of `fly` and the airframe policy before it."""
 
 SHIELD_SUFFIX = "+shield"
 

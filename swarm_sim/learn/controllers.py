@@ -16,9 +16,9 @@ from swarm_sim.learn import checkpoint
 from swarm_sim.learn.trainer import BEST
 
 POLICY_DIR = Path(__file__).resolve().parents[2] / "policies"
-DEFAULT_POLICY = POLICY_DIR / "gppo_airframe_16robots.msgpack"
-"""Graph PPO trained on randomised airframes, quadrotor worlds among them (docs/robustness.md): one default for both
-physics modes."""
+DEFAULT_POLICY = POLICY_DIR / "gppo_airframe2_16robots.msgpack"
+"""Graph PPO trained on randomised airframes in dense crowds, quadrotor worlds among them (docs/robustness.md): one
+default for both physics modes. The first airframe policy, gppo_airframe_16robots, is shipped beside it."""
 PREVIOUS_POLICY = POLICY_DIR / "gppo_closing_16robots.msgpack"  # the default before: velocity physics only
 PAPER_POLICY = POLICY_DIR / "gcn_3robots.msgpack"  # the paper's GPG reproduction: fly it with --policy
 
