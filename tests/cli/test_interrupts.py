@@ -270,10 +270,10 @@ def test_a_sigterm_inside_the_orca_teachers_callback_still_saves_the_checkpoint(
     import jax
     import jax.numpy as jnp
 
-    from swarm_sim.apps.training import build_agent
     from swarm_sim.cli.main import build_parser
     from swarm_sim.cli.train import train_settings
     from swarm_sim.learn import trainer
+    from swarm_sim.learn.agents.common import build_agent
 
     argv = ["train", "--algo", "gppo", "--teacher", "orca", *TINY, "--updates", "5", "--eval-every", "100"]
     algo, tc, pc, swarm, agent_cfg, run = train_settings(build_parser().parse_args([*argv, "--out", str(tmp_path / "run")]))

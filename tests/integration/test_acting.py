@@ -85,11 +85,12 @@ def test_episode_summary_and_flight_numbers(env):
         "mean_dist_m": np.array([0.1, 2.0]),
         "mean_reward": np.array([-1.5, -3.0]),
         "path_ratio": np.array([1.25, np.nan]),
+        "obstacle_collisions": np.array([0, 1]),
     }
     assert flights.flight_numbers(batched, 1) == {
         "robots_at_goal": 1, "success": False, "collisions": 2, "safe_robots": 0,
         "min_separation_m": None, "time_to_formation_s": None, "mean_dist_m": 2.0, "mean_reward": -3.0,
-        "path_ratio": None,
+        "path_ratio": None, "obstacle_collisions": 1,
     }  # fmt: skip
     rounded = flights.flight_numbers(batched, 0, ndigits=2)
     assert rounded["min_separation_m"] == 1.23 and rounded["time_to_formation_s"] == 4.57
