@@ -79,7 +79,7 @@ def graph_segments(
     i = i if rows is None else np.asarray(rows, np.int64)[i]
     lo, hi = np.minimum(i, j), np.maximum(i, j)
     keys = np.sort((t * robots + lo) * robots + hi)  # sorted by step
-    keys = keys[np.r_[True, keys[1:] != keys[:-1]]]  # each duplicate once (np.unique's hashing is 20x slower here)
+    keys = keys[np.r_[True, keys[1:] != keys[:-1]]] if keys.size else keys  # each duplicate once (np.unique: 20x slower)
     t, lo, hi = keys // (robots * robots), (keys // robots) % robots, keys % robots
     segments = np.stack([pos[t, lo], pos[t, hi]], axis=1)
     return segments, np.bincount(t, minlength=steps)
