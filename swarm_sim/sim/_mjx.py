@@ -10,7 +10,11 @@ import io
 
 import jax
 
-with contextlib.redirect_stdout(io.StringIO()):
+from swarm_sim import interrupts
+
+# SIGINT and SIGTERM are held while mjx imports: it imports trimesh, whose soft imports catch BaseException, so a
+# signal arriving then would be swallowed and resurface as an unrelated TypeError instead of stopping the command
+with contextlib.redirect_stdout(io.StringIO()), interrupts.deferred():
     from mujoco import mjx  # noqa: F401
 
 step = jax.jit(mjx.step)
