@@ -52,3 +52,18 @@ def test_the_examples_evaluation_is_swarm_sims():
     assert ours["robots_at_goal"] == pytest.approx(float(np.mean(summary["robots_at_goal"])))
     assert ours["robots_collided"] == int(np.sum(3 - summary["safe_robots"]))
     assert 0 < ours["success"] < 1 and ours["robots_collided"] > 0  # episodes of both kinds: each count is tested
+
+
+def test_the_examples_ppo_settings_and_seed_are_swarm_sims_own():
+    """The example keeps its own copies (it reads nothing of swarm-sim's internals); they must stay what it says they
+    are: graph PPO's PPO settings, the training discount and log std, and the held-out evaluation's seed."""
+    from swarm_sim.agent_config import GPPOConfig
+    from swarm_sim.learn.agents.common import HELD_OUT_SEED
+
+    ippo = example()
+    mine, theirs = ippo.Config(), GPPOConfig()
+    for name in ("lr", "epochs", "minibatches", "clip", "gae_lambda", "vf_coef"):
+        assert getattr(mine, name) == getattr(theirs, name), name
+    assert mine.hidden == theirs.critic_hidden
+    assert mine.gamma == TrainConfig().gamma and mine.init_log_std == PolicyConfig().init_log_std
+    assert ippo.HELD_OUT_SEED == HELD_OUT_SEED
