@@ -14,6 +14,7 @@ from swarm_sim import interrupts
 
 # SIGINT and SIGTERM are held while mjx imports: it imports trimesh, whose soft imports catch BaseException, so a
 # signal arriving then would be swallowed and resurface as an unrelated TypeError instead of stopping the command
+# (sim/mesh.py, the other place trimesh comes in, holds them too)
 with contextlib.redirect_stdout(io.StringIO()), interrupts.deferred():
     from mujoco import mjx  # noqa: F401
 

@@ -10,7 +10,11 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
-import trimesh
+
+from swarm_sim import interrupts
+
+with interrupts.deferred():  # trimesh's soft imports catch BaseException: a signal now would be swallowed (sim/_mjx.py)
+    import trimesh
 
 ASSET_DIR = Path(__file__).resolve().parents[2] / "assets"
 MESH_FILE = "quadrotor.stl"
