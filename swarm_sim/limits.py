@@ -19,6 +19,8 @@ MAX_PHYSICS_HZ = 2000
 """`--physics-hz` at most this: a Crazyflie's fastest onboard loop (rate control) runs at 500-1000 Hz."""
 MAX_WORLDS = 1 << 20
 """Parallel worlds per update or benchmark batch (and evaluation episodes)."""
+MAX_SEED = 2**31 - 1
+"""A seed at most this: training also uses seed + 1, and jax.random.PRNGKey wraps values past 2**32 - 1 silently."""
 MAX_BATCH_ROBOTS = 1 << 24
 """Worlds x robots simulated at once (16.8 M drones): the MJX state alone is about 4 GB."""
 MAX_ROBOT_STEPS_PER_UPDATE = 1 << 30

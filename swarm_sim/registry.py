@@ -48,6 +48,9 @@ ALGORITHMS = {
     )
 }
 
+DEFAULT_ALGORITHM = "gpg"
+"""What `train` trains unless --algo says otherwise."""
+
 LEARNED = "learned"
 """The controller that flies a checkpoint, whatever algorithm trained it."""
 CONTROLLERS = {

@@ -1,24 +1,31 @@
-"""Flag groups more than one subcommand shares, or that would crowd the parsers: the physics mode, the airframe
-perturbations of a flight and the domain randomisation of training. Config dataclasses only, so `swarm-sim --help`
-stays instant."""
+"""Flag groups more than one subcommand shares, or that would crowd the parsers: the physics mode and rate, the
+airframe perturbations of a flight, obstacles and the multi-process flags. Config dataclasses only, so `swarm-sim
+--help` stays instant."""
 
 from __future__ import annotations
 
-from swarm_sim import argtypes
+import dataclasses
+
+from swarm_sim.cli import argtypes
+from swarm_sim.cli.flag_table import Flag, add_flags, given, under
+from swarm_sim.config import MAX_LATENCY, AirframeConfig
+from swarm_sim.errors import UserError
 
 
-def add_dynamics_flag(parser, what: str, default: str | None, shown_default: str | None = None) -> None:
-    """--dynamics velocity|quadrotor (config.DYNAMICS); `shown_default` is the help's text when default is None."""
+def dynamics_help(what: str, tail: str) -> str:
+    """The help of --dynamics velocity|quadrotor: `what` it sets, then `tail` (its default) in brackets."""
+    return (
+        f"{what}: velocity (velocity actuators, tau 0.135 s) or quadrotor (rigid body, rotor thrusts, onboard "
+        f"controller) ({tail})"
+    )
+
+
+def add_dynamics_flag(parser, what: str, default: str | None) -> None:
+    """--dynamics velocity|quadrotor (config.DYNAMICS) of a flight, scene or benchmark (train's is in its table)."""
     from swarm_sim.config import DYNAMICS
 
-    tail = f"default {default}" if default else shown_default or "default: the policy's own, velocity for goto and reactive"
-    parser.add_argument(
-        "--dynamics",
-        choices=DYNAMICS,
-        default=default,
-        help=f"{what}: velocity (velocity actuators, tau 0.135 s) or quadrotor (rigid body, rotor thrusts, onboard "
-        f"controller) ({tail})",
-    )
+    tail = f"default {default}" if default else "default: the policy's own, velocity for goto and reactive"
+    parser.add_argument("--dynamics", choices=DYNAMICS, default=default, help=dynamics_help(what, tail))
 
 
 def add_physics_rate_flag(parser) -> None:
@@ -40,7 +47,6 @@ def add_physics_rate_flag(parser) -> None:
 def physics_rate_of(args):
     """The checked --physics-hz (None when not given): a whole multiple of the control rate."""
     from swarm_sim.config import DroneConfig
-    from swarm_sim.errors import UserError
 
     if args.physics_hz is None:
         return None
@@ -51,101 +57,52 @@ def physics_rate_of(args):
     return args.physics_hz
 
 
-def add_randomisation_flags(t) -> None:
-    """Domain randomisation of the training worlds (config.RandomisationConfig; evaluations never randomise). Each
-    defaults to None, so `train --resume` can tell a given flag from a default one."""
-    below_one = argtypes.float_in(0.0, 1.0, include_high=False)
-    g = t.add_argument_group("domain randomisation (training worlds only; default: none)")
-    g.add_argument("--randomise-mass", type=below_one, metavar="F", help="true mass x U(1-F, 1+F) per world")
-    g.add_argument(
-        "--randomise-tau",
-        type=below_one,
-        metavar="F",
-        help="actuator time constant (velocity: tau; quadrotor: motor lag) x U(1-F, 1+F) per world",
-    )
-    g.add_argument("--latency", type=argtypes.int_in(0, 2), metavar="L", help="command latency of 0..L control steps (L <= 2)")
-    g.add_argument("--pos-noise", type=argtypes.fraction, metavar="M", help="observed position noise, std in m (<= 1)")
-    g.add_argument("--vel-noise", type=argtypes.fraction, metavar="M", help="observed velocity noise, std in m/s (<= 1)")
-    g.add_argument(
-        "--randomise-lag",
-        type=argtypes.float_range(0.02, 2.0),
-        metavar="LO,HI",
-        help="velocity mode: the actuator's time constant in s, uniform per world (instead of --randomise-tau)",
-    )
-    g.add_argument(
-        "--randomise-gain", type=argtypes.float_range(0.1, 2.0), metavar="LO,HI", help="steady-state gain, uniform per world"
-    )
-    g.add_argument(
-        "--second-order-share",
-        type=argtypes.fraction,
-        metavar="F",
-        help="share of the worlds with a second-order stage on the command (damping 0.5-1, 8-20 rad/s)",
-    )
-    g.add_argument(
-        "--quadrotor-share",
-        type=argtypes.fraction,
-        metavar="F",
-        help="share of the worlds flown on the rigid-body quadrotor (gppo, velocity-mode runs)",
-    )
+_AIRFRAME = "airframe (default: the physics mode's nominal response)"
 
-
-AIRFRAME_FLAGS = {  # flag dest -> AirframeConfig field
-    "latency": "latency",
-    "lag": "lag",
-    "damping": "damping",
-    "natural_frequency": "natural_frequency",
-    "gain": "gain",
-    "pos_noise": "position_noise",
-    "vel_noise": "velocity_noise",
-}
+AIRFRAME_FLAGS = (
+    Flag(
+        "--latency", "airframe.latency", "apply each command K control steps late", argtypes.int_in(0, MAX_LATENCY),
+        metavar="K",
+    ),
+    Flag(
+        "--lag", "airframe.lag", "velocity mode: the actuator's first-order time constant in s (default tau, 0.135)",
+        argtypes.float_in(0.02, 2.0), metavar="S",
+    ),
+    Flag(
+        "--damping", "airframe.damping",
+        "add a second-order stage of this damping ratio to the command path (below 1 it overshoots)",
+        argtypes.float_in(0.05, 5.0), metavar="Z",
+    ),
+    Flag(
+        "--natural-frequency", "airframe.natural_frequency",
+        "natural frequency of that stage in rad/s (default {default:g}; needs --damping)", argtypes.float_in(1.0, 100.0),
+        metavar="W",
+    ),
+    Flag("--gain", "airframe.gain", "the airframe settles at G x the command", argtypes.float_in(0.1, 2.0), metavar="G"),
+    Flag("--pos-noise", "airframe.position_noise", "observed position noise, std in m (<= 1)", argtypes.fraction, metavar="M"),
+    Flag("--vel-noise", "airframe.velocity_noise", "observed velocity noise, std in m/s (<= 1)", argtypes.fraction, metavar="M"),
+)  # fmt: skip
+"""`fly`'s airframe perturbations (config.AirframeConfig, task/airframe.py), each a field of the flight's airframe."""
 
 
 def add_airframe_flags(f) -> None:
-    """A flight's airframe perturbations (config.AirframeConfig, task/airframe.py) and the safety layer."""
-    from swarm_sim.config import MAX_LATENCY, AirframeConfig
-
-    a = AirframeConfig()
-    g = f.add_argument_group("airframe (default: the physics mode's nominal response)")
-    g.add_argument("--latency", type=argtypes.int_in(0, MAX_LATENCY), metavar="K", help="apply each command K control steps late")
-    g.add_argument(
-        "--lag",
-        type=argtypes.float_in(0.02, 2.0),
-        metavar="S",
-        help="velocity mode: the actuator's first-order time constant in s (default tau, 0.135)",
-    )
-    g.add_argument(
-        "--damping",
-        type=argtypes.float_in(0.05, 5.0),
-        metavar="Z",
-        help="add a second-order stage of this damping ratio to the command path (below 1 it overshoots)",
-    )
-    g.add_argument(
-        "--natural-frequency",
-        type=argtypes.float_in(1.0, 100.0),
-        metavar="W",
-        help=f"natural frequency of that stage in rad/s (default {a.natural_frequency:g}; needs --damping)",
-    )
-    g.add_argument("--gain", type=argtypes.float_in(0.1, 2.0), metavar="G", help="the airframe settles at G x the command")
-    g.add_argument("--pos-noise", type=argtypes.fraction, metavar="M", help="observed position noise, std in m (<= 1)")
-    g.add_argument("--vel-noise", type=argtypes.fraction, metavar="M", help="observed velocity noise, std in m/s (<= 1)")
-    g.add_argument(
+    """A flight's airframe perturbations (AIRFRAME_FLAGS) and the safety layer."""
+    groups = add_flags(f, [dataclasses.replace(flag, group=_AIRFRAME) for flag in AIRFRAME_FLAGS], {"airframe": AirframeConfig()})
+    groups[_AIRFRAME].add_argument(
         "--shield",
         action="store_true",
         help="filter every command through the safety layer (a control barrier function over the nearest neighbours)",
     )
 
 
-def airframe_of(args, dynamics: str | None):
+def airframe_of(args, dynamics: str | None) -> AirframeConfig:
     """The AirframeConfig of the flags given; a UserError for flags that do not go together."""
-    from swarm_sim.config import AirframeConfig
-    from swarm_sim.errors import UserError
-
-    given = {field: getattr(args, dest) for dest, field in AIRFRAME_FLAGS.items() if getattr(args, dest) is not None}
-    if "natural_frequency" in given and "damping" not in given:
+    chosen = under(given(args, AIRFRAME_FLAGS), "airframe")
+    if "natural_frequency" in chosen and "damping" not in chosen:
         raise UserError("--natural-frequency sets the second-order stage of --damping: add --damping Z, or drop it")
-    if "lag" in given and dynamics == "quadrotor":
+    if "lag" in chosen and dynamics == "quadrotor":
         raise UserError("--lag sets the velocity actuator's time constant; the quadrotor has its own response: drop it")
-    return AirframeConfig(**given)
+    return AirframeConfig(**chosen)
 
 
 def add_obstacle_flags(parser, supported: bool = True) -> None:
@@ -172,8 +129,6 @@ def add_obstacle_flags(parser, supported: bool = True) -> None:
 
 def refuse_obstacles(args, command: str) -> None:
     """A UserError if a command that cannot fly among obstacles yet was given some."""
-    from swarm_sim.errors import UserError
-
     if args.obstacles != "none" or args.obstacle_density is not None:
         raise UserError(f"{command} does not support obstacles yet (swarm-sim fly does): drop --obstacles and --obstacle-density")
 
@@ -181,10 +136,7 @@ def refuse_obstacles(args, command: str) -> None:
 def obstacles_of(args, starts, goals, drone):
     """The obstacles of --obstacles for a flight from `starts` to `goals` (the flight's --seed draws a forest), or
     None; a UserError for flags that do not go together or a layout that does not fit."""
-    import dataclasses
-
     from swarm_sim.config.obstacles import ObstacleConfig
-    from swarm_sim.errors import UserError
     from swarm_sim.task.obstacle_layouts import layout_obstacles
 
     if args.obstacle_density is not None and args.obstacles != "forest":
@@ -193,3 +145,35 @@ def obstacles_of(args, starts, goals, drone):
     if args.obstacle_density is not None:
         cfg = dataclasses.replace(cfg, density=args.obstacle_density)
     return layout_obstacles(args.obstacles, starts, goals, args.seed, drone.collision_radius + cfg.clearance, cfg)
+
+
+def add_process_flags(parser) -> None:
+    """The multi-process flags of `train` and `eval` (learn/distributed.py)."""
+    from swarm_sim.learn.distributed import DEFAULT_TIMEOUT_S
+
+    parser.add_argument(
+        "--coordinator",
+        type=argtypes.address_or_auto,
+        default=None,
+        metavar="HOST:PORT",
+        help="run as one of several processes (jax.distributed): process 0's address and a free port, the same in "
+        "every process; 'auto' takes it and the two below from Slurm's srun or Open MPI's mpirun (docs/distributed.md)",
+    )
+    parser.add_argument("--num-processes", type=argtypes.int_at_least(1), default=None, help="processes in the run")
+    parser.add_argument("--process-id", type=argtypes.int_at_least(0), default=None, help="this process, from 0")
+    parser.add_argument(
+        "--coordinator-timeout",
+        type=argtypes.int_at_least(1),
+        default=DEFAULT_TIMEOUT_S,
+        metavar="S",
+        help=f"seconds to wait for the coordinator and for every process to join (default {DEFAULT_TIMEOUT_S})",
+    )
+
+
+def process_request(args, devices: int | None = None):
+    """The multi-process run the flags ask for (learn/distributed.py Request), or None for one process."""
+    from swarm_sim.learn import distributed
+
+    return distributed.request_of(
+        args.coordinator, args.num_processes, args.process_id, args.coordinator_timeout, devices=devices
+    )

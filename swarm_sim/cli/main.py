@@ -13,7 +13,9 @@ import math
 import sys
 from pathlib import Path
 
-from swarm_sim import argtypes, interrupts, limits, registry
+from swarm_sim import interrupts, limits, registry
+from swarm_sim.cli import argtypes
+from swarm_sim.cli.eval_flags import add_eval, eval_request
 from swarm_sim.cli.flags import (
     add_airframe_flags,
     add_dynamics_flag,
@@ -142,14 +144,6 @@ def add_bench(sub) -> None:
     add_dynamics_flag(b, "physics to measure", default="velocity")
     add_physics_rate_flag(b)
     b.add_argument("--json", action="store_true", help="print a JSON list of rows instead of a table")
-
-
-def add_eval(sub) -> None:
-    e = sub.add_parser("eval", help="run the experiment matrix (training curves, transfer, baselines) into a report")
-    from swarm_sim.experiments.command import add_eval_arguments
-
-    add_eval_arguments(e)
-    add_obstacle_flags(e, supported=False)
 
 
 def add_view(sub) -> None:
@@ -364,9 +358,10 @@ def cmd_view(args) -> int:
 
 def cmd_eval(args) -> int:
     refuse_obstacles(args, "eval")
+    request = eval_request(args)
     from swarm_sim.experiments.command import run_eval
 
-    return run_eval(args)
+    return run_eval(request)
 
 
 COMMANDS = {"scene": cmd_scene, "fly": cmd_fly, "train": cmd_train, "bench": cmd_bench, "eval": cmd_eval, "view": cmd_view}

@@ -12,56 +12,13 @@ import sys
 from pathlib import Path
 
 from swarm_sim import interrupts, limits, registry
-from swarm_sim.cli.flags import refuse_obstacles
+from swarm_sim.cli.flag_table import MISSING, by_path, given, under, value_at, with_values
+from swarm_sim.cli.flags import process_request, refuse_obstacles
+from swarm_sim.cli.train_flags import TRAIN_FLAGS, defaults
 from swarm_sim.errors import UserError
 from swarm_sim.learn import distributed
 
-# flag -> (section of the run's settings, field): what --resume compares against the checkpoint
-RUN_SETTINGS = {
-    "algo": ("", "algorithm"),
-    "robots": ("train", "robots"),
-    "worlds": ("train", "worlds"),
-    "horizon": ("train", "horizon"),
-    "lr": ("train", "lr"),
-    "seed": ("train", "seed"),
-    "eval_every": ("train", "eval_every"),
-    "eval_episodes": ("train", "eval_episodes"),
-    "swap_fraction": ("train", "swap_fraction"),
-    "collision_margin": ("train", "collision_margin"),
-    "static_graph": ("train", "static_graph"),
-    "reward": ("train", "reward"),
-    "scenario": ("train", "scenario"),
-    "area_per_robot": ("train", "area_per_robot"),
-    "curriculum": ("train", "curriculum"),
-    "hops": ("policy", "hops"),
-    "hidden": ("policy", "hidden"),
-    "init_log_std": ("policy", "init_log_std"),
-    "odd": ("policy", "odd"),
-    "graph": ("graph", "kind"),
-    "k": ("graph", "k"),
-    "radius": ("graph", "radius"),
-    "shift": ("graph", "shift"),
-    "proximity": ("graph", "proximity"),
-    "closing_velocity": ("graph", "closing_velocity"),
-    "dynamics": ("swarm", "dynamics"),
-    "collision_penalty": ("task", "collision_penalty"),
-    "settle_penalty": ("task", "settle_penalty"),
-    "command_history": ("swarm", "command_history"),
-    "randomise_mass": ("randomise", "mass"),
-    "randomise_tau": ("randomise", "time_constant"),
-    "latency": ("randomise", "latency"),
-    "pos_noise": ("randomise", "position_noise"),
-    "vel_noise": ("randomise", "velocity_noise"),
-    "randomise_lag": ("randomise", "lag"),
-    "randomise_gain": ("randomise", "gain"),
-    "second_order_share": ("randomise", "second_order"),
-    "quadrotor_share": ("randomise", "quadrotor"),
-    "teacher": ("agent", "teacher"),
-    "teacher_share": ("agent", "teacher_share"),
-    "teacher_coef": ("agent", "teacher_coef"),
-}
-CHANGEABLE_ON_RESUME = ("updates", "devices", "no_record")
-PROCESS_FLAGS = ("coordinator", "num_processes", "process_id", "coordinator_timeout")  # how to run, not what to train
+RUN_OPTIONS_ON_RESUME = ("--devices", "--no-record")  # run options (not settings) a resumed run may change too
 
 RUN_FILES = {  # what a finished run folder holds, as the end of `train` lists it
     "config.json": "the settings",
@@ -74,15 +31,10 @@ RUN_FILES = {  # what a finished run folder holds, as the end of `train` lists i
 }
 
 
-def given(args) -> dict:
-    """The training flags given on the command line (dest -> value)."""
-    skipped = ("command", "resume", "no_record", *PROCESS_FLAGS)
-    return {k: v for k, v in vars(args).items() if v is not None and k not in skipped}
-
-
 def cmd_train(args) -> int:
     refuse_obstacles(args, "train")
-    processes = distributed.start(args)  # one process (JAX not loaded yet), or join the others before any device is used
+    # one process (JAX not loaded yet), or join the others before any device is used
+    processes = distributed.start(process_request(args, args.devices))
 
     def prepare():
         algo, tc, pc, swarm, agent_cfg, run = train_settings(args, processes.writer)  # mistakes reported before the build
@@ -154,26 +106,21 @@ def train_settings(args, writer: bool = True):
     """(algorithm, TrainConfig, PolicyConfig, SwarmConfig, agent config, run folder) from the flags and the config
     defaults, or from the checkpoint of the run given to --resume. Only the `writer` process checks that a new run
     folder can be created (the others write nothing)."""
-    from swarm_sim.config import GraphConfig, PolicyConfig, RandomisationConfig, SwarmConfig, TaskConfig, TrainConfig
     from swarm_sim.io_utils import creatable_folder
 
-    flags = given(args)
+    flags = given(args, TRAIN_FLAGS)
     if args.resume:
         return resumed_settings(args, flags)
-    algo = flags.get("algo", "gpg")
+    base = defaults()
+    algo = flags.get("algorithm", base["algorithm"])
     registry.check_algorithm(algo)  # an unknown name is a one-line error before anything is built
-    fields = {
-        section: {f: flags[d] for d, (s, f) in RUN_SETTINGS.items() if s == section and d in flags}
-        for section in ("train", "policy", "graph", "swarm", "task", "randomise", "agent")
-    }
-    updates = {"updates": flags["updates"]} if "updates" in flags else {}
-    if "randomise_lag" in flags and "randomise_tau" in flags:
+    if "train.randomise.lag" in flags and "train.randomise.time_constant" in flags:
         raise UserError("--randomise-lag and --randomise-tau both draw the actuator's time constant: give one of them")
-    tc = TrainConfig(**fields["train"], **updates, randomise=RandomisationConfig(**fields["randomise"]))
+    tc = with_values(base["train"], under(flags, "train"))
     check_sizes(tc)
-    pc = PolicyConfig(**fields["policy"])
-    swarm = SwarmConfig(graph=GraphConfig(**fields["graph"]), task=TaskConfig(**fields["task"]), **fields["swarm"])
-    check_no_idle_flags(algo, fields, tc, pc)
+    pc = with_values(base["policy"], under(flags, "policy"))
+    swarm = with_values(base["swarm"], under(flags, "swarm"))
+    check_no_idle_flags(algo, flags, tc, pc)
     check_graph_ppo_size(algo, tc)
     agent_cls = registry.ALGORITHMS[algo].config
     run = Path(args.out or default_run_folder(algo, tc, pc))
@@ -181,18 +128,19 @@ def train_settings(args, writer: bool = True):
         if run.exists():
             raise UserError(f"run folder {run} already exists: pass --resume {run} to continue it, or --out NEW_FOLDER")
         creatable_folder(run, f"cannot create run folder {run}")
-    return algo, tc, pc, swarm, agent_cls(**fields["agent"]) if agent_cls else None, run
+    return algo, tc, pc, swarm, agent_cls(**under(flags, "agent")) if agent_cls else None, run
 
 
-def check_no_idle_flags(algo: str, fields: dict, tc, pc) -> None:
-    """A UserError for a flag that would have no effect with the others given (a new run's `fields`, by section)."""
-    if fields["agent"] and algo != "gppo":
+def check_no_idle_flags(algo: str, flags: dict, tc, pc) -> None:
+    """A UserError for a flag that would have no effect with the others given (a new run's flags, by path)."""
+    agent, task = under(flags, "agent"), under(flags, "swarm.task")
+    if agent and algo != "gppo":
         raise UserError(
             f"--teacher, --teacher-share and --teacher-coef are graph PPO's: use --algo gppo, or drop them for --algo {algo}"
         )
-    if fields["agent"].get("teacher", "none") == "none" and fields["agent"].keys() & {"teacher_share", "teacher_coef"}:
+    if agent.get("teacher", "none") == "none" and agent.keys() & {"teacher_share", "teacher_coef"}:
         raise UserError("--teacher-share and --teacher-coef weigh the teacher's regression: add --teacher NAME, or drop them")
-    if fields["task"] and tc.reward != "per_robot":
+    if task and tc.reward != "per_robot":
         raise UserError(
             "--collision-penalty and --settle-penalty weigh the per-robot reward: add --reward per_robot (gppo), or drop them"
         )
@@ -235,8 +183,6 @@ def default_run_folder(algo: str, tc, pc) -> str:
 
 def resumed_settings(args, flags: dict):
     """The run's own settings from its checkpoint, --updates applied; a UserError lists flags that contradict them."""
-    import dataclasses
-
     from swarm_sim.learn import checkpoint, trainer
 
     run = Path(args.resume)
@@ -247,30 +193,38 @@ def resumed_settings(args, flags: dict):
     if blob["train"] is None:
         raise UserError(f"cannot resume {run}: its checkpoint holds no training settings; train a new run")
     check_config_file(run, blob)
-    sections = {"": {"algorithm": blob["algorithm"]}, "train": vars(blob["train"]), "policy": vars(blob["policy"])}
-    sections["graph"] = vars(blob["swarm"].graph)
-    sections["swarm"] = {"dynamics": blob["swarm"].dynamics, "command_history": blob["swarm"].command_history}
-    sections["task"] = vars(blob["swarm"].task)
-    sections["randomise"] = vars(blob["train"].randomise)
-    sections["agent"] = vars(blob["agent"]) if blob["agent"] is not None else {}
-    conflicts = [
-        f"--{dest.replace('_', '-')} {_shown(flags[dest])} does not match the run's {_shown(sections[s][f])}"
-        for dest, (s, f) in RUN_SETTINGS.items()
-        if dest in flags and flags[dest] != sections[s][f]
-    ]
-    if "out" in flags and Path(flags["out"]) != run:
-        conflicts.append(f"--out {flags['out']} is not the run's folder")
+    held = {key: blob[key] for key in ("algorithm", "train", "policy", "swarm", "agent")}
+    conflicts = resume_conflicts(flags, held)
+    if args.out is not None and Path(args.out) != run:
+        conflicts.append(f"--out {args.out} is not the run's folder")
     if conflicts:
-        changeable = ", ".join("--" + c.replace("_", "-") for c in CHANGEABLE_ON_RESUME)
+        changeable = ", ".join([f.name for f in TRAIN_FLAGS if f.on_resume] + list(RUN_OPTIONS_ON_RESUME))
         raise UserError(
             f"--resume continues {run} with its own settings: {'; '.join(conflicts)}; drop those flags, or train "
             f"a new run with --out (on resume only {changeable} may change)"
         )
-    tc = dataclasses.replace(blob["train"], updates=flags.get("updates", blob["train"].updates))
+    table = by_path(TRAIN_FLAGS)
+    held = with_values(held, {path: value for path, value in flags.items() if table[path].on_resume})
+    tc = held["train"]
     if tc.updates < blob["update"]:
         raise UserError(f"--updates {tc.updates} is below the {blob['update']} updates {run} has done: pass more")
     check_sizes(tc)
-    return blob["algorithm"], tc, blob["policy"], blob["swarm"], blob["agent"], run
+    return held["algorithm"], tc, held["policy"], held["swarm"], held["agent"], run
+
+
+def resume_conflicts(flags: dict, held: dict) -> list[str]:
+    """One line per given flag that contradicts the run's settings `held` (flags --resume may change aside)."""
+    table = by_path(TRAIN_FLAGS)
+    out = []
+    for path, value in flags.items():
+        if table[path].on_resume:
+            continue
+        theirs = value_at(held, path)
+        if theirs is MISSING:
+            out.append(f"{table[path].name} is not a setting of the run's algorithm {held['algorithm']}")
+        elif value != theirs:
+            out.append(f"{table[path].name} {_shown(value)} does not match the run's {_shown(theirs)}")
+    return out
 
 
 def check_config_file(run: Path, blob: dict) -> None:

@@ -1,16 +1,33 @@
-"""`swarm-sim train`'s flags: every one defaults to None in the parser, so a given flag can be told from a default one
-(cli/train.py fills the rest from the config defaults, or from the resumed run)."""
+"""`swarm-sim train`'s flags: TRAIN_FLAGS, one entry per settings field a flag sets (cli/flag_table.py), and the
+flags that say how to run rather than what to train. Every table flag defaults to None in the parser, so a given flag
+can be told from a default one (cli/train.py fills the rest from the config defaults, or from the resumed run)."""
 
 from __future__ import annotations
 
 import argparse
 
-from swarm_sim import argtypes, limits, registry
-from swarm_sim.cli.flags import add_dynamics_flag, add_obstacle_flags, add_randomisation_flags
-from swarm_sim.config import GRAPH_KINDS, PROXIMITY, REWARDS, SHIFTS, TRAINING_SCENARIOS
-from swarm_sim.learn import distributed
+from swarm_sim import limits, registry
+from swarm_sim.agent_config import TEACHERS, GPPOConfig
+from swarm_sim.cli import argtypes
+from swarm_sim.cli.flag_table import Flag, add_flags
+from swarm_sim.cli.flags import add_obstacle_flags, add_process_flags, dynamics_help
+from swarm_sim.config import (
+    DYNAMICS,
+    GRAPH_KINDS,
+    MAX_COMMAND_HISTORY,
+    PROXIMITY,
+    REWARDS,
+    SHIFTS,
+    TRAINING_SCENARIOS,
+    PolicyConfig,
+    SwarmConfig,
+    TrainConfig,
+)
 
 robots_type = argtypes.int_at_least(1, limits.MAX_ROBOTS)
+updates_type = argtypes.int_at_least(1, limits.MAX_UPDATES)
+worlds_type = argtypes.int_at_least(1, limits.MAX_WORLDS)  # also the episodes of an evaluation
+horizon_type = argtypes.int_at_least(1, limits.MAX_STEPS)
 _widths = argtypes.int_list(1, limits.MAX_WIDTH, unique=False)  # 32,32 is two layers
 
 
@@ -21,161 +38,167 @@ def layer_widths(text: str) -> tuple[int, ...]:
     return widths
 
 
-def add_train(sub) -> None:
-    from swarm_sim.config import PolicyConfig, TrainConfig
+def defaults() -> dict:
+    """The settings tree TRAIN_FLAGS' paths point into, at its defaults (a run's config.json has the same keys)."""
+    return {
+        "algorithm": registry.DEFAULT_ALGORITHM,
+        "train": TrainConfig(),
+        "policy": PolicyConfig(),
+        "swarm": SwarmConfig(),
+        "agent": GPPOConfig(),  # the only algorithm config with flags (graph PPO's teacher)
+    }
 
+
+_ALGOS = "; ".join(f"{a.name}: {a.description}" for a in registry.ALGORITHMS.values())
+_RANDOMISE = "domain randomisation (training worlds only; default: none)"
+_below_one = argtypes.float_in(0.0, 1.0, include_high=False)
+_penalty = argtypes.float_in(0.0, 1000.0)
+
+TRAIN_FLAGS = (
+    Flag("--algo", "algorithm", f"{_ALGOS} (default {{default}})"),
+    Flag("--robots", "train.robots", "robots per world (default {default})", robots_type),
+    Flag("--hops", "policy.hops", "K, taps per graph filter (default {default})", argtypes.int_at_least(1, limits.MAX_HOPS)),
+    Flag("--hidden", "policy.hidden", "hidden layer widths, comma-separated (default {default})", layer_widths),
+    Flag(
+        "--init-log-std", "policy.init_log_std",
+        "initial log std of the Gaussian head (default {default}; -1.5 trains 5+ robots)", argtypes.finite_float,
+    ),
+    Flag(
+        "--odd", "policy.odd",
+        "make the GCN actor odd, (f(x) - f(-x)) / 2: symmetric under turning the plane by 180 degrees, and a robot at "
+        "rest on its goal commands exactly 0 (gpg and gppo; default off)", switch=True,
+    ),
+    Flag("--worlds", "train.worlds", "MJX worlds per update (default {default})", worlds_type),
+    Flag("--updates", "train.updates", "total policy updates (default {default})", updates_type, on_resume=True),
+    Flag("--horizon", "train.horizon", "control steps per episode (default {default})", horizon_type),
+    Flag("--lr", "train.lr", "Adam learning rate (default {default})", argtypes.positive_float),
+    Flag("--seed", "train.seed", "training seed (default {default})", argtypes.seed),
+    Flag("--eval-every", "train.eval_every", "updates between evaluations (default {default})", updates_type),
+    Flag("--eval-episodes", "train.eval_episodes", "episodes per evaluation (default {default})", worlds_type),
+    Flag(
+        "--swap-fraction", "train.swap_fraction",
+        "share of training worlds that are antipodal swaps (default {default})", argtypes.fraction,
+    ),
+    Flag(
+        "--collision-margin", "train.collision_margin",
+        "while training, robots closer than delta + M count as colliding (default {default} m; evaluations use delta)",
+        argtypes.float_in(0.0, 2.0), metavar="M",
+    ),
+    Flag("--reward", "train.reward", "training reward (default {default})", choices=REWARDS),
+    Flag(
+        "--collision-penalty", "swarm.task.collision_penalty",
+        "--reward per_robot: subtracted on each step a robot is too close to another (default {default})", _penalty,
+        metavar="P",
+    ),
+    Flag(
+        "--settle-penalty", "swarm.task.settle_penalty",
+        "--reward per_robot: subtracted x speed / v_max on each step a robot ends at its goal, so resting on it pays "
+        "more than circling it (default {default:g})", _penalty, metavar="P",
+    ),
+    Flag(
+        "--scenario", "train.scenario",
+        "training scenarios: swaps and lines of goals, or constant density (default {default})", choices=TRAINING_SCENARIOS,
+    ),
+    Flag(
+        "--area-per-robot", "train.area_per_robot",
+        "--scenario density: m^2 per robot of its grid layouts; less packs them tighter (default {default})",
+        argtypes.float_in(1.0, 100.0), metavar="M2",
+    ),
+    Flag(
+        "--curriculum", "train.curriculum",
+        "train on these swarm sizes in turn, an equal share of the updates each; list them smallest first (8,4 is "
+        "refused) and give at least one update per size (gppo; default: --robots)",
+        argtypes.int_list(2, limits.MAX_ROBOTS, ascending=True), metavar="N1,N2,...",
+    ),
+    Flag(
+        "--static-graph", "train.static_graph",
+        "keep each world's first graph while training (the paper's choice; default: rebuilt every step)", switch=True,
+    ),
+    Flag("--graph", "swarm.graph.kind", "graph rule (default {default})", choices=GRAPH_KINDS),
+    Flag("--k", "swarm.graph.k", "neighbours per robot for --graph knn (default {default})", robots_type),
+    Flag(
+        "--radius", "swarm.graph.radius", "connection radius in m for --graph radius (default {default})",
+        argtypes.positive_float,
+    ),
+    Flag("--shift", "swarm.graph.shift", "graph shift operator S (default {default}: I - D^-1/2 A D^-1/2)", choices=SHIFTS),
+    Flag(
+        "--proximity", "swarm.graph.proximity",
+        "weight of a neighbour at distance d in the observation: 1 - d/R or 1/d - 1/R (default {default})",
+        choices=PROXIMITY,
+    ),
+    Flag(
+        "--closing-velocity", "swarm.graph.closing_velocity",
+        "add neighbours' relative velocities to the observation, weighted as their offsets (default off)", switch=True,
+    ),
+    Flag(
+        "--command-history", "swarm.command_history",
+        "add each robot's own last H commanded velocities to its observation: what a delayed or lagging airframe has "
+        "yet to act on (default {default})", argtypes.int_in(0, MAX_COMMAND_HISTORY), metavar="H",
+    ),
+    Flag("--dynamics", "swarm.dynamics", dynamics_help("physics to train on", "default {default}"), choices=DYNAMICS),
+    Flag(
+        "--randomise-mass", "train.randomise.mass", "true mass x U(1-F, 1+F) per world", _below_one, metavar="F",
+        group=_RANDOMISE,
+    ),
+    Flag(
+        "--randomise-tau", "train.randomise.time_constant",
+        "actuator time constant (velocity: tau; quadrotor: motor lag) x U(1-F, 1+F) per world", _below_one, metavar="F",
+        group=_RANDOMISE,
+    ),
+    Flag(
+        "--latency", "train.randomise.latency", "command latency of 0..L control steps (L <= 2)", argtypes.int_in(0, 2),
+        metavar="L", group=_RANDOMISE,
+    ),
+    Flag(
+        "--pos-noise", "train.randomise.position_noise", "observed position noise, std in m (<= 1)", argtypes.fraction,
+        metavar="M", group=_RANDOMISE,
+    ),
+    Flag(
+        "--vel-noise", "train.randomise.velocity_noise", "observed velocity noise, std in m/s (<= 1)", argtypes.fraction,
+        metavar="M", group=_RANDOMISE,
+    ),
+    Flag(
+        "--randomise-lag", "train.randomise.lag",
+        "velocity mode: the actuator's time constant in s, uniform per world (instead of --randomise-tau)",
+        argtypes.float_range(0.02, 2.0), metavar="LO,HI", group=_RANDOMISE,
+    ),
+    Flag(
+        "--randomise-gain", "train.randomise.gain", "steady-state gain, uniform per world", argtypes.float_range(0.1, 2.0),
+        metavar="LO,HI", group=_RANDOMISE,
+    ),
+    Flag(
+        "--second-order-share", "train.randomise.second_order",
+        "share of the worlds with a second-order stage on the command (damping 0.5-1, 8-20 rad/s)", argtypes.fraction,
+        metavar="F", group=_RANDOMISE,
+    ),
+    Flag(
+        "--quadrotor-share", "train.randomise.quadrotor",
+        "share of the worlds flown on the rigid-body quadrotor (gppo, velocity-mode runs)", argtypes.fraction,
+        metavar="F", group=_RANDOMISE,
+    ),
+    Flag(
+        "--teacher", "agent.teacher",
+        "gppo: also regress the actor on this controller's actions on the states it visits (DAgger), at a weight "
+        "falling to 0 over --teacher-share of the updates (default {default})", choices=("none", *TEACHERS),
+    ),
+    Flag(
+        "--teacher-share", "agent.teacher_share", "share of the updates the teacher's weight lasts (default {default})",
+        argtypes.positive_float_at_most(1.0),
+    ),
+    Flag(
+        "--teacher-coef", "agent.teacher_coef", "the teacher's weight at the first update (default {default})",
+        argtypes.float_in(0.0, 100.0),
+    ),
+)  # fmt: skip
+"""Every flag that sets a training setting, by its path in `defaults()`'s tree."""
+
+
+def add_train(sub) -> None:
     t = sub.add_parser("train", help="train a policy (GPG by default; --algo for the baselines)")
-    tc, pc = TrainConfig(), PolicyConfig()
-    algos = "; ".join(f"{a.name}: {a.description}" for a in registry.ALGORITHMS.values())
-    t.add_argument("--algo", help=f"{algos} (default gpg)")
-    t.add_argument("--robots", type=robots_type, help=f"robots per world (default {tc.robots})")
-    t.add_argument("--hops", type=argtypes.int_at_least(1, limits.MAX_HOPS), help=f"K, taps per graph filter (default {pc.hops})")
-    t.add_argument(
-        "--hidden", type=layer_widths, help=f"hidden layer widths, comma-separated (default {','.join(map(str, pc.hidden))})"
-    )
-    t.add_argument(
-        "--init-log-std",
-        type=argtypes.finite_float,
-        help=f"initial log std of the Gaussian head (default {pc.init_log_std}; -1.5 trains 5+ robots)",
-    )
-    t.add_argument(
-        "--odd",
-        action="store_true",
-        default=None,
-        help="make the GCN actor odd, (f(x) - f(-x)) / 2: symmetric under turning the plane by 180 degrees, and a robot "
-        "at rest on its goal commands exactly 0 (gpg and gppo; default off)",
-    )
-    t.add_argument(
-        "--worlds", type=argtypes.int_at_least(1, limits.MAX_WORLDS), help=f"MJX worlds per update (default {tc.worlds})"
-    )
-    t.add_argument(
-        "--updates", type=argtypes.int_at_least(1, limits.MAX_UPDATES), help=f"total policy updates (default {tc.updates})"
-    )
-    t.add_argument(
-        "--horizon", type=argtypes.int_at_least(1, limits.MAX_STEPS), help=f"control steps per episode (default {tc.horizon})"
-    )
-    t.add_argument("--lr", type=argtypes.positive_float, help=f"Adam learning rate (default {tc.lr})")
-    t.add_argument("--seed", type=argtypes.seed, help=f"training seed (default {tc.seed})")
-    every = argtypes.int_at_least(1, limits.MAX_UPDATES)
-    t.add_argument("--eval-every", type=every, help=f"updates between evaluations (default {tc.eval_every})")
-    episodes = argtypes.int_at_least(1, limits.MAX_WORLDS)
-    t.add_argument("--eval-episodes", type=episodes, help=f"episodes per evaluation (default {tc.eval_episodes})")
-    add_scenario_flags(t, tc)
-    add_graph_flags(t)
-    add_dynamics_flag(t, "physics to train on", default=None, shown_default="default velocity")
-    add_randomisation_flags(t)
+    add_flags(t, TRAIN_FLAGS, defaults())
     add_obstacle_flags(t, supported=False)
-    add_teacher_flags(t)
     t.add_argument("--out", help="run folder (default runs/gcn-<robots>robots-k<hops>-seed<seed>)")
     t.add_argument("--resume", metavar="RUN", help="continue the run in this folder up to --updates, with its own settings")
     t.add_argument("--no-record", action="store_true", help="do not write Rerun recordings of evaluation rollouts")
     t.add_argument("--devices", type=argtypes.int_at_least(1), help="devices to split the worlds over (default: all visible)")
-    distributed.add_arguments(t)
-
-
-def add_scenario_flags(t, tc) -> None:
-    """What training worlds look like: scenarios, reward, sizes, the graph kept or rebuilt."""
-    from swarm_sim.config import TaskConfig
-
-    swaps = f"share of training worlds that are antipodal swaps (default {tc.swap_fraction})"
-    t.add_argument("--swap-fraction", type=argtypes.fraction, help=swaps)
-    t.add_argument(
-        "--collision-margin",
-        type=argtypes.float_in(0.0, 2.0),
-        metavar="M",
-        help=f"while training, robots closer than delta + M count as colliding (default {tc.collision_margin} m; "
-        "evaluations use delta)",
-    )
-    t.add_argument("--reward", choices=REWARDS, help=f"training reward (default {tc.reward})")
-    t.add_argument(
-        "--collision-penalty",
-        type=argtypes.float_in(0.0, 1000.0),
-        metavar="P",
-        help=f"--reward per_robot: subtracted on each step a robot is too close to another (default "
-        f"{TaskConfig().collision_penalty})",
-    )
-    t.add_argument(
-        "--settle-penalty",
-        type=argtypes.float_in(0.0, 1000.0),
-        metavar="P",
-        help="--reward per_robot: subtracted x speed / v_max on each step a robot ends at its goal, so resting on it pays "
-        f"more than circling it (default {TaskConfig().settle_penalty:g})",
-    )
-    t.add_argument(
-        "--scenario",
-        choices=TRAINING_SCENARIOS,
-        help=f"training scenarios: swaps and lines of goals, or constant density (default {tc.scenario})",
-    )
-    t.add_argument(
-        "--area-per-robot",
-        type=argtypes.float_in(1.0, 100.0),
-        metavar="M2",
-        help=f"--scenario density: m^2 per robot of its grid layouts; less packs them tighter (default {tc.area_per_robot})",
-    )
-    t.add_argument(
-        "--curriculum",
-        type=argtypes.int_list(2, limits.MAX_ROBOTS, ascending=True),
-        metavar="N1,N2,...",
-        help="train on these swarm sizes in turn, an equal share of the updates each; list them smallest first (8,4 is "
-        "refused) and give at least one update per size (gppo; default: --robots)",
-    )
-    t.add_argument(
-        "--static-graph",
-        action="store_true",
-        default=None,
-        help="keep each world's first graph while training (the paper's choice; default: rebuilt every step)",
-    )
-
-
-def add_teacher_flags(t) -> None:
-    from swarm_sim.agent_config import TEACHERS, GPPOConfig
-
-    g = GPPOConfig()
-    t.add_argument(
-        "--teacher",
-        choices=("none", *TEACHERS),
-        help=f"gppo: also regress the actor on this controller's actions on the states it visits (DAgger), at a weight "
-        f"falling to 0 over --teacher-share of the updates (default {g.teacher})",
-    )
-    t.add_argument(
-        "--teacher-share",
-        type=argtypes.positive_float_at_most(1.0),
-        help=f"share of the updates the teacher's weight lasts (default {g.teacher_share})",
-    )
-    t.add_argument(
-        "--teacher-coef",
-        type=argtypes.float_in(0.0, 100.0),
-        help=f"the teacher's weight at the first update (default {g.teacher_coef})",
-    )
-
-
-def add_graph_flags(t) -> None:
-    from swarm_sim.config import GraphConfig
-
-    gc = GraphConfig()
-    t.add_argument("--graph", choices=GRAPH_KINDS, help=f"graph rule (default {gc.kind})")
-    t.add_argument("--k", type=robots_type, help=f"neighbours per robot for --graph knn (default {gc.k})")
-    t.add_argument(
-        "--radius", type=argtypes.positive_float, help=f"connection radius in m for --graph radius (default {gc.radius})"
-    )
-    t.add_argument("--shift", choices=SHIFTS, help=f"graph shift operator S (default {gc.shift}: I - D^-1/2 A D^-1/2)")
-    t.add_argument(
-        "--proximity",
-        choices=PROXIMITY,
-        help=f"weight of a neighbour at distance d in the observation: 1 - d/R or 1/d - 1/R (default {gc.proximity})",
-    )
-    t.add_argument(
-        "--closing-velocity",
-        action="store_true",
-        default=None,
-        help="add neighbours' relative velocities to the observation, weighted as their offsets (default off)",
-    )
-    from swarm_sim.config import MAX_COMMAND_HISTORY
-
-    t.add_argument(
-        "--command-history",
-        type=argtypes.int_in(0, MAX_COMMAND_HISTORY),
-        metavar="H",
-        help="add each robot's own last H commanded velocities to its observation: what a delayed or lagging airframe "
-        "has yet to act on (default 0)",
-    )
+    add_process_flags(t)

@@ -6,7 +6,8 @@ recording follows.
 
   drone     DroneConfig (mass, clock, limits), the physics modes, QuadrotorConfig (airframe, onboard controller)
   airframe  AirframeConfig (a flight's perturbed airframe), RandomisationConfig (training worlds' draws)
-  swarm     TaskConfig, GraphConfig, PolicyConfig, TrainConfig and SwarmConfig: what a checkpoint records
+  swarm     TaskConfig, GraphConfig, PolicyConfig, TrainConfig and SwarmConfig: what a checkpoint records; the names
+            of every choice (rewards, graph kinds, shift operators, formations, start layouts)
   serial    to_dict / from_dict
 """
 
@@ -14,11 +15,13 @@ from swarm_sim.config.airframe import MAX_LATENCY, AirframeConfig, Randomisation
 from swarm_sim.config.drone import DYNAMICS, DroneConfig, QuadrotorConfig
 from swarm_sim.config.serial import from_dict, to_dict
 from swarm_sim.config.swarm import (
+    FORMATIONS,
     GRAPH_KINDS,
     MAX_COMMAND_HISTORY,
     PROXIMITY,
     REWARDS,
     SHIFTS,
+    STARTS,
     TRAINING_SCENARIOS,
     GraphConfig,
     PolicyConfig,
@@ -28,8 +31,8 @@ from swarm_sim.config.swarm import (
 )
 
 __all__ = [
-    "GRAPH_KINDS", "MAX_COMMAND_HISTORY", "MAX_LATENCY", "DYNAMICS", "PROXIMITY", "REWARDS", "SHIFTS",
-    "TRAINING_SCENARIOS", "AirframeConfig", "DroneConfig", "GraphConfig",
+    "FORMATIONS", "GRAPH_KINDS", "MAX_COMMAND_HISTORY", "MAX_LATENCY", "DYNAMICS", "PROXIMITY", "REWARDS", "SHIFTS",
+    "STARTS", "TRAINING_SCENARIOS", "AirframeConfig", "DroneConfig", "GraphConfig",
     "PolicyConfig", "QuadrotorConfig", "RandomisationConfig", "SwarmConfig", "TaskConfig", "TrainConfig", "from_dict",
     "to_dict",
 ]  # fmt: skip

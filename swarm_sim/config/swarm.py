@@ -70,6 +70,10 @@ REWARDS = ("team", "per_robot")
 """TrainConfig.reward (task/rewards.py)."""
 TRAINING_SCENARIOS = ("training", "density")
 """TrainConfig.scenario (task/scenarios.py builds each; learn/agents/common.py scenario_fn picks one)."""
+FORMATIONS = ("line", "arrowhead", "circle", "figure8", "grid", "swap", "random")
+"""The goal formations a flight flies to by name (task/formations.py builds each; `fly` also takes a file)."""
+STARTS = ("random", "line", "circle")
+"""The start layouts of a flight (task/formations.py)."""
 
 
 @dataclass(frozen=True)

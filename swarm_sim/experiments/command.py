@@ -1,5 +1,6 @@
-"""`swarm-sim eval`: its arguments (`add_eval_arguments`) and the whole run (`run_eval`): train the matrix, fly the
-reference controllers and the transfer flights, draw the plots, write results.json and report.md.
+"""`swarm-sim eval`: what it is asked for (`EvalRequest`, which the CLI builds from its flags) and the whole run
+(`run_eval`): train the matrix, fly the reference controllers and the transfer flights, draw the plots, write
+results.json and report.md.
 
 The CLI imports this module to build its parser: everything heavy is imported by the modules run_eval calls,
 inside their functions.
@@ -7,63 +8,57 @@ inside their functions.
 
 from __future__ import annotations
 
-import argparse
 import dataclasses
 import sys
 import time
+from collections.abc import Mapping
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from swarm_sim.argtypes import shard
-from swarm_sim.errors import UserError
-from swarm_sim.experiments.density import add_density_arguments, density_flags_given
 from swarm_sim.experiments.density_report import run_density_eval
-from swarm_sim.experiments.matrix import _FLAGS, command_of, matrix_from_args, matrix_size_help
+from swarm_sim.experiments.matrix import Matrix, command_of, matrix_of
 from swarm_sim.experiments.provenance import code_version, enable_compile_cache, machine_info
 from swarm_sim.experiments.report import headline, seeds_of, write_results
 from swarm_sim.experiments.runner import prepare_out, reusable_records, train_all
 from swarm_sim.experiments.tables import build_tables, curves_of
 from swarm_sim.learn import distributed
 
-
-def add_eval_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.description = "Run the experiment matrix and write a results folder. " + matrix_size_help()
-    parser.add_argument("--quick", action="store_true", help="a small version that runs in about 10 minutes on the CPU")
-    parser.add_argument("--out", default="results", help="results folder, new or empty (default results)")
-    for flag, dest, kind, text in _FLAGS:
-        parser.add_argument(flag, dest=dest, type=kind, default=None, help=text)
-    parser.add_argument(
-        "--compile-cache",
-        default=str(Path("~/.cache/swarm-sim/jax").expanduser()),
-        help="JAX persistent compilation cache folder, or 'none' (default ~/.cache/swarm-sim/jax; used on GPUs only: "
-        "XLA:CPU rejects its own cache, openxla/xla#44565); results are unaffected",
-    )
-    parser.add_argument(
-        "--resume",
-        action="store_true",
-        help="reuse the finished training runs already in --out (same settings), train the rest, then write the report",
-    )
-    parser.add_argument(
-        "--shard",
-        type=shard,
-        default=None,
-        metavar="I/N",
-        help="train only every N-th run from the I-th into --out and stop (run N of these at once, then --resume)",
-    )
-    parser.add_argument("--no-progress", action="store_true", help="no progress bars")
-    parser.add_argument(
-        "--suite",
-        choices=("matrix", "density", "robustness"),
-        default="matrix",
-        help="matrix: the paper's experiment matrix (default); density: the constant-density benchmark of learned "
-        "and classical controllers (docs/learning.md); robustness: the density flights on a grid of perturbed "
-        "airframes (docs/robustness.md)",
-    )
-    add_density_arguments(parser)
-    distributed.add_arguments(parser)  # its training runs over several processes; process 0 does the rest
+SUITES = ("matrix", "density", "robustness")
+"""What `eval` runs: the paper's experiment matrix, the constant-density benchmark, or its flights on airframes."""
 
 
-def run_eval(args) -> int:
+@dataclass(frozen=True)
+class EvalRequest:
+    """One `swarm-sim eval`: which suite, its preset and overrides, where the results go and how it runs."""
+
+    suite: str = "matrix"
+    """SUITES: the matrix, or the density or robustness suite (experiments/density.py)."""
+    quick: bool = False
+    """The small preset (about 10 minutes on the CPU) instead of the full one."""
+    overrides: Mapping[str, Any] = field(default_factory=dict)
+    """The settings given on top of the preset: Matrix fields for the matrix, DensitySuite fields for the suites."""
+    flags: Mapping[str, str] = field(default_factory=dict)
+    """Each Matrix field's flag (results.json's command line that reproduces the matrix names them)."""
+    out: str = "results"
+    """The results folder, new or empty."""
+    compile_cache: str = str(Path("~/.cache/swarm-sim/jax").expanduser())
+    """JAX's persistent compilation cache folder, or 'none' (used on GPUs only)."""
+    resume: bool = False
+    """Reuse the finished training runs already in `out` (same settings)."""
+    shard: tuple[int, int] | None = None
+    """(I, N): train only every N-th run from the I-th, then stop."""
+    progress: bool = True
+    """Progress bars."""
+    processes: distributed.Request | None = None
+    """The multi-process run (learn/distributed.py); None: one process."""
+
+    def matrix(self) -> Matrix:
+        """The matrix this request runs (a UserError for a bad combination)."""
+        return matrix_of(self.quick, self.overrides)
+
+
+def run_eval(request: EvalRequest) -> int:
     """swarm-sim eval: run the matrix (or, with --suite density, the density suite), write the results folder, print
     where it is.
 
@@ -71,48 +66,35 @@ def run_eval(args) -> int:
     writes, and flies the reference controllers and transfer flights (one device each) and writes the report, while
     the others wait for it at a barrier. The density suite runs in one process.
     """
-    check_suite_flags(args)
-    if args.suite in ("density", "robustness"):
-        return run_density_eval(args)
-    processes = distributed.start(args)
-    reusing = args.resume or args.shard is not None
+    r = request
+    if r.suite in ("density", "robustness"):
+        return run_density_eval(r.suite, r.quick, r.overrides, r.out, r.compile_cache, r.progress)
+    processes = distributed.start(r.processes)
+    reusing = r.resume or r.shard is not None
 
     def prepare():
-        m = matrix_from_args(args)
+        m = r.matrix()
         # the compile cache before the results folder: a bad cache leaves nothing behind
-        cache = enable_compile_cache(args.compile_cache, create=processes.writer)
-        out = prepare_out(args.out, reuse=reusing, writer=processes.writer)
+        cache = enable_compile_cache(r.compile_cache, create=processes.writer)
+        out = prepare_out(r.out, reuse=reusing, writer=processes.writer)
         return m, cache, out, reusable_records(m, out / "runs") if reusing else {}
 
     m, cache, out, reuse = distributed.agreed(processes, prepare, lambda p: {"matrix": dataclasses.asdict(p[0]), "reused": p[3]})
-    progress = not args.no_progress and processes.writer
-    if args.shard is not None:
-        return train_shard(m, out, progress, reuse, args.shard, processes)
+    progress = r.progress and processes.writer
+    if r.shard is not None:
+        return train_shard(m, out, progress, reuse, r.shard, processes)
     if not processes.writer:
         train_all(m, out, progress, reuse, writer=False)
         distributed.barrier(processes, "swarm-sim eval: report written")
         return 0
     started = time.strftime("%Y-%m-%d %H:%M:%S %Z")
     parts = run_parts(m, out, progress, reuse)
-    results = results_of(args, m, cache, started, reuse, **parts)
+    results = results_of(r, m, cache, started, reuse, **parts)
     results["tables"] = build_tables(m, parts["runs"], parts["refs"], parts["flights"], parts["skipped"], parts["timing"])
     write_results(out, results)
     print(headline(results, out))
     distributed.barrier(processes, "swarm-sim eval: report written")
     return 0
-
-
-def check_suite_flags(args) -> None:
-    """Each suite's own flags only with that suite: a flag the suite ignores is a mistake worth a line."""
-    if args.suite in ("density", "robustness"):
-        other = [flag for flag, dest, _, _ in _FLAGS if getattr(args, dest) is not None]
-        process_flags = [("--coordinator", args.coordinator), ("--num-processes", args.num_processes)]
-        process_flags += [("--process-id", args.process_id)]
-        other += [f for f, v in (("--resume", args.resume or None), ("--shard", args.shard), *process_flags) if v is not None]
-    else:
-        other = density_flags_given(args)
-    if other:
-        raise UserError(f"{', '.join(other)} {'is' if len(other) == 1 else 'are'} not a flag of --suite {args.suite}: drop it")
 
 
 def train_shard(m, out: Path, progress: bool, reuse: dict, part: tuple[int, int], processes) -> int:
@@ -151,12 +133,14 @@ def run_parts(m, out: Path, progress: bool, reuse: dict) -> dict[str, Any]:
     return {"runs": runs, "refs": refs, "flights": flights, "skipped": skipped, "plots": plots, "timing": timing}
 
 
-def results_of(args, m, cache, started: str, reuse: dict, runs, refs, flights, skipped, plots, timing) -> dict[str, Any]:
+def results_of(
+    request: EvalRequest, m, cache, started: str, reuse: dict, runs, refs, flights, skipped, plots, timing
+) -> dict[str, Any]:
     """results.json without its tables: the command, provenance, seeds, sizes and every raw number."""
     return {
         "format": "swarm-sim-eval",
         "version": 1,
-        "command": command_of(m, args.out),
+        "command": command_of(m, request.out, request.flags),
         "argv": sys.argv[1:],
         "started": started,
         "finished": time.strftime("%Y-%m-%d %H:%M:%S %Z"),

@@ -18,14 +18,14 @@ pairs, minimum separation, time to formation (the makespan) and path ratio. Tabl
 
 from __future__ import annotations
 
-import argparse
 import math
 import time
+from collections.abc import Mapping
 from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
-from swarm_sim import argtypes, interrupts, limits, registry
+from swarm_sim import interrupts, limits, registry
 from swarm_sim.errors import UserError
 
 SCENARIOS = ("swap", "random", "arrowhead", "circle", "figure8", "grid")
@@ -99,47 +99,18 @@ ROBUSTNESS_QUICK = DensitySuite(
 PRESETS = {"density": (DensitySuite(), QUICK), "robustness": (ROBUSTNESS, ROBUSTNESS_QUICK)}
 """Each suite's full and --quick preset."""
 
-_FLAGS = (
-    ("--robots", "robots", argtypes.int_list(2, limits.MAX_ROBOTS), "swarm sizes (full 16,64,256,1024; quick 8,16)"),
-    ("--flight-seeds", "seeds", argtypes.int_at_least(1, 10_000), "seeds per scenario and size (full 20; quick 2)"),
-    ("--scenarios", "scenarios", None, f"comma-separated from {','.join(SCENARIOS)} (full: all; quick swap,random,circle)"),
-    ("--policies", "policies", None, f"comma-separated checkpoints or run folders (default {','.join(DEFAULT_POLICIES)})"),
-    ("--controllers", "controllers", None, "comma-separated classical controllers (default goto,reactive,orca; "
-     "'none': learned policies only)"),
-    ("--airframes", "airframes", None, f"robustness: comma-separated airframe cells from {','.join(AIRFRAMES)} (default all)"),
-    ("--shielded", "shielded", None, "robustness: comma-separated flyers that also fly with the safety layer (default: the "
-     "first policy; 'none' for no shielded rows)"),
-)  # fmt: skip
 
-
-def add_density_arguments(parser: argparse.ArgumentParser) -> None:
-    """The suites' own flags (only with --suite density or robustness)."""
-    g = parser.add_argument_group("--suite density and --suite robustness (the constant-density benchmark, on airframes)")
-    for flag, dest, kind, text in _FLAGS:
-        g.add_argument(flag, dest=f"density_{dest}", type=kind or _names, default=None, help=text)
-
-
-def _names(text: str) -> tuple[str, ...]:
-    names = tuple(t.strip() for t in text.split(",") if t.strip())
-    if not names:
-        raise argparse.ArgumentTypeError("expected a comma-separated list")
-    return names
-
-
-def density_flags_given(args) -> list[str]:
-    return [flag for flag, dest, _, _ in _FLAGS if getattr(args, f"density_{dest}", None) is not None]
-
-
-def suite_from_args(args) -> DensitySuite:
-    """The suite's preset (--quick or full) with the flags given applied; unknown names are a UserError."""
-    full, quick = PRESETS[args.suite]
-    given = {dest: getattr(args, f"density_{dest}") for _, dest, _, _ in _FLAGS if getattr(args, f"density_{dest}") is not None}
-    if args.suite == "density" and ({"airframes", "shielded"} & set(given)):
+def suite_of(name: str, quick: bool, given: Mapping[str, Any]) -> DensitySuite:
+    """Suite `name`'s preset (--quick or full) with `given` (DensitySuite fields) applied; unknown names are a
+    UserError."""
+    full, small = PRESETS[name]
+    given = dict(given)
+    if name == "density" and ({"airframes", "shielded"} & set(given)):
         raise UserError("--airframes and --shielded are --suite robustness's: use it, or drop them")
     for dest in ("shielded", "controllers"):
         if given.get(dest) == ("none",):
             given[dest] = ()
-    suite = replace(quick if args.quick else full, **given)
+    suite = replace(small if quick else full, **given)
     _check_names("scenario", suite.scenarios, SCENARIOS)
     _check_names("controller", suite.controllers, registry.CLASSICAL)
     _check_names("airframe", suite.airframes, tuple(AIRFRAMES))

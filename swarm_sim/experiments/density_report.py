@@ -8,6 +8,7 @@ import json
 import statistics
 import sys
 import time
+from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
@@ -200,18 +201,19 @@ def write_report(out: Path, results: dict) -> None:
     atomic_write_text(out / "report.md", "\n".join(lines) + "\n")
 
 
-def run_density_eval(args) -> int:
-    """`swarm-sim eval --suite density`: fly the suite, write results.json, report.md and the figures into --out."""
+def run_density_eval(name: str, quick: bool, overrides: Mapping[str, Any], out: str, compile_cache: str, progress: bool) -> int:
+    """`swarm-sim eval --suite density|robustness` (`name`): fly the suite's preset (`quick` or full) with `overrides`
+    (DensitySuite fields), write results.json, report.md and the figures into `out`."""
     from swarm_sim.experiments.provenance import code_version, enable_compile_cache, machine_info
     from swarm_sim.experiments.runner import check_out, prepare_out
 
-    suite = density.suite_from_args(args)
+    suite = density.suite_of(name, quick, overrides)
     density.check_policies(suite)
-    cache = enable_compile_cache(args.compile_cache)  # before the results folder: a bad cache leaves nothing behind
-    check_out(args.out)  # checked now, created once the flights are done: an interrupted suite leaves no empty folder
+    cache = enable_compile_cache(compile_cache)  # before the results folder: a bad cache leaves nothing behind
+    check_out(out)  # checked now, created once the flights are done: an interrupted suite leaves no empty folder
     started = time.strftime("%Y-%m-%d %H:%M:%S %Z")
-    rows, wall = density.run_suite(suite, progress=not args.no_progress)
-    out = prepare_out(args.out, runs=False)  # the suite trains nothing
+    rows, wall = density.run_suite(suite, progress=progress)
+    folder = prepare_out(out, runs=False)  # the suite trains nothing
     summary = groups(rows)
     flyers = density.flyers_of(suite)
     learned = [label for label, controller, _, shielded in flyers if controller == registry.LEARNED and not shielded]
@@ -219,7 +221,7 @@ def run_density_eval(args) -> int:
     machine = machine_info()
     machine["device"] = ", ".join(machine["jax_devices"])
     results = {
-        "format": f"swarm-sim-{args.suite}",
+        "format": f"swarm-sim-{name}",
         "version": 1,
         "command": "swarm-sim " + " ".join(sys.argv[1:]),
         "started": started,
@@ -232,12 +234,12 @@ def run_density_eval(args) -> int:
         "summary": [{"flyer": f, "airframe": a, "scenario": s, "robots": n, **v} for (f, a, s, n), v in summary.items()],
         "verdict": verdicts,
         "tables": tables_of(suite, summary, verdicts),
-        "figures": write_figures(suite, summary, out),
+        "figures": write_figures(suite, summary, folder),
         "flights": rows,
     }
-    write_report(out, results)
+    write_report(folder, results)
     won = sum(v["matches_all"] for v in verdicts)
-    cells = "(airframe, scenario, size)" if args.suite == "robustness" else "(scenario, size)"
-    print(f"{args.suite} suite: {len(rows)} flights in {sum(wall.values()):.0f} s; the best learned policy matches or "
-          f"beats reactive and ORCA in {won} of {len(verdicts)} {cells} cells; report in {out / 'report.md'}")  # fmt: skip
+    cells = "(airframe, scenario, size)" if name == "robustness" else "(scenario, size)"
+    print(f"{name} suite: {len(rows)} flights in {sum(wall.values()):.0f} s; the best learned policy matches or "
+          f"beats reactive and ORCA in {won} of {len(verdicts)} {cells} cells; report in {folder / 'report.md'}")  # fmt: skip
     return 0

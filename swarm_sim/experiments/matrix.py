@@ -1,24 +1,22 @@
-"""The experiment matrix as data: the full and quick presets, the flags that override them, and the matrix as
-training runs (RunSpec) and transfer flights (Cell).
+"""The experiment matrix as data: the full and quick presets, a preset with overrides (`matrix_of`), and the matrix
+as training runs (RunSpec) and transfer flights (Cell).
 
-No JAX, NumPy or SciPy here: the CLI imports this module to build its parser, and `swarm-sim --help` must stay
-instant. The flags' value parsers are swarm_sim/argtypes.py's, shared with the CLI.
+No JAX, NumPy or SciPy here: the CLI imports this module to build its parser (its flags, cli/eval_flags.py, show the
+presets' values), and `swarm-sim --help` must stay instant.
 """
 
 from __future__ import annotations
 
-import argparse
+from collections.abc import Mapping
 from dataclasses import dataclass
+from typing import Any
 
-from swarm_sim import argtypes, limits, registry
-from swarm_sim.config import DYNAMICS, TrainConfig  # dataclasses only: keeps `swarm-sim --help` instant
+from swarm_sim import limits, registry
+from swarm_sim.config import TrainConfig  # dataclasses only: keeps `swarm-sim --help` instant
 from swarm_sim.errors import UserError
 
 ALGORITHMS = tuple(registry.ALGORITHMS)  # every trainable algorithm, by name (the registry needs no JAX)
 PAPER_ALGORITHMS = ("gpg", "vpg", "ppo")  # the matrix's default: the paper's comparison (gppo by --algorithms)
-# task.formations.FORMATIONS and STARTS, repeated: that module imports NumPy and SciPy, too slow for --help
-FORMATIONS = ("line", "arrowhead", "circle", "figure8", "grid", "swap", "random")
-STARTS = ("random", "line", "circle")
 MAIN_HOPS = 2  # K of the training-curve GPG runs: PolicyConfig's default
 MAIN_DYNAMIC = not TrainConfig.static_graph  # graph during training of every run but the static-vs-dynamic study's
 
@@ -127,117 +125,11 @@ class Cell:
     seed: int
 
 
-# ============================================================================ flag values
-def _name_list(choices: tuple[str, ...]):
-    def parse(text: str) -> tuple[str, ...]:
-        names = tuple(v.strip() for v in text.split(",") if v.strip())
-        bad = [n for n in names if n not in choices]
-        if not names or bad:
-            raise argparse.ArgumentTypeError(f"expected comma-separated names from {', '.join(choices)}, got {text!r}")
-        return tuple(dict.fromkeys(names))
-
-    return parse
-
-
-def _one_of(choices: tuple[str, ...]):
-    def parse(text: str) -> str:
-        if text not in choices:
-            raise argparse.ArgumentTypeError(f"expected one of {', '.join(choices)}, got {text!r}")
-        return text
-
-    return parse
-
-
-# (flag, field, type, help) for every matrix setting; the default comes from the preset
-_FLAGS = (
-    ("--seeds", "seeds", argtypes.int_list(0, argtypes.MAX_SEED), "training seeds (full 0,1,2; quick 0,1)"),
-    ("--algorithms", "algorithms", _name_list(ALGORITHMS), "training-curve algorithms (default gpg,vpg,ppo)"),
-    (
-        "--robots-train",
-        "robots_train",
-        argtypes.int_list(2, limits.MAX_ROBOTS),
-        "robots per world for the training curves (full 3,5,10; quick 3,10)",
-    ),
-    ("--updates", "updates", argtypes.int_at_least(1, limits.MAX_UPDATES), "updates per training run (full 400; quick 40)"),
-    ("--worlds", "worlds", argtypes.int_at_least(1, limits.MAX_WORLDS), "worlds per update (full 256; quick 32)"),
-    ("--horizon", "horizon", argtypes.int_at_least(1, limits.MAX_STEPS), "control steps per training episode (default 100)"),
-    (
-        "--eval-every",
-        "eval_every",
-        argtypes.int_at_least(1, limits.MAX_UPDATES),
-        "updates between evaluations during training (full 25; quick 20)",
-    ),
-    (
-        "--eval-episodes",
-        "eval_episodes",
-        argtypes.int_at_least(1, limits.MAX_WORLDS),
-        "episodes per evaluation and held-out test (full 100; quick 32)",
-    ),
-    ("--hops", "hops", argtypes.int_list(1, limits.MAX_HOPS), "K values (graph-filter taps) for the hops study (default 1,2,3)"),
-    (
-        "--hops-robots",
-        "hops_robots",
-        argtypes.int_at_least(2, limits.MAX_ROBOTS),
-        "robots of the hops study's training runs (default 3)",
-    ),
-    (
-        "--graph-robots",
-        "graph_robots",
-        argtypes.int_at_least(2, limits.MAX_ROBOTS),
-        "robots of the static-vs-dynamic graph study (default 10)",
-    ),
-    (
-        "--fig8-robots",
-        "fig8_robots",
-        argtypes.int_at_least(2, limits.MAX_ROBOTS),
-        "robots of the figure-of-eight policy (default 5)",
-    ),
-    ("--fig8-hops", "fig8_hops", argtypes.int_at_least(1, limits.MAX_HOPS), "K of the figure-of-eight policy (default 3)"),
-    (
-        "--transfer-robots",
-        "transfer_robots",
-        argtypes.int_list(2, limits.MAX_ROBOTS),
-        "swarm sizes for transfer (default 11,51,101,1001)",
-    ),
-    ("--formations", "formations", _name_list(FORMATIONS), "transfer formations (default arrowhead,circle,figure8,grid,swap)"),
-    ("--starts", "starts", _name_list(STARTS), "transfer start layouts (full random,line,circle; quick random,circle)"),
-    (
-        "--transfer-seeds",
-        "transfer_seeds",
-        argtypes.int_at_least(1, argtypes.MAX_SEED + 1),
-        "seeds per random start (line/circle starts fly once; full 3, quick 1)",
-    ),
-    (
-        "--transfer-policy-seeds",
-        "transfer_policy_seeds",
-        argtypes.int_at_least(1, argtypes.MAX_SEED + 1),
-        "GCN policies of the first this-many training seeds fly in transfer (full 3; quick 1)",
-    ),
-    (
-        "--max-robot-steps",
-        "max_robot_steps",
-        argtypes.int_at_least(0),
-        "skip (and list) flights longer than this many robots x control steps; 0: no limit (full 0; quick 500000)",
-    ),
-    ("--ppo-lr", "ppo_lr", argtypes.positive_float, "PPO's Adam learning rate (default 3e-4)"),
-    ("--ppo-epochs", "ppo_epochs", argtypes.int_at_least(1, 10_000), "PPO epochs per batch (default 4)"),
-    (
-        "--ppo-minibatches",
-        "ppo_minibatches",
-        argtypes.int_at_least(1, limits.MAX_BATCH_ROBOTS),
-        "PPO minibatches per epoch (default 4)",
-    ),
-    ("--ppo-clip", "ppo_clip", argtypes.positive_float, "PPO's clip range epsilon (default 0.2)"),
-    ("--dynamics", "dynamics", _one_of(DYNAMICS), "physics every run trains on and every flight flies: velocity or quadrotor"),
-)
-
-
-def matrix_from_args(args) -> Matrix:
-    """The preset chosen by --quick with every given flag applied, checked; a UserError names a bad combination."""
-    preset = QUICK if args.quick else FULL
-    values = {dest: getattr(args, dest, None) for _, dest, _, _ in _FLAGS}
-    values = {k: preset[k] if v is None else v for k, v in values.items()}
-    m = Matrix(mode="quick" if args.quick else "full", **values)
+def matrix_of(quick: bool, overrides: Mapping[str, Any]) -> Matrix:
+    """The preset chosen by `quick` with `overrides` (Matrix fields) applied, checked; a UserError names a bad
+    combination."""
+    preset = QUICK if quick else FULL
+    m = Matrix(mode="quick" if quick else "full", **{**preset, **overrides})
     robots = max(m.robots_train + (m.hops_robots, m.graph_robots, m.fig8_robots))
     if problem := limits.training_size_problem(robots, m.worlds, m.horizon, m.eval_episodes):
         raise UserError(f"training runs too large: {problem}; lower --worlds, --horizon, --eval-episodes or the robot counts")
@@ -249,11 +141,12 @@ def matrix_from_args(args) -> Matrix:
     return m
 
 
-def command_of(m: Matrix, out: str) -> str:
-    """The `swarm-sim eval` command line that reproduces this matrix, every setting explicit."""
+def command_of(m: Matrix, out: str, flags: Mapping[str, str]) -> str:
+    """The `swarm-sim eval` command line that reproduces this matrix, every setting explicit (`flags`: each Matrix
+    field's flag, as the CLI's table names it)."""
     parts = ["swarm-sim eval"] + (["--quick"] if m.mode == "quick" else []) + ["--out", out]
-    for flag, dest, _, _ in _FLAGS:
-        value = getattr(m, dest)
+    for field, flag in flags.items():
+        value = getattr(m, field)
         parts += [flag, ",".join(map(str, value)) if isinstance(value, tuple) else str(value)]
     return " ".join(parts)
 

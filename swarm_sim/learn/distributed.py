@@ -4,10 +4,10 @@ Every process runs the same command and builds the same program; `parallel.world
 every process, so the world axis and the gradient all-reduce cross processes (XLA's collectives: Gloo on the CPU,
 NCCL on GPUs). `Processes.writer` (process 0) is the only one that writes files or prints progress.
 
-Start-up (`start`) takes `--coordinator HOST:PORT --num-processes P --process-id I`, or `--coordinator auto`: the
-three from the launcher's environment as `jax.distributed.initialize` detects it (Slurm's srun: SLURM_NTASKS,
-SLURM_PROCID, SLURM_STEP_NODELIST, SLURM_JOB_ID; Open MPI's mpirun: OMPI_COMM_WORLD_*). Nothing is left to wait
-forever: a process other than 0 first waits at most `--coordinator-timeout` s for the coordinator's port to
+Start-up (`request_of`, then `start`) takes `--coordinator HOST:PORT --num-processes P --process-id I`, or
+`--coordinator auto`: the three from the launcher's environment as `jax.distributed.initialize` detects it (Slurm's
+srun: SLURM_NTASKS, SLURM_PROCID, SLURM_STEP_NODELIST, SLURM_JOB_ID; Open MPI's mpirun: OMPI_COMM_WORLD_*). Nothing is
+left to wait forever: a process other than 0 first waits at most `--coordinator-timeout` s for the coordinator's port to
 accept connections, then `jax.distributed.initialize` gets the same timeout for all processes to register.
 
 `agreed` runs the settings step on every process and compares the outcome with one small collective: a process
@@ -23,7 +23,6 @@ jax==0.9.2 and exercised by tests/integration/test_distributed.py.
 
 from __future__ import annotations
 
-import argparse
 import hashlib
 import json
 import os
@@ -34,7 +33,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any, TypeVar
 
-from swarm_sim import argtypes, interrupts
+from swarm_sim import interrupts
 from swarm_sim.errors import UserError
 
 T = TypeVar("T")
@@ -70,44 +69,25 @@ class Request:
     timeout_s: int
 
 
-def add_arguments(parser: argparse.ArgumentParser) -> None:
-    """The multi-process flags of `train` and `eval`."""
-    parser.add_argument(
-        "--coordinator",
-        type=argtypes.address_or_auto,
-        default=None,
-        metavar="HOST:PORT",
-        help="run as one of several processes (jax.distributed): process 0's address and a free port, the same in "
-        "every process; 'auto' takes it and the two below from Slurm's srun or Open MPI's mpirun (docs/distributed.md)",
-    )
-    parser.add_argument("--num-processes", type=argtypes.int_at_least(1), default=None, help="processes in the run")
-    parser.add_argument("--process-id", type=argtypes.int_at_least(0), default=None, help="this process, from 0")
-    parser.add_argument(
-        "--coordinator-timeout",
-        type=argtypes.int_at_least(1),
-        default=DEFAULT_TIMEOUT_S,
-        metavar="S",
-        help=f"seconds to wait for the coordinator and for every process to join (default {DEFAULT_TIMEOUT_S})",
-    )
-
-
-def request_of(args) -> Request | None:
-    """The validated request of the flags; None for a plain one-process run."""
-    coordinator, count, index = args.coordinator, args.num_processes, args.process_id
+def request_of(
+    coordinator: str | None, count: int | None, index: int | None, timeout_s: int = DEFAULT_TIMEOUT_S, devices: int | None = None
+) -> Request | None:
+    """The validated request of the multi-process flags (--coordinator, --num-processes, --process-id,
+    --coordinator-timeout; `devices` the run's --devices); None for a plain one-process run."""
     if coordinator is None:
         if count is not None or index is not None:
             raise UserError("--num-processes and --process-id need --coordinator HOST:PORT (or --coordinator auto)")
         return None
     local_ids = None
     if coordinator == "auto":
-        coordinator, count, index, local_ids = detected(count, index, args.coordinator_timeout)
+        coordinator, count, index, local_ids = detected(count, index, timeout_s)
     elif count is None or index is None:
         raise UserError(f"--coordinator {coordinator} needs --num-processes P and --process-id I (or --coordinator auto)")
     if index >= count:
         raise UserError(f"--process-id {index} is not below --num-processes {count}: number processes from 0 to {count - 1}")
-    if getattr(args, "devices", None) is not None and count > 1:
+    if devices is not None and count > 1:
         raise UserError("--devices limits one process's devices: with several processes every device is used; drop it")
-    return Request(coordinator, count, index, local_ids, args.coordinator_timeout)
+    return Request(coordinator, count, index, local_ids, timeout_s)
 
 
 def detected(count: int | None, index: int | None, timeout_s: int):
@@ -123,9 +103,8 @@ def detected(count: int | None, index: int | None, timeout_s: int):
     return found
 
 
-def start(args) -> Processes:
-    """Join the run the flags ask for (before anything touches a JAX device); ONE for a one-process run."""
-    request = request_of(args)
+def start(request: Request | None) -> Processes:
+    """Join the run `request_of` validated (before anything touches a JAX device); ONE for a one-process run."""
     if request is None:
         return ONE
     host, port = request.coordinator.rsplit(":", 1)

@@ -16,13 +16,11 @@ from pathlib import Path
 import numpy as np
 from scipy.optimize import linear_sum_assignment
 
-from swarm_sim.config import SwarmConfig, TaskConfig
+from swarm_sim.config import FORMATIONS, STARTS, SwarmConfig, TaskConfig
 from swarm_sim.errors import UserError
 from swarm_sim.io_utils import read_user_text
 from swarm_sim.limits import MAX_COORDINATE_M, MAX_FORMATION_FILE_BYTES, MAX_STEPS
 
-FORMATIONS = ("line", "arrowhead", "circle", "figure8", "grid", "swap", "random")
-STARTS = ("random", "line", "circle")
 ARROW_HALF_ANGLE = math.radians(35.0)  # > 30 deg keeps the two arms' points >= spacing apart
 
 

@@ -59,16 +59,22 @@ def test_density_suite_refusals_leave_nothing(tmp_path, args, words):
     assert not out.exists()
 
 
+def suite_of(*argv: str):
+    """The DensitySuite that `swarm-sim eval ARGV` flies."""
+    from swarm_sim.cli.eval_flags import eval_request
+    from swarm_sim.cli.main import build_parser
+    from swarm_sim.experiments.density import suite_of
+
+    r = eval_request(build_parser().parse_args(["eval", *argv]))
+    return suite_of(r.suite, r.quick, r.overrides)
+
+
 @pytest.mark.fast
 def test_the_default_policies_are_found_from_any_folder(tmp_path, monkeypatch):
     """The suites' default policies are the shipped ones wherever swarm-sim runs, as fly's default is (#29 row 5)."""
-    from swarm_sim.cli.main import build_parser
-    from swarm_sim.experiments.density import suite_from_args
-
     monkeypatch.chdir(tmp_path)
     for suite, quick in ((s, q) for s in ("density", "robustness") for q in ((), ("--quick",))):
-        args = build_parser().parse_args(["eval", "--suite", suite, *quick, "--out", "e1"])
-        policies = suite_from_args(args).policies
+        policies = suite_of("--suite", suite, *quick, "--out", "e1").policies
         assert policies and all(Path(p).is_absolute() and Path(p).is_file() for p in policies), policies
     assert list(tmp_path.iterdir()) == []
 
@@ -105,9 +111,5 @@ def test_sigterm_during_the_flights_leaves_no_results_folder(tmp_path):
 
 @pytest.mark.fast
 def test_controllers_none_flies_the_learned_policies_only():
-    from swarm_sim.cli.main import build_parser
-    from swarm_sim.experiments.density import suite_from_args
-
-    args = build_parser().parse_args(["eval", "--suite", "robustness", "--controllers", "none", "--out", "e1"])
-    suite = suite_from_args(args)
+    suite = suite_of("--suite", "robustness", "--controllers", "none", "--out", "e1")
     assert suite.controllers == () and suite.policies

@@ -11,7 +11,8 @@ import pytest
 
 from swarm_sim.apps import fly
 from swarm_sim.cli import build_parser
-from swarm_sim.experiments.matrix import matrix_from_args, training_runs
+from swarm_sim.cli.eval_flags import eval_request
+from swarm_sim.experiments.matrix import training_runs
 from swarm_sim.learn.agents.common import HELD_OUT_SEED
 from tests.conftest import assert_user_error, run_cli
 
@@ -84,7 +85,7 @@ def tiny_results(tmp_path_factory):
     cache = tmp_path_factory.mktemp("jax-cache")
     proc = run_cli("eval", *TINY, "--out", str(out), "--compile-cache", str(cache), "--shard", "0/2", timeout=900)
     assert proc.returncode == 0, proc.stderr[-3000:]
-    ids = [spec.id for spec in training_runs(matrix_from_args(build_parser().parse_args(["eval", *TINY])))]
+    ids = [spec.id for spec in training_runs(eval_request(build_parser().parse_args(["eval", *TINY])).matrix())]
     assert sorted(p.parent.name for p in (out / "runs").glob("*/record.json")) == sorted(ids[0::2])
     assert not (out / "report.md").exists() and "then the same command without --shard" in proc.stdout
     first = {i: (out / "runs" / i / "metrics.jsonl").stat().st_mtime_ns for i in ids[0::2]}

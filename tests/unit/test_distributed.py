@@ -4,11 +4,10 @@ one-line mistake, and what `--coordinator auto` reads from Slurm's environment (
 from __future__ import annotations
 
 import argparse
-from types import SimpleNamespace
 
 import pytest
 
-from swarm_sim import argtypes
+from swarm_sim.cli import argtypes
 from swarm_sim.errors import UserError
 from swarm_sim.learn import distributed
 
@@ -16,9 +15,8 @@ LAUNCHER_VARS = ("SLURM_", "OMPI_", "KUBERNETES_", "JAX_COORDINATOR", "CLOUD_TPU
 
 
 def flags(coordinator=None, num_processes=None, process_id=None, timeout=5, devices=None):
-    return SimpleNamespace(
-        coordinator=coordinator, num_processes=num_processes, process_id=process_id, coordinator_timeout=timeout, devices=devices
-    )
+    """request_of's arguments as the multi-process flags give them."""
+    return {"coordinator": coordinator, "count": num_processes, "index": process_id, "timeout_s": timeout, "devices": devices}
 
 
 @pytest.fixture
@@ -33,13 +31,13 @@ def no_launcher(monkeypatch):
 
 
 def test_one_process_needs_no_flags():
-    assert distributed.request_of(flags()) is None
+    assert distributed.request_of(**flags()) is None
     assert distributed.ONE.writer and distributed.ONE.count == 1
     assert not distributed.Processes(count=2, index=1).writer
 
 
 def test_explicit_flags_are_taken_as_given():
-    req = distributed.request_of(flags("10.0.0.1:1234", 4, 3, timeout=7))
+    req = distributed.request_of(**flags("10.0.0.1:1234", 4, 3, timeout=7))
     assert (req.coordinator, req.count, req.index, req.local_device_ids, req.timeout_s) == ("10.0.0.1:1234", 4, 3, None, 7)
 
 
@@ -55,7 +53,7 @@ def test_explicit_flags_are_taken_as_given():
 )
 def test_incomplete_or_contradictory_flags_are_user_errors(args, words):
     with pytest.raises(UserError, match=words):
-        distributed.request_of(args)
+        distributed.request_of(**args)
 
 
 def test_address_flag_values():
@@ -72,17 +70,17 @@ def test_auto_reads_slurm_through_jax(no_launcher):
     env |= {"SLURM_PROCID": "9", "SLURM_LOCALID": "1"}
     for k, v in env.items():
         no_launcher.setenv(k, v)
-    req = distributed.request_of(flags("auto"))
+    req = distributed.request_of(**flags("auto"))
     port = 4242 % 4096 + 65535 - 4096 + 1  # JAX's port from the job id
     assert (req.coordinator, req.count, req.index, req.local_device_ids) == (f"gpu007:{port}", 16, 9, [1])
     no_launcher.setenv("JAX_COORDINATOR_PORT", "5000")
-    assert distributed.request_of(flags("auto", process_id=3)).coordinator == "gpu007:5000"
-    assert distributed.request_of(flags("auto", process_id=3)).index == 3  # a flag overrides the launcher
+    assert distributed.request_of(**flags("auto", process_id=3)).coordinator == "gpu007:5000"
+    assert distributed.request_of(**flags("auto", process_id=3)).index == 3  # a flag overrides the launcher
 
 
 def test_auto_without_a_launcher_is_a_user_error(no_launcher):
     with pytest.raises(UserError, match="found no cluster launcher"):
-        distributed.request_of(flags("auto"))
+        distributed.request_of(**flags("auto"))
 
 
 def test_settings_are_compared_leaf_by_leaf():

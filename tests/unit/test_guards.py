@@ -9,7 +9,8 @@ import json
 import numpy as np
 import pytest
 
-from swarm_sim import argtypes, limits
+from swarm_sim import limits
+from swarm_sim.cli import argtypes
 from swarm_sim.config import PolicyConfig, SwarmConfig, from_dict, to_dict
 from swarm_sim.errors import UserError
 

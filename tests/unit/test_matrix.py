@@ -3,20 +3,21 @@ transfer cells, and the command that reproduces a matrix."""
 
 from __future__ import annotations
 
-import argparse
-
 import pytest
 
 from swarm_sim.errors import UserError
 from swarm_sim.experiments import matrix
-from swarm_sim.experiments.command import add_eval_arguments
+from swarm_sim.cli import build_parser
+from swarm_sim.cli.eval_flags import eval_request
 from swarm_sim.experiments.matrix import RunSpec
 
 
+def request(*argv: str):
+    return eval_request(build_parser().parse_args(["eval", *argv]))
+
+
 def parse(*argv: str) -> matrix.Matrix:
-    p = argparse.ArgumentParser()
-    add_eval_arguments(p)
-    return matrix.matrix_from_args(p.parse_args(list(argv)))
+    return request(*argv).matrix()
 
 
 def test_quick_matrix_runs_by_hand():
@@ -86,9 +87,10 @@ def test_transfer_cells():
 
 
 def test_flags_override_the_preset_and_the_command_reproduces_it():
-    m = parse("--quick", "--seeds", "4,5,4", "--updates", "7", "--formations", "swap,grid")
+    r = request("--quick", "--seeds", "4,5,4", "--updates", "7", "--formations", "swap,grid")
+    m = r.matrix()
     assert m.seeds == (4, 5) and m.updates == 7 and m.formations == ("swap", "grid") and m.worlds == matrix.QUICK["worlds"]
-    command = matrix.command_of(m, "out")
+    command = matrix.command_of(m, "out", r.flags)
     assert command.startswith("swarm-sim eval --quick --out out --seeds 4,5 ")
     assert parse(*command.split()[2:]) == m  # every setting explicit: the same matrix back
 

@@ -10,7 +10,7 @@ import mujoco
 import numpy as np
 import pytest
 
-from swarm_sim import argtypes
+from swarm_sim.cli import argtypes
 from swarm_sim.config import DYNAMICS, DroneConfig, QuadrotorConfig, RandomisationConfig, SwarmConfig
 from swarm_sim.sim import quadrotor
 

@@ -1,9 +1,11 @@
-"""Command-line value parsers shared by the CLI and `eval`'s matrix flags: each rejects bad text with a one-line message."""
+"""Command-line value parsers of every flag: each rejects bad text with a one-line message (argparse's error)."""
 
 from __future__ import annotations
 
 import argparse
 import math
+
+from swarm_sim.limits import MAX_SEED
 
 
 def int_at_least(minimum: int, maximum: int | None = None):
@@ -93,9 +95,6 @@ def int_in(low: int, high: int):
     return parse
 
 
-MAX_SEED = 2**31 - 1  # training also uses seed + 1; jax.random.PRNGKey wraps values past 2**32 - 1 silently
-
-
 def seed(text: str) -> int:
     """A seed from 0 to MAX_SEED."""
     value = int_at_least(0)(text)
@@ -168,3 +167,35 @@ def address_or_auto(text: str) -> str:
         raise argparse.ArgumentTypeError(f"expected HOST:PORT (for example 10.0.0.1:12345) or auto, got {text!r}")
     port(port_text)
     return text
+
+
+def names(text: str) -> tuple[str, ...]:
+    """Parser of a comma-separated list of names (empty items dropped; at least one)."""
+    items = tuple(t.strip() for t in text.split(",") if t.strip())
+    if not items:
+        raise argparse.ArgumentTypeError("expected a comma-separated list")
+    return items
+
+
+def name_list(choices: tuple[str, ...]):
+    """Parser of comma-separated names from `choices`, duplicates dropped (order kept)."""
+
+    def parse(text: str) -> tuple[str, ...]:
+        items = tuple(v.strip() for v in text.split(",") if v.strip())
+        bad = [n for n in items if n not in choices]
+        if not items or bad:
+            raise argparse.ArgumentTypeError(f"expected comma-separated names from {', '.join(choices)}, got {text!r}")
+        return tuple(dict.fromkeys(items))
+
+    return parse
+
+
+def one_of(choices: tuple[str, ...]):
+    """Parser of one name from `choices` (argparse's `choices` with this module's message)."""
+
+    def parse(text: str) -> str:
+        if text not in choices:
+            raise argparse.ArgumentTypeError(f"expected one of {', '.join(choices)}, got {text!r}")
+        return text
+
+    return parse
