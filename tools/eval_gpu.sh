@@ -21,7 +21,7 @@ if [ "${PART:-train}" != finish ]; then
   for i in 0 1 2 3 4 5 6 7; do echo "== shard $i"; tail -n 5 "/tmp/shard$i.log"; done | tee "$OUT/shards.log"
   tar czf "$OUT/runs.tgz" $R
 fi
-want=$(python3 -c "import sys; from swarm_sim import cli; from swarm_sim.experiments import matrix as e; a = cli.build_parser().parse_args(['eval', *sys.argv[1:]]); print(len(e.training_runs(e.matrix_from_args(a))))" $ARGS)
+want=$(python3 -c "import sys; from swarm_sim import cli; from swarm_sim.cli.eval_flags import eval_request; from swarm_sim.experiments import matrix as e; a = cli.build_parser().parse_args(['eval', *sys.argv[1:]]); print(len(e.training_runs(eval_request(a).matrix())))" $ARGS)
 have=$(ls $R/runs/*/record.json 2>/dev/null | wc -l)
 echo "runs finished: $have of $want"
 if [ "${PART:-train}" = finish ] || { [ "${PART:-train}" = all ] && [ "$have" = "$want" ]; }; then

@@ -35,6 +35,8 @@ from swarm_sim.task.shield import ShieldConfig
 from swarm_sim.task.worlds import WORLDS
 from swarm_sim.types import PolicyOf
 
+PRINTED_DIGITS = 4
+"""`fly` rounds its distances, times and path ratio to this many decimals."""
 MAX_CAPACITY_RERUNS = 3
 """A sparse flight's segment runs again at most this many times with a larger cell list after an overflow (each time
 sized from what the overflowing run needed, so one rerun is the usual case)."""
@@ -103,26 +105,18 @@ def fly_many(
     among = {"obstacles": r.obstacles.describe()} if r.obstacles is not None else {}
     if r.obstacles is not None and traj is not None:
         traj.update(obstacles=r.obstacles.outlines(), obstacle_height=r.obstacles.height)
+    about = {"policy": label, "controller": registry.check_controller(r.controller), "dynamics": swarm.dynamics}
+    about |= perturbed | rate | shielded | among
     summaries = [
         {
-            "robots": robots,
-            **numbers[i],
-            "seed": s.seed,
-            "policy": label,
-            "controller": registry.check_controller(r.controller),
-            "dynamics": swarm.dynamics,
-            **perturbed,
-            **rate,
-            **shielded,
-            **among,
-            "formation": s.formation,
-            "start": s.start,
-            "steps": steps,
-            "sim_time_s": round(steps * swarm.drone.control_dt, 3),
+            **flights.flight_summary(
+                numbers[i], robots=robots, seed=s.seed, steps=steps, control_dt=swarm.drone.control_dt, **about,
+                formation=s.formation, start=s.start,
+            ),
             "wall_s": round(wall, 3),
         }
         for i, s in enumerate(scns)
-    ]
+    ]  # fmt: skip
     return summaries, traj
 
 
@@ -142,8 +136,9 @@ def fly_scenarios(
     progress: bool = False,
     request: FlightRequest = FlightRequest(),
 ):
-    """(numbers per scenario as `fly` prints them, first scenario's trajectory or None): every scenario flies `steps`,
-    on request.airframe with request.shield (the rest of the request is already in the arguments).
+    """(numbers per scenario as `fly` prints them, rounded to PRINTED_DIGITS; first scenario's trajectory or None):
+    every scenario flies `steps`, on request.airframe with request.shield (the rest of the request is already in the
+    arguments).
 
     On the sparse path the cell list is sized from the layouts (`scale` gives the modes and the least capacities)
     and the flight runs in segments (`fly_in_segments`); `progress` shows a bar over them. A perturbed airframe flies
@@ -163,9 +158,9 @@ def fly_scenarios(
     run = flights.flights_fn(env, policy_of, keep_trajectory)
     numbers, traj = flights.fly_batch(
         run, params, [s.starts for s in scns], [s.goals for s in scns], [steps] * len(scns),
-        [s.seed for s in scns], swarm, cap=len(scns), step_bucket=1,
+        [s.seed for s in scns], swarm, cap=len(scns), step_bucket=1, ndigits=PRINTED_DIGITS,
     )  # fmt: skip
-    return [fly_numbers(n) for n in numbers], traj
+    return numbers, traj
 
 
 def fly_in_segments(env: SwarmEnv, policy_of: PolicyOf, params, scns: list[Scenario], steps: int, keep: bool, progress: bool):
@@ -210,7 +205,7 @@ def fly_in_segments(env: SwarmEnv, policy_of: PolicyOf, params, scns: list[Scena
                 records.append(jax.tree_util.tree_map(lambda x: np.asarray(x[0]), record))
             bar.update(min(seg, steps - lo))
     summ = jax.tree_util.tree_map(np.asarray, parts.finish(carry, limits))
-    numbers = [fly_numbers(flights.flight_numbers(summ, j)) for j in range(len(scns))]
+    numbers = [flights.flight_numbers(summ, j, PRINTED_DIGITS) for j in range(len(scns))]
     if not keep:
         return numbers, None
     per_step = jax.tree_util.tree_map(lambda *x: np.concatenate(x), *records)
@@ -225,14 +220,6 @@ def segment_program(env: SwarmEnv, policy_of: PolicyOf, keep: bool) -> flights.F
         return jax.vmap(lambda c, k, limit: parts.advance(params, c, k, limit), axis_name=WORLDS)(carry, keys, limits)
 
     return flights.FlightProgram(jax.jit(jax.vmap(parts.start)), jax.jit(advance), jax.jit(jax.vmap(parts.finish)))
-
-
-def fly_numbers(numbers: dict[str, Any]) -> dict[str, Any]:
-    """A flight's numbers as `fly` prints them: distances and times rounded to 4 decimals."""
-    out = dict(numbers)
-    for key in ("min_separation_m", "time_to_formation_s", "mean_dist_m", "path_ratio"):
-        out[key] = None if out[key] is None else round(out[key], 4)
-    return out
 
 
 __all__ = [

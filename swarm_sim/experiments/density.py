@@ -215,6 +215,5 @@ def fly_group(
         flights.flights_fn(env, policy_of), params, [s.starts for s in scns], [s.goals for s in scns], steps,
         [s.seed for s in scns], swarm,
     )  # fmt: skip
-    dt = swarm.drone.control_dt
     flown = zip(scns, steps, numbers, strict=True)
-    return [{"robots": n, "seed": s.seed, "sim_time_s": round(k * dt, 3), **x} for s, k, x in flown]
+    return [flights.flight_summary(x, robots=n, seed=s.seed, steps=k, control_dt=swarm.drone.control_dt) for s, k, x in flown]

@@ -27,11 +27,6 @@ from swarm_sim.experiments.matrix import (
 REFERENCES = ("goto", "reactive")  # the classical controllers, flown as the reactive rule with two sets of gains
 
 
-def flight_record(numbers: dict[str, Any]) -> dict[str, Any]:
-    """flights.fly_batch's numbers of one flight as eval records them (its results.json format: no mean distance)."""
-    return {k: v for k, v in numbers.items() if k != "mean_dist_m"}
-
-
 def held_out_scenarios(scenario_fn, episodes: int) -> tuple[list, list]:
     """The scenarios the trainer's held-out test flies: env.reset(k_reset) with k_reset, _ = split(key) for its keys."""
     import jax
@@ -45,7 +40,8 @@ def held_out_scenarios(scenario_fn, episodes: int) -> tuple[list, list]:
 
 
 def reference_flights(m: Matrix, robots: int, swarm) -> tuple[list[dict], int]:
-    """goto's then reactive's flights on the held-out scenarios of `robots`: (flight records, flights each)."""
+    """goto's then reactive's flights on the held-out scenarios of `robots`: (flights.fly_batch's numbers of each
+    flight, flights each)."""
     from swarm_sim.config import TrainConfig
     from swarm_sim.control.reactive import GOTO_AS_REACTIVE, REACTIVE, reactive_policy_of
     from swarm_sim.learn import flights
@@ -71,7 +67,7 @@ def reference_flights(m: Matrix, robots: int, swarm) -> tuple[list[dict], int]:
         swarm,
         step_bucket=1,  # every flight lasts the horizon: run exactly that many steps
     )
-    return [flight_record(f) for f in numbers], len(starts)
+    return numbers, len(starts)
 
 
 def reference_rows(m: Matrix, progress: bool) -> list[dict[str, Any]]:
@@ -181,16 +177,12 @@ def fly_size(env, family: tuple, cells: list[Cell], scenarios: dict, steps: dict
         bar,
     )
     return [
-        {
-            **dataclasses.asdict(c),
-            "controller": label,
-            "policy_seed": seed,
-            "policy_run": run_dir,
-            "steps": steps[c],
-            **flight_record(res),
-        }
+        flights.flight_summary(
+            res, robots=c.robots, seed=c.seed, steps=steps[c], control_dt=swarm.drone.control_dt, formation=c.formation,
+            start=c.start, controller=label, policy_seed=seed, policy_run=run_dir,
+        )
         for ((label, seed, run_dir, _), c), res in zip(jobs, numbers, strict=True)
-    ]
+    ]  # fmt: skip
 
 
 def transfer_all(m: Matrix, runs: list[dict], out: Path, progress: bool) -> tuple[list[dict], list[dict]]:

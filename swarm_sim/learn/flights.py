@@ -184,12 +184,14 @@ def fly_batch(
     bar=None,
     cap: int | None = None,
     step_bucket: int = STEP_BUCKET,
+    ndigits: int | None = None,
 ):
     """Run flights through a `flights_fn` program in memory-bounded chunks of equal size, shortest flights together.
 
     `params` is one parameter set for all flights, or (for a `batched_params` program) a list with one per
     flight. `cap` (default: bounded by memory) is the most flights per chunk; a chunk runs its longest flight's steps
-    rounded up to `step_bucket` (1: exactly). Returns (one dict of Python numbers per flight in the order given,
+    rounded up to `step_bucket` (1: exactly); `ndigits` rounds the numbers as `flight_numbers` does. Returns (one dict
+    of Python numbers per flight in the order given,
     and for a `keep_trajectory` program the trajectory of the shortest flight: the first one given when all lengths
     are equal, as in `fly`).
     """
@@ -222,7 +224,7 @@ def fly_batch(
         if traj is not None and trajectory is None:
             trajectory = plain_trajectory(traj, limits[idx[0]], swarm)
         for j, i in enumerate(idx[: min(chunk, count - lo)]):
-            out[i] = flight_numbers(summ, j)
+            out[i] = flight_numbers(summ, j, ndigits)
         if bar is not None:
             bar.update(min(chunk, count - lo))
     return out, trajectory
@@ -247,12 +249,15 @@ def plain_trajectory(traj, steps: int, swarm: SwarmConfig) -> dict[str, Any]:
 def flight_numbers(summ: dict, j: int, ndigits: int | None = None) -> dict[str, Any]:
     """Flight j of batched flights_fn summaries as Python numbers; inf/nan (never formed, no pair) -> None.
 
-    `ndigits` rounds the distances and times (what `fly` prints); None keeps full precision (eval's raw numbers).
+    `ndigits` rounds the distances, times and ratios (what `fly` prints); None keeps full precision (eval's raw
+    numbers).
     """
 
+    def rounded(x) -> float:
+        return float(x) if ndigits is None else round(float(x), ndigits)
+
     def finite(x) -> float | None:
-        x = float(x)
-        return (x if ndigits is None else round(x, ndigits)) if math.isfinite(x) else None
+        return rounded(x) if math.isfinite(x) else None
 
     extra = {"mean_training_reward": float(summ["mean_training_reward"][j])} if "mean_training_reward" in summ else {}
     if "load" in summ:  # the sparse path: how full its cell list got, against its capacities
@@ -267,7 +272,16 @@ def flight_numbers(summ: dict, j: int, ndigits: int | None = None) -> dict[str, 
         "safe_robots": int(summ["safe_robots"][j]),
         "min_separation_m": finite(summ["min_separation_m"][j]),
         "time_to_formation_s": finite(summ["time_to_formation_s"][j]),
-        "mean_dist_m": float(summ["mean_dist_m"][j]),
+        "mean_dist_m": rounded(summ["mean_dist_m"][j]),
         "mean_reward": float(summ["mean_reward"][j]),
         "path_ratio": finite(summ["path_ratio"][j]),
     }
+
+
+def flight_summary(numbers: dict[str, Any], *, robots: int, seed: int, steps: int, control_dt: float, **about) -> dict:
+    """One flight's summary, the one layout `fly` prints, `eval` records for its transfer flights and the density
+    suite for its flights: the swarm size, the flight's numbers (`flight_numbers`), its seed, what flew where
+    (`about`, in the order given: controller, formation, ...), and its length in control steps and simulated
+    seconds. A caller adds what only it knows after these (fly: its wall time)."""
+    sim_time = {"sim_time_s": round(steps * control_dt, 3)}
+    return {"robots": robots, **numbers, "seed": seed, **about, "steps": steps, **sim_time}

@@ -7,8 +7,8 @@ import re
 
 import pytest
 
-from swarm_sim.experiments import matrix
 from swarm_sim.config import FORMATIONS
+from swarm_sim.experiments import matrix
 from tests.conftest import assert_user_error, run_cli
 
 HELP = "(see 'swarm-sim eval --help')"
