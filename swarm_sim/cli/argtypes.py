@@ -26,25 +26,25 @@ def int_at_least(minimum: int, maximum: int | None = None):
     return parse
 
 
-def finite_float(text: str) -> float:
-    """A finite number: inf and nan are mistakes, not values."""
+def _number(text: str, what: str, wanted: str, ok) -> float:
+    """`text` as a finite float for which ok(value) holds: 'expected {what}' for text that is no number, 'expected
+    {wanted}' for one out of range (inf and nan always are)."""
     try:
         value = float(text)
     except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
-    if not math.isfinite(value):
-        raise argparse.ArgumentTypeError(f"expected a finite number, got {text}")
+        raise argparse.ArgumentTypeError(f"expected {what}, got {text!r}") from None
+    if not (math.isfinite(value) and ok(value)):
+        raise argparse.ArgumentTypeError(f"expected {wanted}, got {text}")
     return value
+
+
+def finite_float(text: str) -> float:
+    """A finite number: inf and nan are mistakes, not values."""
+    return _number(text, "a number", "a finite number", lambda v: True)
 
 
 def positive_float(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a positive number, got {text!r}") from None
-    if not (value > 0 and math.isfinite(value)):
-        raise argparse.ArgumentTypeError(f"expected a positive finite number, got {text}")
-    return value
+    return _number(text, "a positive number", "a positive finite number", lambda v: v > 0)
 
 
 def fraction(text: str) -> float:

@@ -28,9 +28,10 @@ from swarm_sim.cli.flags import (
 )
 from swarm_sim.cli.train import cmd_train
 from swarm_sim.cli.train_flags import add_train
+from swarm_sim.config import FORMATIONS, STARTS
 from swarm_sim.errors import UserError
 
-FORMATION_HELP = "line, arrowhead, circle, figure8, grid, swap, or a .csv/.json file of x,y goal points"
+FORMATION_HELP = f"{', '.join(FORMATIONS)}, or a .csv/.json file of x,y goal points"
 
 
 class _Parser(argparse.ArgumentParser):
@@ -71,7 +72,7 @@ def add_fly(sub) -> None:
     f = sub.add_parser("fly", help="fly a swarm into a formation and print its metrics")
     f.add_argument("--robots", type=robots_type, default=11, help="number of drones (default 11)")
     f.add_argument("--formation", default="arrowhead", help=f"goal formation: {FORMATION_HELP} (default arrowhead)")
-    f.add_argument("--start", default="random", help="start layout: random, line or circle (default random)")
+    f.add_argument("--start", default="random", help=f"start layout: {', '.join(STARTS)} (default random)")
     f.add_argument(
         "--controller",
         default=registry.LEARNED,
