@@ -139,8 +139,7 @@ def agent_and_update(spec: RunSpec, m: Matrix, compiled: dict):
     (a seed enters only through init(seed): the parameters and the training key in the TrainState), so the
     update of every seed of one setting is the same function, and the key leaves the seed out.
     """
-    import jax
-
+    from swarm_sim.compiling import jit_for
     from swarm_sim.config import PolicyConfig, SwarmConfig
     from swarm_sim.learn.agents.common import build_agent
 
@@ -149,7 +148,7 @@ def agent_and_update(spec: RunSpec, m: Matrix, compiled: dict):
     agent = build_agent(spec.algo, tc, policy_cfg, swarm, agent_cfg)
     key = (spec.algo, dataclasses.replace(tc, seed=0), policy_cfg, swarm, agent_cfg)
     if key not in compiled:
-        compiled[key] = jax.jit(agent.update)
+        compiled[key] = jit_for(agent.update, tc.updates)
     return agent, compiled[key]
 
 

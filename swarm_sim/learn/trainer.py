@@ -27,6 +27,7 @@ import jax.numpy as jnp
 from tqdm import tqdm
 
 from swarm_sim import interrupts
+from swarm_sim.compiling import jit_for
 from swarm_sim.config import to_dict
 from swarm_sim.errors import UserError
 from swarm_sim.io_utils import atomic_folder, atomic_write_text
@@ -220,7 +221,7 @@ def train(
 ) -> dict[str, Any]:
     """Train (or resume) `agent` in `run_dir` up to train_cfg.updates; returns the summary (summary.json).
 
-    `update_fn` is jax.jit(agent.update) when the caller already compiled it (eval reuses one per setting).
+    `update_fn` is jit_for(agent.update, ...) when the caller already compiled it (eval reuses one per setting).
     `writer` False: one of several processes that is not process 0; it computes the same numbers (and returns the
     same summary) but writes no file, runs no hook (hooks write files: curve.png, recordings) and shows no progress bar.
     Ctrl-C (or SIGTERM) saves a checkpoint and re-raises KeyboardInterrupt.
@@ -228,7 +229,7 @@ def train(
     folder, tc = RunFolder(Path(run_dir), agent, writer), agent.train_cfg
     hooks = hooks if writer else Hooks()
     state = start(folder, agent, resume)
-    update_fn = update_fn or jax.jit(agent.update)
+    update_fn = update_fn or jit_for(agent.update, tc.updates)  # the run's length, resumed or not: one program
     eval_keys = agent.eval_keys()
     t0 = time.perf_counter()
     bar = tqdm(

@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 
 from swarm_sim.agent_config import PPOConfig, VPGConfig
+from swarm_sim.compiling import jit_for
 from swarm_sim.config import AirframeConfig, DroneConfig, PolicyConfig, SwarmConfig, TrainConfig
 from swarm_sim.control.goto import goto_policy_fn
 from swarm_sim.learn import acting, losses
@@ -102,7 +103,7 @@ def test_short_training_beats_goto_by_margin():
     keys = agent.eval_keys()
     ts = agent.init(0)
     before = acting.eval_stats(agent.evaluate(ts.params, keys))
-    step = jax.jit(agent.update)
+    step = jit_for(agent.update, tc.updates)
     for _ in range(tc.updates):
         ts, _ = step(ts)
     after = acting.eval_stats(agent.evaluate(ts.params, keys))
@@ -169,7 +170,7 @@ def test_short_graph_ppo_run_with_the_teacher_beats_goto_on_safety():
     tc = TrainConfig(robots=4, worlds=32, updates=25, eval_episodes=64, reward="per_robot", scenario="density")
     swarm = SwarmConfig(graph=GraphConfig(k=3, proximity="inverse"))
     agent = gppo.build(tc, PolicyConfig(), swarm, GPPOConfig(teacher="reactive"))
-    ts, step = agent.init(0), jax.jit(agent.update)
+    ts, step = agent.init(0), jit_for(agent.update, tc.updates)
     for _ in range(tc.updates):
         ts, _ = step(ts)
     keys = agent.eval_keys()
