@@ -15,7 +15,7 @@ ROOT = Path(__file__).resolve().parent.parent
 CACHE_ENV = "JAX_COMPILATION_CACHE_DIR"
 TEST_XLA_FLAGS = "--xla_backend_optimization_level=0 --xla_llvm_disable_expensive_passes=true --xla_cpu_use_fusion_emitters=false"
 """XLA's cheap CPU code generation: programs compile in about two thirds of the time. Every number the tests pin is
-the same with it (`tools/golden.py check` under these flags prints 'as recorded'), so every test runs with it."""
+the same with it (`tools/dev/golden.py check` under these flags prints 'as recorded'), so every test runs with it."""
 TEST_JAX_ENV = {
     "JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS": "0",  # cache every program, not only those that took 1 s or more
     # XLA's C++ logs off but fatal ones: loading a cached program logs "Assume version compatibility" (a warning), and

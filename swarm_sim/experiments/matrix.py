@@ -318,7 +318,7 @@ def matrix_size_help() -> str:
     return (
         f"Full matrix (default): {size_summary(FULL)}; about 4 h of training and 11 h of flights on a 2-core CPU, "
         "most of it GCN flights of 1001 robots lasting up to ~15,000 steps (use a GPU: on one H100, 8 --shard processes "
-        "trained the 39 runs in 54 min of summed run time, tools/eval_gpu.sh). "
+        "trained the 39 runs in 54 min of summed run time, tools/gpu/run.sh eval). "
         f"--quick: {size_summary(QUICK)}, flights over {QUICK['max_robot_steps']:,} robot-steps skipped; "
         "about 10 minutes on a quiet 2-core CPU."
     )

@@ -1,6 +1,6 @@
 """The quadrotor mesh: a hull, four arms and four rotors, built with trimesh.
 
-Deterministic: the same code gives the same vertices, so `tools/make_assets.py`
+Deterministic: the same code gives the same vertices, so `tools/dev/make_assets.py`
 regenerates `assets/quadrotor.stl` byte for byte. The MJCF scenes and the Rerun
 recordings both draw this one mesh.
 """

@@ -1,6 +1,6 @@
 """The quadrotor's response to a commanded velocity step: one drone hovering at rest, commanded `step` m/s along x
 and held there, flown by its onboard controller at the physics rate of `drone` (the onboard loops run every physics
-step). tools/quadrotor_response.py prints the table of docs/quadrotor.md from it; the tests compare physics rates."""
+step). tools/measure/quadrotor_response.py prints the table of docs/quadrotor.md from it; the tests compare physics rates."""
 
 from __future__ import annotations
 

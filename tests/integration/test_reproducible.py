@@ -1,6 +1,6 @@
 """Pinned behaviour: a tiny training run and four flights through the CLI give the numbers recorded in
 docs/data/golden.json before the package was reorganised: counts exactly, floats to float32 rounding, which differs in
-the last bits between CPU models (tools/golden.py; its `check` also covers a tiny eval)."""
+the last bits between CPU models (tools/dev/golden.py; its `check` also covers a tiny eval)."""
 
 from __future__ import annotations
 
@@ -13,7 +13,7 @@ from tests.conftest import ROOT, in_process
 
 
 def golden_tool():
-    spec = importlib.util.spec_from_file_location("golden", ROOT / "tools" / "golden.py")
+    spec = importlib.util.spec_from_file_location("golden", ROOT / "tools" / "dev" / "golden.py")
     module = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(module)
     return module
@@ -22,7 +22,7 @@ def golden_tool():
 @pytest.mark.slow
 def test_training_and_flights_are_as_recorded(tmp_path, monkeypatch):
     """The golden tool's commands through main(argv) in this process (the same code as its subprocesses, with the
-    programs earlier tests compiled); `python tools/golden.py check` runs them as processes."""
+    programs earlier tests compiled); `python tools/dev/golden.py check` runs them as processes."""
     golden = golden_tool()
 
     def cli(*args: str) -> str:

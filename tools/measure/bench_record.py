@@ -1,6 +1,6 @@
 """Time `record.write_flight` on synthetic flights: 101 and 1001 robots x 500 steps (targets 5 s and 30 s).
 
-    python tools/bench_record.py [--steps 500] [--robots 101,1001] [--repeats 1]
+    python tools/measure/bench_record.py [--steps 500] [--robots 101,1001] [--repeats 1]
 
 The trajectories are synthetic but shaped like `fly(..., keep_trajectory=True)`'s: planar random walks,
 2k = 8 neighbour slots per drone for a k = 4 graph (4 to 8 valid), drones reaching their goals over time and

@@ -1,7 +1,7 @@
 """Wall time and memory per control step against N: dense vs sparse graph, MJX vs linear physics (docs/scale.md).
 
-    python tools/scale_bench.py --robots 64,256,1024,4096 --modes dense-mjx,sparse-mjx,dense-linear,sparse-linear
-    python tools/scale_bench.py --robots 1000,10000,100000 --modes sparse-linear --steps 200   # on a GPU
+    python tools/measure/scale_bench.py --robots 64,256,1024,4096 --modes dense-mjx,sparse-mjx,dense-linear,sparse-linear
+    python tools/measure/scale_bench.py --robots 1000,10000,100000 --modes sparse-linear --steps 200   # on a GPU
 
 One world of the `random` benchmark scenario (starts and goals at 4 m^2 per robot, paths crossing) flown by the
 shipped GCN policy for `steps` control steps under one jit (the flight program's own unroll), after compilation,

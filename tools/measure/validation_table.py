@@ -1,8 +1,8 @@
 """Merge robustness-suite results folders (one `swarm-sim eval --suite robustness` per flyer, as
-tools/gpu_airframe.sh flies them in parallel) into one JSON and print the comparison table.
+`tools/gpu/run.sh airframe` flies them in parallel) into one JSON and print the comparison table.
 
-    python tools/validation_table.py --out validation.json RESULTS.json [RESULTS.json ...]
-    python tools/validation_table.py validation.json            # the table of an already merged file
+    python tools/measure/validation_table.py --out validation.json RESULTS.json [RESULTS.json ...]
+    python tools/measure/validation_table.py validation.json            # the table of an already merged file
 
 Table: one row per (airframe cell, scenario, size), one column per flyer: colliding pairs per flight, the success
 rate in brackets and the mean makespan in seconds (over the flights that formed; '-' where none did).

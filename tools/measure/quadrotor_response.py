@@ -1,7 +1,7 @@
 """Step response of the quadrotor's onboard velocity controller, nominal and at the edges of domain randomisation,
 against the velocity mode's first-order response. Prints a Markdown table (the one in docs/quadrotor.md).
 
-    python tools/quadrotor_response.py [--physics-hz 50,500]
+    python tools/measure/quadrotor_response.py [--physics-hz 50,500]
 
 One drone hovering at rest is commanded a velocity step along x (0.5 m/s: one largest action; 1 m/s: v_max) and held
 there for 3 s, at each physics rate asked for (the onboard loops run at it; swarm_sim/sim/step_response.py). Columns:

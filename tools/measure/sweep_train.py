@@ -4,7 +4,7 @@ Used to choose the training defaults for 5 and 10 robots (docs/results.md, "Trai
 2-core CPU). Every variant is a full GPG run (same code as `swarm-sim train`, `train.build`), only batched into
 one program. Prints one JSON line per evaluation and writes them all to --out.
 
-    python tools/sweep_train.py --robots 5 --lr 3e-3 --log-stds=-0.7,-1.5 --seeds 0,1 --updates 400 --out sweep.jsonl
+    python tools/measure/sweep_train.py --robots 5 --lr 3e-3 --log-stds=-0.7,-1.5 --seeds 0,1 --updates 400 --out sweep.jsonl
 """
 
 from __future__ import annotations

@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# Sourced by every tools/gpu_*.sh script (and eval_gpu.sh): the device machine's preamble, in one place.
+# Sourced by tools/gpu/run.sh before every job: the device machine's preamble, in one place.
 # The device image has jax with CUDA, flax and optax but not mujoco, mujoco-mjx, trimesh, rerun-sdk or pyrvo: they
 # come as Python 3.12 wheels in .whl/ (carry: [".whl"]) and install into /tmp/site. Sets OUT (default /tmp/out),
 # PYTHONPATH and PYTHONUNBUFFERED, and writes the card and jax version to $OUT/versions.txt.

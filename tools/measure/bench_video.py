@@ -1,6 +1,6 @@
 """Time `fly --video` rendering of a 1001-robot, 60 s flight (target: under a minute on the 2-core CPU).
 
-    python tools/bench_video.py [--robots 1001] [--duration 60] [--formation random] [--formats .mp4,.gif]
+    python tools/measure/bench_video.py [--robots 1001] [--duration 60] [--formation random] [--formats .mp4,.gif]
 
 Flies once with the paper's policy (policies/gcn_3robots.msgpack, the default when this was measured; the flight's
 time is reported apart: it is not rendering), then renders each format with the default VideoConfig and prints one

@@ -1,6 +1,6 @@
 """Time one control step of a large swarm with and without a forest (the cost of the obstacle metric).
 
-    python tools/bench_obstacles.py [--robots 1024] [--density 0.1] [--steps 50]
+    python tools/measure/bench_obstacles.py [--robots 1024] [--density 0.1] [--steps 50]
 
 Random crossings (`fly --formation random`) under go-to-goal, the sparse path from 1,024 robots as `fly` builds it;
 `--steps` steps under one jit, best of 3 after a warm-up. Prints one JSON row per case: obstacles, ms per step.

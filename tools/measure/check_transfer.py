@@ -1,7 +1,7 @@
 """Zero-shot transfer check of a policy: arrowhead with 11, 51 and 101 robots and circle with 101, 20 seeds each,
 plus the 11-robot antipodal swap, for the GCN and go-to-goal. Prints a Markdown table.
 
-    python tools/check_transfer.py [--policy policies/gcn_3robots.msgpack] [--seeds 20]
+    python tools/measure/check_transfer.py [--policy policies/gcn_3robots.msgpack] [--seeds 20]
 """
 
 from __future__ import annotations

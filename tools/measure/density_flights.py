@@ -1,6 +1,6 @@
 """Fly policies and classical controllers zero-shot on the density benchmark's scenarios; one JSON line per flight.
 
-    python tools/density_flights.py --policies runs/a,runs/b --controllers goto,reactive,orca --robots 16,64,256 \
+    python tools/measure/density_flights.py --policies runs/a,runs/b --controllers goto,reactive,orca --robots 16,64,256 \
         --seeds 2 --out flights.jsonl
 
 Scenarios: `random` (starts and goals at 4 m^2 per robot, 1 m apart, seeds 0..S-1) and the antipodal `swap`; every

@@ -1,24 +1,20 @@
-#!/usr/bin/env bash
-# Airframe-robust graph PPO on one GPU in one device call (device tool): variants of the shipped recipe
-# (policies/gppo_airframe_16robots.json) trained side by side on randomised airframes, then a validation slice aimed
-# at where the shipped policy still collides (64-robot random crossings under latency and on the quadrotor; swaps
-# for what must not regress): 64 robots, 3 seeds, five cells, each variant's last checkpoint against the shipped
-# policy and ORCA. Each flyer flies the velocity cells and the quadrotor cells in two `eval` processes of their own,
-# all at once, each within FLY_LIMIT and the call's deadline (TOTAL), so one that runs out loses only itself.
-# Results in $OUT (at most 8 files come back): versions.txt, train.log (every run's log tail and summary),
-# validation.json (tools/validation_table.py's merge), validation.md (its table), validation.log, runs.tgz (the run
-# folders and each flyer's results folder).
+# Airframe-robust graph PPO (docs/robustness.md): variants of the shipped recipe (policies/gppo_airframe_16robots.json)
+# trained side by side on randomised airframes, then a validation slice aimed at where the shipped policy still
+# collides (64-robot random crossings under latency and on the quadrotor; swaps for what must not regress): 64 robots,
+# 3 seeds, five cells, each variant's last checkpoint against the shipped policy and ORCA. Each flyer flies the
+# velocity cells and the quadrotor cells in two `eval` processes of its own, all at once, each within FLY_LIMIT and
+# the call's deadline (TOTAL), so one that runs out loses only itself.
 #   VARIANTS="dense3 teach08" trains only those; TRAIN=0 with runs.tgz carried validates only.
 #   LIMIT (training, s; the trainer saves its checkpoint on SIGTERM, so a run cut short still flies), FLY_LIMIT (each
 #   validation process, s); VAL_ROBOTS, VAL_SEEDS and VAL_CELLS (;-separated parts) resize the slice (a local smoke
 #   test: 8, 1, nominal).
-source "$(dirname "$0")/gpu_env.sh"  # OUT, the wheels, PYTHONPATH, versions.txt, gpu_train
-[ -f CODE_VERSION ] && cat CODE_VERSION >> "$OUT/versions.txt"
+# Results: $OUT/versions.txt, train.log (every run's log tail and summary), validation.json
+# (tools/measure/validation_table.py's merge), validation.md (its table), validation.log, runs.tgz (the run folders
+# and each flyer's results folder).
+
 export XLA_PYTHON_CLIENT_MEM_FRACTION=${MEM_FRACTION:-0.1}
 LIMIT=${LIMIT:-330}
 SHIPPED=policies/gppo_airframe_16robots.msgpack
-mkdir -p runs
-[ -f runs.tgz ] && tar xzf runs.tgz
 # The shipped recipe, flag for flag but evaluating every 100 updates, not 25 (evaluations train nothing); a variant's
 # flags come after it and win (argparse keeps the last).
 shipped=(--algo gppo --reward per_robot --scenario density --robots 16 --k 6 --proximity inverse --closing-velocity
@@ -36,15 +32,10 @@ declare -A change=(
 )
 variants=${VARIANTS:-dense3 dense25 teach08 quad05 dense3pen dense3rand}
 if [ "${TRAIN:-1}" = 1 ]; then
-  for v in $variants; do
-    # shellcheck disable=SC2086  # a variant's change is a list of flags
-    LOG_DIR=/tmp/trainlogs gpu_train "air-$v" "${shipped[@]}" ${change[$v]} &
-  done
-  wait
+  specs=()
+  for v in $variants; do specs+=("air-$v ${shipped[*]} ${change[$v]}"); done
+  train_runs "${specs[@]}"
 fi
-{ for v in $variants; do echo "=== air-$v: ${change[$v]}"; cat "/tmp/trainlogs/air-$v.log" "/tmp/trainlogs/air-$v.summary.json" 2>/dev/null
-    echo; tail -n 1 "runs/air-$v/metrics.jsonl" 2>/dev/null; done; } > "$OUT/train.log"
-tar czf "$OUT/runs.tgz" runs  # the checkpoints come back even if the validation runs out of time
 # The last checkpoint of each run (what shipped; best.msgpack picks by 16-robot success in the 10 s training horizon),
 # under the variant's name: the suite labels a policy by its file's stem.
 rm -rf /tmp/val runs/validation && mkdir -p runs/last /tmp/val  # a warm machine keeps the last call's folders
@@ -62,19 +53,15 @@ fly() {  # name, then the suite's flyer flags: one validation process per part o
   IFS=';' read -ra groups <<< "$cells"
   for group in "${groups[@]}"; do
     part=$((part + 1))
-    /usr/bin/time -f "$name-$part wall_s=%e" timeout "$fly_limit" python3 -m swarm_sim.cli eval --suite robustness \
-      --robots "${VAL_ROBOTS:-64}" --flight-seeds "${VAL_SEEDS:-3}" --scenarios swap,random --shielded none \
-      --airframes "$group" --out "/tmp/val/$name-$part" --no-progress --compile-cache none "$@" \
-      > "/tmp/val/$name-$part.log" 2>&1 &
+    robustness_eval /tmp/val "$name-$part" "$fly_limit" --robots "${VAL_ROBOTS:-64}" --flight-seeds "${VAL_SEEDS:-3}" \
+      --scenarios swap,random --shielded none --airframes "$group" "$@"
   done
   wait
 }
 for f in "${flyers[@]}"; do fly "$(basename "$f" .msgpack)" --policies "$f" --controllers none & done
 fly shipped --policies "$SHIPPED" --controllers orca &  # the baseline first, then ORCA, in one process a part
 wait
-tail -n 3 /tmp/val/*.log > "$OUT/validation.log"
-python3 tools/validation_table.py /tmp/val/*/results.json --out "$OUT/validation.json" > "$OUT/validation.md"
-cat "$OUT/validation.md"
+merge_suites /tmp/val validation validation.log
 cp -r /tmp/val runs/validation
 tar czf "$OUT/runs.tgz" runs
 echo "script wall_s=$SECONDS"

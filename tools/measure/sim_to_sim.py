@@ -1,7 +1,7 @@
 """Sim-to-sim transfer: every controller flown on both physics modes (the velocity actuators it may have been trained
 on, and the rigid-body quadrotor), on formations at several swarm sizes. Prints a Markdown table and writes the rows.
 
-    python tools/sim_to_sim.py [--robots 11,64] [--formations arrowhead,circle] [--seeds 3] [--out FILE.json]
+    python tools/measure/sim_to_sim.py [--robots 11,64] [--formations arrowhead,circle] [--seeds 3] [--out FILE.json]
 
 Per cell (controller x dynamics x robots x formation): random starts from seeds 0..S-1, each flown for the `fly`
 default duration. Columns: share of robots at their goal at the end, flights with every robot there and no collision,
@@ -25,7 +25,7 @@ from swarm_sim.apps.fly import FlightRequest, fly_many
 from swarm_sim.learn.controllers import PAPER_POLICY
 from swarm_sim.task.formations import build_scenario
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]  # tools/measure/ -> the repository
 CONTROLLERS = ("learned", "goto", "reactive", "orca")
 DYNAMICS = ("velocity", "quadrotor")
 COLUMNS = ["controller", "dynamics", "robots", "formation", "seeds", "at goal", "full successes", "colliding pairs"]

@@ -1,7 +1,7 @@
 """Behaviour check through the command line: record numbers once, check them after a change.
 
-    python tools/golden.py record docs/data/golden.json   # before a refactor
-    python tools/golden.py check docs/data/golden.json    # after it: every number must be the same
+    python tools/dev/golden.py record docs/data/golden.json   # before a refactor
+    python tools/dev/golden.py check docs/data/golden.json    # after it: every number must be the same
 
 What it runs (every command seeded, on the CPU): a tiny GPG training run (every metrics.jsonl row and the held-out
 summary), flights of the shipped policy, go-to-goal and that tiny run through `swarm-sim fly --json`, and a tiny
@@ -24,7 +24,7 @@ import sys
 import tempfile
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parent.parent
+ROOT = Path(__file__).resolve().parents[2]  # tools/dev/ -> the repository
 TRAIN = ["--robots", "3", "--worlds", "8", "--horizon", "20", "--updates", "3", "--eval-every", "1", "--eval-episodes", "4"]
 TRAIN += ["--hidden", "8"]
 FLIGHTS = [
@@ -136,7 +136,7 @@ def diff(want, got, path: str = "") -> list[str]:
 
 def main() -> int:
     if len(sys.argv) != 3 or sys.argv[1] not in ("record", "check"):
-        print(__doc__.strip().splitlines()[0], "\nusage: python tools/golden.py record|check FILE", file=sys.stderr)
+        print(__doc__.strip().splitlines()[0], "\nusage: python tools/dev/golden.py record|check FILE", file=sys.stderr)
         return 2
     mode, path = sys.argv[1], Path(sys.argv[2])
     got = collect()
