@@ -4,7 +4,7 @@ A training update runs hundreds of times, so on the CPU it is compiled fully opt
 XLA_FLAGS asks for cheap code generation, as the tests do to compile their many short programs quickly
 (tests/conftest.py): there the cheap code of a 3-robot update runs about 5x slower, and full optimisation costs a few
 seconds more to compile, which pays for itself after about a dozen calls. XLA's optimisation level changes speed
-and at most the last bits of a float, as another CPU model does (`tools/golden.py check` prints "as recorded" under
+and at most the last bits of a float, as another CPU model does (`tools/dev/golden.py check` prints "as recorded" under
 both). Without XLA_FLAGS these options are XLA's defaults, so nothing changes. Other backends compile as XLA_FLAGS says.
 """
 
