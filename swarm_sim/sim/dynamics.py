@@ -9,12 +9,15 @@ free rigid body on four rotor thrusts with the onboard controller of quadrotor.p
 body is always 3-D, but in planar mode the task still sees x and y only (the controller holds the altitude).
 
 Both step one-drone blocks of the generated scene vmapped over robots (physics.py says why). `physical` (domain
-randomisation) scales the block's mass and actuator time constant per world; None is the nominal model.
+randomisation) scales the block's mass and actuator time constant per world; None is the nominal model. What a mode
+derives from its config (the block model on the device, the quadrotor's controller, the linear map) is a cached
+property built with the object, never inside a traced step.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from functools import cached_property
 from typing import Any
 
 import jax
@@ -54,12 +57,15 @@ class VelocityDynamics:
     """Slide joints and velocity actuators: the commanded velocity is tracked with time constant tau."""
 
     drone: DroneConfig
-    mx: mjx.Model = field(default=None)
     name = "velocity"
 
     def __post_init__(self):
-        if self.mx is None:
-            object.__setattr__(self, "mx", physics.drone_block_model(self.drone)[1])
+        _ = self.mx  # compiled and put on the device now
+
+    @cached_property
+    def mx(self) -> mjx.Model:
+        """The one-drone block model."""
+        return physics.drone_block_model(self.drone)[1]
 
     def init(self, pos: Array, vel: Array) -> tuple[mjx.Data, tuple]:
         return physics.init_blocks(self.mx, self.drone, pos, vel), ()
@@ -92,15 +98,22 @@ class QuadrotorDynamics:
 
     drone: DroneConfig
     quad: QuadrotorConfig = field(default_factory=QuadrotorConfig)
-    mx: mjx.Model = field(default=None)
     obstacles: Obstacles | None = None
     """Static obstacles in every block (geoms of its world body, contacts on): the drones hit them."""
     name = "quadrotor"
 
     def __post_init__(self):
-        if self.mx is None:
-            object.__setattr__(self, "mx", quadrotor_block_model(self.drone, self.quad, self.obstacles)[1])
-        object.__setattr__(self, "_control", quadrotor.controller_fn(self.drone, self.quad))
+        _ = self.mx, self._control  # compiled and put on the device now
+
+    @cached_property
+    def mx(self) -> mjx.Model:
+        """The one-drone block model, among the obstacles."""
+        return quadrotor_block_model(self.drone, self.quad, self.obstacles)[1]
+
+    @cached_property
+    def _control(self):
+        """The onboard controller: (qpos, qvel, cmd, onboard) -> (rotor thrusts, onboard)."""
+        return quadrotor.controller_fn(self.drone, self.quad)
 
     def init(self, pos: Array, vel: Array) -> tuple[mjx.Data, quadrotor.Onboard]:
         """Level drones at `pos` (robots, dim; planar: at the flight altitude), moving at `vel`, rotors at hover."""
@@ -147,9 +160,21 @@ class LinearDynamics:
     name = "velocity"
 
     def __post_init__(self):
-        m, mx = physics.drone_block_model(self.drone)
-        object.__setattr__(self, "mx", mx)
-        object.__setattr__(self, "linear_map", linear.identify(m, self.drone))
+        _ = self.linear_map  # identified now
+
+    @cached_property
+    def _block(self) -> tuple[mujoco.MjModel, mjx.Model]:
+        return physics.drone_block_model(self.drone)
+
+    @cached_property
+    def mx(self) -> mjx.Model:
+        """The velocity mode's one-drone block model on the device (what the linear map was identified from)."""
+        return self._block[1]
+
+    @cached_property
+    def linear_map(self) -> linear.LinearMap:
+        """The block's exact linear map per control step (sim/linear.py)."""
+        return linear.identify(self._block[0], self.drone)
 
     def init(self, pos: Array, vel: Array) -> tuple[linear.LinearData, tuple]:
         return linear.init(pos, vel, self.drone), ()
