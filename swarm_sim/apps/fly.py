@@ -190,13 +190,13 @@ def fly_in_segments(env: SwarmEnv, policy_of: PolicyOf, params, scns: list[Scena
             for _ in range(MAX_CAPACITY_RERUNS + 1):
                 nxt, record = parts.advance(params, carry, keys[:, lo : lo + seg], limits)
                 try:  # outside jit: the segment again with room for what it needed
-                    flights.check_capacity({"load": nxt.state.load, "capacity": env.sparse_view.capacity()})
+                    flights.check_capacity({"load": nxt.state.load, "capacity": env.topology.capacity()})
                     break
                 except CapacityOverflow as exc:
                     last = exc
                     scale = neighbour_plan.grow(env.scale, exc.load, robots)
                     env = SwarmEnv(
-                        robots, env.scenario_fn, swarm, env.dynamics, scale=scale, shield=env.shield, obstacles=env.obstacles
+                        robots, env.scenario_fn, swarm, env.physics, scale=scale, shield=env.shield, obstacles=env.obstacles
                     )
                     parts = segment_program(env, policy_of, keep)
                     carry = carry.replace(state=sparse_step.resized(carry.state, scale))

@@ -5,8 +5,6 @@ from __future__ import annotations
 import numpy as np
 
 from swarm_sim.apps.video import FlightScene, VideoConfig
-from swarm_sim.learn.flights import recorded_degree
-from swarm_sim.task import graph, metrics
 from swarm_sim.task.env import EnvState, SwarmEnv
 
 FRAME = VideoConfig(size_px=480)
@@ -16,9 +14,7 @@ FRAME = VideoConfig(size_px=480)
 def frame(env: SwarmEnv, scenario: tuple[str, str], state: EnvState, history: np.ndarray) -> np.ndarray:
     """(H, W, 3) uint8: the robots at `state` with their trails over `history` (T + 1, N, dim), goals and graph."""
     cfg = env.cfg
-    dist = metrics.pairwise_distances(state.pos)
-    edges, valid = graph.edge_list(state.adjacency, dist, recorded_degree(cfg.graph, env.robots))
-    status = metrics.robot_status(state.pos, state.goals, dist, cfg.task.delta, cfg.task.epsilon)
+    edges, valid, status = env.flight_view(state)
     steps = max(len(history) - 1, 1)
     repeat = lambda x: np.broadcast_to(np.asarray(x), (steps, *np.shape(x)))  # noqa: E731  (the scene reads step -1)
     traj = {

@@ -18,7 +18,6 @@ import jax.numpy as jnp
 from flax import struct
 
 from swarm_sim.task.env import EnvState, SwarmEnv
-from swarm_sim.task.neighbours import PartnerSet
 from swarm_sim.task.worlds import WORLDS
 from swarm_sim.types import Array, PolicyFn, PolicyOf
 
@@ -136,18 +135,15 @@ def collect_worlds(
 
 
 # ---------------------------------------------------------------------------- episodes and evaluation
-def episode_summary(state: EnvState, robots: int, control_dt: float) -> dict[str, Array]:
-    """End-of-episode numbers of one world."""
-    ever = state.ever_collided
-    sets = isinstance(ever, PartnerSet)  # the sparse path's form (fixed when the env is built)
-    collided_pairs = ever.pairs() if sets else jnp.sum(ever) // 2
-    ever_any = ever.any() if sets else jnp.any(ever, axis=-1)
+def episode_summary(env: SwarmEnv, state: EnvState) -> dict[str, Array]:
+    """End-of-episode numbers of one world of `env`."""
+    collided_pairs, unsafe = state.contacts.collided_pairs(), state.contacts.collided_robots()
     at_goal = state.metrics["at_goal"]
-    success, unsafe = (at_goal == robots) & (collided_pairs == 0), ever_any
+    success = (at_goal == env.robots) & (collided_pairs == 0)
     touched = jnp.zeros((), jnp.int32)
-    if not isinstance(state.ever_touched, tuple):  # among obstacles (fixed when the env is built)
+    if env.among_obstacles:
         touched = jnp.sum(state.ever_touched).astype(jnp.int32)
-        success, unsafe = success & (touched == 0), ever_any | state.ever_touched
+        success, unsafe = success & (touched == 0), unsafe | state.ever_touched
     out = {
         "robots_at_goal": at_goal,
         "success": success,
@@ -155,10 +151,10 @@ def episode_summary(state: EnvState, robots: int, control_dt: float) -> dict[str
         "obstacle_collisions": touched,  # robots that ever came closer to an obstacle's surface than their radius
         "safe_robots": jnp.sum(~unsafe),  # never closer than delta to another, nor touched an obstacle
         "min_separation_m": state.min_separation,
-        "time_to_formation_s": jnp.where(state.formation_step >= 0, state.formation_step * control_dt, jnp.nan),
+        "time_to_formation_s": jnp.where(state.formation_step >= 0, state.formation_step * env.cfg.drone.control_dt, jnp.nan),
         "mean_dist_m": state.metrics["mean_dist"],
     }
-    return {**out, "load": state.load} if state.load else out
+    return {**out, "load": state.load} if state.load else out  # the sparse path: how full its cell list got
 
 
 def evaluate_fn(env: SwarmEnv, policy_of: PolicyOf, steps: int, shard: Callable = lambda x: x) -> Callable:
@@ -166,7 +162,7 @@ def evaluate_fn(env: SwarmEnv, policy_of: PolicyOf, steps: int, shard: Callable 
 
     def one(params, first, k_run):
         state, rewards = unroll(env, policy_of(params), first, k_run, steps)
-        return {**episode_summary(state, env.robots, env.cfg.drone.control_dt), "mean_reward": jnp.mean(rewards)}
+        return {**episode_summary(env, state), "mean_reward": jnp.mean(rewards)}
 
     def run(params, keys):
         states, k_run = reset_worlds(env, shard(keys))

@@ -20,30 +20,21 @@ import jax.numpy as jnp
 import numpy as np
 from flax import struct
 
-from swarm_sim.config import GraphConfig, SwarmConfig
+from swarm_sim.config import SwarmConfig
 from swarm_sim.learn.acting import Observe, episode_summary, unroll_keys
-from swarm_sim.task import graph, metrics, obstacle_geometry, scenarios
+from swarm_sim.task import metrics, scenarios
 from swarm_sim.task.env import EnvState, SwarmEnv
 from swarm_sim.task.neighbours import CapacityOverflow
 from swarm_sim.task.worlds import WORLDS
 from swarm_sim.types import Array, PolicyOf
 
 
-def flight_observer(cfg: SwarmConfig, max_degree: int, sparse_view=None) -> Observe:
-    """Per-step record for recordings: positions, velocities, metrics, reward, graph edges, per-drone status.
-
-    With the env's `sparse_view` (sparse path), edges are each robot's listed neighbours, which cover every edge."""
+def flight_observer(env: SwarmEnv) -> Observe:
+    """Per-step record for recordings: positions, velocities, metrics, reward, graph edges, per-drone status
+    (`env.flight_view`: on the sparse path the edges are each robot's listed neighbours, which cover every edge)."""
 
     def observe(state: EnvState, action: Array, nxt: EnvState) -> dict[str, Any]:
-        if sparse_view is not None:
-            idx, valid, status = sparse_view.flight_view(nxt.pos, nxt.goals, nxt.adjacency)
-        else:
-            dist = metrics.pairwise_distances(nxt.pos)
-            idx, valid = graph.edge_list(nxt.adjacency, dist, max_degree)
-            status = metrics.robot_status(nxt.pos, nxt.goals, dist, cfg.task.delta, cfg.task.epsilon)
-        if not isinstance(nxt.obstacles, tuple):  # touching an obstacle shows as a collision
-            hit = obstacle_geometry.touching(nxt.pos, nxt.obstacles, cfg.drone.collision_radius)
-            status = jnp.where(hit, metrics.STATUS_COLLISION, status).astype(status.dtype)
+        idx, valid, status = env.flight_view(nxt)
         return {
             "pos": nxt.pos,
             "vel": nxt.vel,
@@ -55,11 +46,6 @@ def flight_observer(cfg: SwarmConfig, max_degree: int, sparse_view=None) -> Obse
         }
 
     return observe
-
-
-def recorded_degree(g: GraphConfig, robots: int) -> int:
-    """Neighbours per robot a recording keeps: every edge of a knn graph (degree at most 2k), 12 of a radius graph."""
-    return min(robots - 1, 2 * g.k if g.kind == "knn" else 12) if robots > 1 else 1
 
 
 @struct.dataclass
@@ -88,9 +74,8 @@ class FlightProgram:
 
 def flight_program(env: SwarmEnv, policy_of: PolicyOf, keep_trajectory: bool = False, training_delta: float | None = None):
     """The parts of `flights_fn`'s program (see there); a per-step record is kept with `keep_trajectory`."""
-    sparse_view = getattr(env, "sparse_view", None)
-    observer = flight_observer(env.cfg, recorded_degree(env.cfg.graph, env.robots), sparse_view) if keep_trajectory else None
-    if sparse_view is not None and training_delta is not None:
+    observer = flight_observer(env) if keep_trajectory else None
+    if env.sparse and training_delta is not None:
         raise ValueError("training_delta rewards need the dense path: fly fewer robots than ScaleConfig.sparse_from")
     task = env.cfg.task
 
@@ -116,12 +101,12 @@ def flight_program(env: SwarmEnv, policy_of: PolicyOf, keep_trajectory: bool = F
         return FlightCarry(final, flown=carry.flown + jnp.sum(flown), straight=carry.straight, **totals), record
 
     def finish(carry: FlightCarry, limit) -> dict[str, Array]:
-        summary = episode_summary(carry.state, env.robots, env.cfg.drone.control_dt)
+        summary = episode_summary(env, carry.state)
         summary["mean_reward"] = carry.reward / limit
         # total metres flown over total straight-line metres: 1 is every robot flying straight to its goal
         summary["path_ratio"] = jnp.where(carry.straight > 0, carry.flown / carry.straight, jnp.nan)
-        if sparse_view is not None:
-            summary["capacity"] = {key: jnp.array(v, jnp.int32) for key, v in sparse_view.capacity().items()}
+        if capacity := env.topology.capacity():  # the sparse path: what its loads are checked against
+            summary["capacity"] = {key: jnp.array(v, jnp.int32) for key, v in capacity.items()}
         if training_delta is not None:
             summary["mean_training_reward"] = carry.training / limit
         return summary

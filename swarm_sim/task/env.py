@@ -8,11 +8,12 @@ Everything chosen when the env is built (dynamic or static graph, planar or
 randomised, and from N: dense or sparse graph, MJX or linear physics, see
 scale.ScaleConfig) is a Python value, not a traced branch.
 
-Dense (small N): the graph is an (N, N) adjacency and metrics come from the (N, N)
-distance matrix. Sparse (large N): a cell list (task/neighbours.py) gives neighbour
-lists, collisions and separations in O(N k); `adjacency` is then a
-`NeighbourGraph`, `ever_collided` a `PartnerSet`, and `load` the largest cell,
-straggler and partner counts seen, which the host checks against the capacities.
+How the swarm is measured is the env's `topology`, one of two declared implementations of one interface chosen from
+N (task/topology.py says why and how): `DenseGraph` (small N: an (N, N) adjacency, metrics from the (N, N) distance
+matrix) or `sparse_step.SparseGraph` (large N: a cell list gives neighbour lists, collisions and separations in
+O(N k)). The env calls its methods and never tests which one it holds; reset and step share one bookkeeping helper,
+`_settle` (measure -> observe -> progress). What the env derives from its fields (the physics, the airframe model,
+the shield, the topology) are cached properties, built when the env is built.
 
 An action is a change of commanded velocity in units of `dv_max`, clipped to
 [-1, 1] per axis; the commanded velocity is clipped to [-v_max, v_max]. The
@@ -29,7 +30,8 @@ block model holds them as geoms too, so drones hit them. Without obstacles both 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Any
+from functools import cached_property
+from typing import Any, Generic, NamedTuple, TypeVar
 
 import jax
 import jax.numpy as jnp
@@ -39,16 +41,22 @@ from swarm_sim.config import AirframeConfig, RandomisationConfig, SwarmConfig
 from swarm_sim.scale import ScaleConfig
 from swarm_sim.sim._mjx import mjx
 from swarm_sim.sim.dynamics import Dynamics, dynamics_for
-from swarm_sim.sim.obstacles import Obstacles
-from swarm_sim.task import airframe, graph, metrics, obstacle_geometry, sparse_step
-from swarm_sim.task.neighbours import PartnerSet
-from swarm_sim.task.shield import ShieldConfig, nearest, shield_fn
-from swarm_sim.task.sparse_graph import NeighbourGraph
+from swarm_sim.sim.obstacles import ObstacleArrays, Obstacles
+from swarm_sim.task import airframe, metrics, obstacle_geometry
+from swarm_sim.task.shield import ShieldConfig, shield_fn
+from swarm_sim.task.sparse_step import SparseGraph
+from swarm_sim.task.topology import DenseGraph, Topology
 from swarm_sim.types import Array, ScenarioFn
+
+GraphT = TypeVar("GraphT")
+"""The graph the policy sees, fixed by the env's topology: (robots, robots) 0/1 Array (DenseGraph) or
+sparse_graph.NeighbourGraph with (robots, k) lists (SparseGraph)."""
+ContactsT = TypeVar("ContactsT")
+"""The topology's per-world collision bookkeeping: topology.DenseContacts or sparse_step.SparseContacts."""
 
 
 @struct.dataclass
-class EnvState:
+class EnvState(Generic[GraphT, ContactsT]):
     data: Any  # per-drone physics state (mjx.Data blocks, or linear.LinearData), batch axis (robots,)
     onboard: Any  # the dynamics' onboard controller state: () for velocity, quadrotor.Onboard for quadrotor
     airframe: Any  # airframe.Airframe of a perturbed or domain-randomised env, () for the nominal airframe
@@ -56,19 +64,35 @@ class EnvState:
     goals: Array  # (robots, dim) goal positions, m
     pos: Array  # (robots, dim) positions, m
     vel: Array  # (robots, dim) velocities, m/s
-    adjacency: Array | NeighbourGraph  # the graph the policy sees: (robots, robots), or neighbour lists (sparse)
+    adjacency: GraphT  # the graph the policy sees (see GraphT)
     obs: Array  # (robots, obs_dim) goal offset, velocity, neighbour offsets[, relative velocities] (see `observe`)
     reward: Array  # () reward of the last step
     metrics: dict[str, Array]  # per-step scalars (metrics.step_metrics)
-    ever_collided: Array | PartnerSet  # pairs that were closer than delta at any step: (robots, robots) bool or sets
+    contacts: ContactsT  # pairs closer than delta at any step, and the cell list's largest counts (see ContactsT)
     min_separation: Array  # () smallest separation seen this episode
     formation_step: Array  # () first step with every robot at its goal, -1 if none yet
     t: Array  # () control steps taken
-    load: dict[str, Array] = struct.field(default_factory=dict)  # sparse: largest counts seen (neighbours.py); dense: {}
-    near: Any = ()  # sparse knn graphs: the Verlet list of the last rebuild (neighbours.NeighbourList); () otherwise
     earlier: Any = ()  # (command_history - 1, robots, dim) the commands issued before cmd, newest first; () if unobserved
     obstacles: Any = ()  # sim.obstacles.ObstacleArrays of this world (circles (C, 3), polygons (P, V, 2)); () if none
     ever_touched: Any = ()  # (robots,) bool: robots that came closer to an obstacle than their collision radius; ()
+
+    @property
+    def load(self) -> dict[str, Array]:
+        """() int32 each: the largest counts the sparse path's cell list saw (neighbours.py); {} on the dense path."""
+        return self.contacts.load
+
+
+class Landed(NamedTuple):
+    """Where one world's physics left it (at reset: at rest at its starts), before the env measures it."""
+
+    data: Any  # per-drone physics state, as EnvState.data
+    onboard: Any  # the onboard controller state, as EnvState.onboard
+    airframe: Any  # the airframe, as EnvState.airframe (before the policy's noisy look at the world)
+    cmd: Array  # (robots, dim) commanded velocity, m/s
+    pos: Array  # (robots, dim) positions, m
+    vel: Array  # (robots, dim) velocities, m/s
+    goals: Array  # (robots, dim) goal positions, m
+    earlier: Any  # as EnvState.earlier
 
 
 @dataclass(frozen=True, eq=False)
@@ -79,8 +103,8 @@ class SwarmEnv:
     robots: int
     scenario_fn: ScenarioFn
     cfg: SwarmConfig = field(default_factory=SwarmConfig)
-    dynamics: Dynamics = field(default=None)
-    """Built from cfg when not given; pass another env's to share its compiled block model."""
+    dynamics: Dynamics | None = None
+    """The physics to fly; None: built from cfg (`physics`). Pass another env's `physics` to share its block model."""
     randomise: RandomisationConfig = field(default_factory=RandomisationConfig)
     airframe: AirframeConfig = field(default_factory=AirframeConfig)
     """A fixed perturbation of every world's airframe (flights); `randomise` draws one per world instead (training)."""
@@ -92,33 +116,54 @@ class SwarmEnv:
     """Static obstacles every world flies among (scored in every step; physical in quadrotor mode); None: none."""
 
     def __post_init__(self):
-        model = airframe.model_for(self.randomise, self.airframe, self.cfg.drone, self.cfg.dynamics)
-        if self.sparse and model is not None:
+        if self.sparse and self.airframe_model is not None:
             raise ValueError(f"a perturbed or randomised airframe needs the dense path: below {self.scale.sparse_from} robots")
-        object.__setattr__(self, "airframe_model", model)
-        if self.shield is not None:
-            object.__setattr__(self, "shield_filter", shield_fn(self.shield, self.cfg.task.delta, self.cfg.drone.v_max))
-        among = self.obstacles if self.obstacles is not None and self.obstacles.count else None
-        object.__setattr__(self, "obstacle_arrays", among.arrays() if among is not None else None)
-        if self.dynamics is None:
-            linear = self.robots >= self.scale.linear_from and model is None
-            object.__setattr__(self, "dynamics", dynamics_for(self.cfg, linear, among))
-        if self.dynamics.name != self.cfg.dynamics:
-            raise ValueError(f"dynamics {self.dynamics.name!r} given for a {self.cfg.dynamics!r} swarm")
-        neighbour_features = graph.neighbour_features_fn(self.cfg.graph, self.cfg.drone.v_max)  # chosen here, not traced
-        object.__setattr__(self, "neighbour_features", neighbour_features)
-        if self.sparse:
-            object.__setattr__(self, "sparse_view", sparse_step.SparseView(self.robots, self.cfg, self.scale))
+        if self.physics.name != self.cfg.dynamics:
+            raise ValueError(f"dynamics {self.physics.name!r} given for a {self.cfg.dynamics!r} swarm")
+        _ = self.topology, self.shield_filter  # built now, with their checks, never inside a traced step
 
     @property
     def sparse(self) -> bool:
         """Graph and metrics from the cell list (chosen from N when the env is built)."""
         return self.robots >= self.scale.sparse_from
 
+    @cached_property
+    def topology(self) -> Topology:
+        """How every step is measured: the cell list from `scale.sparse_from` robots, the (N, N) matrices below."""
+        return SparseGraph.build(self.robots, self.cfg, self.scale) if self.sparse else DenseGraph.build(self.robots, self.cfg)
+
+    @cached_property
+    def airframe_model(self) -> airframe.AirframeModel | None:
+        """The per-world airframe of a perturbed or domain-randomised env; None: the nominal one."""
+        return airframe.model_for(self.randomise, self.airframe, self.cfg.drone, self.cfg.dynamics)
+
+    @cached_property
+    def physics(self) -> Dynamics:
+        """`dynamics`, or the physics cfg names (the exact linear map of the velocity mode from `scale.linear_from`)."""
+        if self.dynamics is not None:
+            return self.dynamics
+        linear = self.robots >= self.scale.linear_from and self.airframe_model is None
+        return dynamics_for(self.cfg, linear, self.obstacles if self.among_obstacles else None)
+
+    @cached_property
+    def shield_filter(self):
+        """(cmd, pos, nbr, valid) -> the shielded command; None without a shield."""
+        return None if self.shield is None else shield_fn(self.shield, self.cfg.task.delta, self.cfg.drone.v_max)
+
+    @cached_property
+    def obstacle_arrays(self) -> ObstacleArrays | None:
+        """The obstacles as the arrays a state carries; None without any."""
+        return self.obstacles.arrays() if self.among_obstacles else None
+
+    @property
+    def among_obstacles(self) -> bool:
+        """Whether the worlds have obstacles (fixed when the env is built)."""
+        return self.obstacles is not None and bool(self.obstacles.count)
+
     @property
     def mx(self) -> mjx.Model:
         """The one-drone block model the dynamics step."""
-        return self.dynamics.mx
+        return self.physics.mx
 
     @property
     def dim(self) -> int:
@@ -138,125 +183,117 @@ class SwarmEnv:
         """The world at `starts`, at rest, flying to `goals`. `key` draws the world's airframe (a nominal env ignores
         the key; another with no key draws from PRNGKey(0))."""
         zeros = jnp.zeros_like(starts)
-        data, onboard = self.dynamics.init(starts, zeros)
-        earlier = self._earlier(zeros)
-        features = self.features_with(zeros, earlier)
-        if self.sparse:
-            fields = self.sparse_view.reset(data, starts, goals, features)
-            return self._touched(EnvState(**fields, onboard=onboard, airframe=(), earlier=earlier), self.obstacle_arrays)
+        data, onboard = self.physics.init(starts, zeros)
         af = ()
         if self.airframe_model is not None:
             af = self.airframe_model.draw(jax.random.PRNGKey(0) if key is None else key, self.robots, self.dim)
-        dist = metrics.pairwise_distances(starts)
-        seen_pos, seen_vel, seen_dist, af = self._seen(af, starts, zeros, dist)
-        adjacency = graph.adjacency_fn(self.cfg.graph)(dist)
-        m = metrics.step_metrics(starts, goals, dist, self.cfg.task.delta, self.cfg.task.epsilon)
-        state = EnvState(
-            data=data,
-            onboard=onboard,
-            airframe=af,
-            cmd=zeros,
-            goals=goals,
-            pos=starts,
-            vel=zeros,
-            adjacency=adjacency,
-            obs=features(seen_pos, seen_vel, goals, self.neighbour_features(seen_pos, seen_vel, seen_dist, adjacency)),
-            ever_collided=dist < self.cfg.task.delta,
-            earlier=earlier,
-            **metrics.first_progress(m, self.robots, self.cfg.task.beta),
-        )
-        return self._touched(state, self.obstacle_arrays)
+        return self._settle(None, Landed(data, onboard, af, zeros, starts, zeros, goals, self._earlier(zeros)))
 
     def step(self, state: EnvState, action: Array) -> EnvState:
-        d, task = self.cfg.drone, self.cfg.task
+        d = self.cfg.drone
         cmd = jnp.clip(state.cmd + jnp.clip(action, -1.0, 1.0) * d.dv_max, -d.v_max, d.v_max)
-        if self.shield is not None:
-            cmd = self._shielded(state, cmd)
+        if self.shield_filter is not None:
+            cmd = self.shield_filter(cmd, state.pos, *self.topology.nearest(state, self.shield.neighbours))
         data, onboard, af = self._advance(state, cmd)
-        pos, vel = self.dynamics.positions(data), self.dynamics.velocities(data)
+        pos, vel = self.physics.positions(data), self.physics.velocities(data)
         earlier = self._earlier(state.cmd, state.earlier)
-        features = self.features_with(cmd, earlier)
-        if self.sparse:
-            nxt = self.sparse_view.step(state, data, cmd, pos, vel, features).replace(onboard=onboard, earlier=earlier)
-            return self._touched(nxt, state.obstacles, state.ever_touched)
-        dist = metrics.pairwise_distances(pos)
-        seen_pos, seen_vel, seen_dist, af = self._seen(af, pos, vel, dist)
-        adjacency = graph.adjacency_fn(self.cfg.graph)(dist) if self.cfg.graph.dynamic else state.adjacency
-        m = metrics.step_metrics(pos, state.goals, dist, task.delta, task.epsilon)
-        nxt = state.replace(
-            data=data,
-            onboard=onboard,
-            airframe=af,
-            cmd=cmd,
-            pos=pos,
-            vel=vel,
-            adjacency=adjacency,
-            obs=features(seen_pos, seen_vel, state.goals, self.neighbour_features(seen_pos, seen_vel, seen_dist, adjacency)),
-            ever_collided=state.ever_collided | (dist < task.delta),
-            earlier=earlier,
-            **metrics.next_progress(state, m, self.robots, task.beta),
-        )
-        return self._touched(nxt, state.obstacles, state.ever_touched)
+        return self._settle(state, Landed(data, onboard, af, cmd, pos, vel, state.goals, earlier))
 
-    def _touched(self, state: EnvState, obstacles, ever=()) -> EnvState:
-        """`state` among `obstacles` (ObstacleArrays, or () / None: none), with the robots touching one now added to
-        `ever` and counted in its metrics (`obstacle_contacts`)."""
-        if obstacles is None or isinstance(obstacles, tuple):
+    def _settle(self, before: EnvState | None, at: Landed) -> EnvState:
+        """THE bookkeeping of reset (`before` None) and step: the world measured where it landed (`at`), observed,
+        and its progress and obstacle contacts carried on from `before`."""
+        measured = self.topology.measure(at.pos, at.goals, before)
+        seen_pos, seen_vel, af = self._seen(at.airframe, at.pos, at.vel)
+        dist = None if self._position_noise else measured.dist  # the measured distances serve unless positions are noisy
+        near = self.topology.neighbour_features(seen_pos, seen_vel, measured.graph, dist)
+        task = self.cfg.task
+        if before is None:
+            progress = metrics.first_progress(measured.metrics, self.robots, task.beta)
+        else:
+            progress = metrics.next_progress(before, measured.metrics, self.robots, task.beta)
+        state = EnvState(
+            data=at.data,
+            onboard=at.onboard,
+            airframe=af,
+            cmd=at.cmd,
+            goals=at.goals,
+            pos=at.pos,
+            vel=at.vel,
+            adjacency=measured.graph,
+            obs=self.features_with(at.cmd, at.earlier)(seen_pos, seen_vel, at.goals, near),
+            contacts=measured.contacts,
+            earlier=at.earlier,
+            **progress,
+        )
+        if before is None:
+            return self._touched(state, self.obstacle_arrays)
+        return self._touched(state, before.obstacles, before.ever_touched)
+
+    def _touched(self, state: EnvState, obstacles, ever: Array | None = None) -> EnvState:
+        """`state` among `obstacles` (ObstacleArrays), with the robots touching one now added to `ever` (None: at
+        reset) and counted in its metrics (`obstacle_contacts`); without obstacles, `state` as it is."""
+        if not self.among_obstacles:
             return state
         now = obstacle_geometry.touching(state.pos, obstacles, self.cfg.drone.collision_radius)
-        touched = now if isinstance(ever, tuple) else ever | now
+        touched = now if ever is None else ever | now
         m = {**state.metrics, "obstacle_contacts": jnp.sum(now)}
         return state.replace(obstacles=obstacles, ever_touched=touched, metrics=m)
+
+    def flight_view(self, state: EnvState) -> tuple[Array, Array, Array]:
+        """(edges (N, M), valid (N, M), status (N,)) of a state for recordings: the topology's view, with a robot
+        touching an obstacle shown as colliding."""
+        edges, valid, status = self.topology.flight_view(state)
+        if self.among_obstacles:
+            hit = obstacle_geometry.touching(state.pos, state.obstacles, self.cfg.drone.collision_radius)
+            status = jnp.where(hit, metrics.STATUS_COLLISION, status).astype(status.dtype)
+        return edges, valid, status
 
     def _advance(self, state: EnvState, cmd: Array):
         """(data, onboard, airframe) after one control step of the physics under command `cmd`: through the airframe's
         latency and gain, and with a second-order stage one physics step at a time."""
-        model, substeps = self.airframe_model, self.cfg.drone.substeps
+        model, substeps, physics = self.airframe_model, self.cfg.drone.substeps, self.physics
         if model is None:
-            data, onboard = self.dynamics.advance(state.data, state.onboard, cmd, substeps)
+            data, onboard = physics.advance(state.data, state.onboard, cmd, substeps)
             return data, onboard, state.airframe
         applied, af = model.command(state.airframe, cmd)
         if not model.stages.shaping:
-            data, onboard = self.dynamics.advance(state.data, state.onboard, applied, substeps, af.physical)
+            data, onboard = physics.advance(state.data, state.onboard, applied, substeps, af.physical)
             return data, onboard, af
 
         def physics_step(carry, _):
             data, onboard, af = carry
             setpoint, af = model.shape(af, applied)
-            return (*self.dynamics.advance(data, onboard, setpoint, 1, af.physical), af), None
+            return (*physics.advance(data, onboard, setpoint, 1, af.physical), af), None
 
         return jax.lax.scan(physics_step, (state.data, state.onboard, af), None, length=substeps)[0]
 
-    def _shielded(self, state: EnvState, cmd: Array) -> Array:
-        """The command through the shield, over each robot's nearest neighbours now (the sparse path: its graph's)."""
-        if self.sparse:
-            nbr, valid = state.adjacency.nbr, state.adjacency.mask
-        else:
-            nbr, valid = nearest(metrics.pairwise_distances(state.pos), self.shield.neighbours)
-        return self.shield_filter(cmd, state.pos, nbr, valid)
-
-    def _seen(self, af, pos: Array, vel: Array, dist: Array):
-        """(positions, velocities, distances the policy observes, airframe): the true ones, or noisy ones from an
+    def _seen(self, af, pos: Array, vel: Array):
+        """(positions, velocities the policy observes, airframe): `pos` and `vel` themselves, or noisy ones from an
         airframe with noise (the graph and every metric keep the true ones)."""
         if self.airframe_model is None or not self.airframe_model.stages.noisy:
-            return pos, vel, dist, af
-        seen_pos, seen_vel, af = self.airframe_model.observe(af, pos, vel)
-        seen_dist = metrics.pairwise_distances(seen_pos) if self.airframe_model.stages.position_noise > 0 else dist
-        return seen_pos, seen_vel, seen_dist, af
+            return pos, vel, af
+        return self.airframe_model.observe(af, pos, vel)
 
-    def _earlier(self, newest: Array, earlier=()):
-        """The commands before cmd that the observation keeps: `newest` first, then `earlier` (cut to length)."""
+    @property
+    def _position_noise(self) -> bool:
+        """Whether the policy observes noisy positions (then its neighbour channels are measured at those)."""
+        return self.airframe_model is not None and self.airframe_model.stages.position_noise > 0
+
+    def _earlier(self, newest: Array, earlier: Array | None = None):
+        """The commands before cmd that the observation keeps: `newest` first, then `earlier` (cut to length; None:
+        at reset, no command was issued before); () where the observation keeps none."""
         keep = self.cfg.command_history - 1
         if keep <= 0:
             return ()
-        if isinstance(earlier, tuple):  # reset: no command was issued before
+        if earlier is None:
             return jnp.zeros((keep, *newest.shape), newest.dtype)
         return jnp.concatenate([newest[None], earlier], axis=0)[:keep]
 
-    def observe(self, pos: Array, vel: Array, goals: Array, dist: Array, adjacency: Array, cmd: Array | None = None) -> Array:
+    def observe(self, pos: Array, vel: Array, goals: Array, dist: Array, adjacency: Any, cmd: Array | None = None) -> Array:
         """Per-robot features: [goal offset saturated at goal_clip / goal_clip, velocity / v_max, neighbour offsets,
         with GraphConfig.closing_velocity neighbours' relative velocities / v_max, and with command_history the
-        robot's last commands / v_max (`cmd` newest, then those issued before: zero here)].
+        robot's last commands / v_max (`cmd` newest, then those issued before: zero here)]. `dist` (N, N) and
+        `adjacency` are the dense path's; the sparse path reads its graph's lists (pass dist None).
 
         Saturating the goal offset makes a goal 100 m away look like a goal
         goal_clip away in the direction of travel: the regime the policy was
@@ -264,13 +301,14 @@ class SwarmEnv:
         """
         cmd = jnp.zeros_like(vel) if cmd is None else cmd
         features = self.features_with(cmd, self._earlier(jnp.zeros_like(vel)))
-        return features(pos, vel, goals, self.neighbour_features(pos, vel, dist, adjacency))
+        return features(pos, vel, goals, self.topology.neighbour_features(pos, vel, adjacency, dist))
 
     def features_with(self, cmd: Array, earlier=()):
         """(pos, vel, goals, neighbour features) -> the observation, with the commands `cmd` and `earlier` in it; both
-        paths share it (the sparse one computes the neighbour features from lists)."""
+        topologies share it (each computes the neighbour features its own way)."""
         task, d = self.cfg.task, self.cfg.drone
-        commands = [] if self.cfg.command_history == 0 else [cmd, *(earlier if not isinstance(earlier, tuple) else ())]
+        history = self.cfg.command_history
+        commands = [] if history == 0 else [cmd, *(earlier if history > 1 else ())]  # earlier: (history - 1, N, dim)
 
         def features(pos: Array, vel: Array, goals: Array, near: Array) -> Array:
             offset = pos - goals

@@ -1,16 +1,19 @@
 """The env's sparse path: graph, observations, metrics and collision bookkeeping of a step from the cell list.
 
-The same quantities as `env.SwarmEnv`'s dense path (tests/integration/test_sparse_lists.py checks them against it), built
-from per-robot candidate lists in O(N k) time and memory: no (N, N) array is ever formed.
+`SparseGraph` is the sparse implementation of task/topology.py's interface (`DenseGraph` is the dense one), over
+`SparseView`, the cell list's measurements. The same quantities as the dense path (tests/integration/test_sparse_lists.py
+checks them against it), built from per-robot candidate lists in O(N k) time and memory: no (N, N) array is formed.
 """
 
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any
 
 import jax
 import jax.numpy as jnp
+from flax import struct
 
 from swarm_sim.config import GraphConfig, SwarmConfig
 from swarm_sim.scale import ScaleConfig
@@ -18,11 +21,9 @@ from swarm_sim.task import metrics, neighbours, sparse_graph
 from swarm_sim.task.graph import proximity_weight_fn
 from swarm_sim.task.neighbours import CellGrid, NeighbourList, PartnerSet
 from swarm_sim.task.sparse_graph import NeighbourGraph
+from swarm_sim.task.topology import Measured
 from swarm_sim.task.worlds import in_any_world
 from swarm_sim.types import Array
-
-Features = Callable[[Array, Array, Array, Array], Array]
-"""(pos, vel, goals, neighbour offsets) -> observation: the env's own, shared by both paths."""
 
 
 def cell_grid(robots: int, cfg: SwarmConfig, scale: ScaleConfig) -> CellGrid:
@@ -128,47 +129,6 @@ class SparseView:
         }
         return (near, pairs), graph, m, load
 
-    def observe(self, pos: Array, vel: Array, goals: Array, graph: NeighbourGraph, features: Features) -> Array:
-        return features(pos, vel, goals, self.neighbour_features(pos, vel, graph))
-
-    def reset(self, data, starts: Array, goals: Array, features: Features) -> dict:
-        """The fields of the first `env.EnvState` (the env builds it: it imports this module, not the other way)."""
-        (near, pairs), graph, m, load = self.measure(starts, goals)
-        ever = PartnerSet.empty(self.robots, self.scale.partners).add(pairs, self.cfg.task.delta, self.scale.step_partners)
-        zeros = jnp.zeros_like(starts)
-        return dict(
-            data=data,
-            cmd=zeros,
-            goals=goals,
-            pos=starts,
-            vel=zeros,
-            adjacency=graph,
-            obs=self.observe(starts, zeros, goals, graph, features),
-            ever_collided=ever,
-            near=near,
-            **metrics.first_progress(m, self.robots, self.cfg.task.beta),
-            load={**load, "partners": ever.load, "hits": ever.hits},
-        )
-
-    def step(self, state, data, cmd: Array, pos: Array, vel: Array, features: Features):
-        """The state after a physics step landed at (pos, vel): the dense `SwarmEnv.step`'s bookkeeping."""
-        graph = None if self.cfg.graph.dynamic else state.adjacency
-        (near, pairs), graph, m, load = self.measure(pos, state.goals, graph, state.near)
-        ever = state.ever_collided.add(pairs, self.cfg.task.delta, self.scale.step_partners)
-        load = {**load, "partners": ever.load, "hits": ever.hits}
-        return state.replace(
-            data=data,
-            cmd=cmd,
-            pos=pos,
-            vel=vel,
-            adjacency=graph,
-            obs=self.observe(pos, vel, state.goals, graph, features),
-            ever_collided=ever,
-            near=near,
-            **metrics.next_progress(state, m, self.robots, self.cfg.task.beta),
-            load={key: jnp.maximum(state.load[key], v) for key, v in load.items()},
-        )
-
     def flight_view(self, pos: Array, goals: Array, graph: NeighbourGraph) -> tuple[Array, Array, Array]:
         """(edges (N, k), valid (N, k), status (N,)) for recordings: each robot's listed neighbours cover every edge."""
         cand = neighbours.candidates(pos, self.grid)
@@ -176,6 +136,60 @@ class SparseView:
         hit = neighbours.colliding(cand, self.cfg.task.delta)
         status = jnp.where(hit, metrics.STATUS_COLLISION, jnp.where(at_goal, metrics.STATUS_AT_GOAL, metrics.STATUS_FLYING))
         return graph.nbr, graph.mask, status.astype(jnp.int8)
+
+
+@struct.dataclass
+class SparseContacts:
+    """The sparse path's collision bookkeeping of one world, and how full its cell list got."""
+
+    ever: PartnerSet  # partners (robots, ScaleConfig.partners): the robots each was closer than delta to at any step
+    load: dict[str, Array]  # () int32 each: the largest counts seen (neighbours.py), checked against `capacity()`
+    near: Any = ()  # knn graphs that list neighbours: the Verlet list of the last rebuild (NeighbourList); () otherwise
+
+    def collided_pairs(self) -> Array:
+        """() distinct pairs that ever collided."""
+        return self.ever.pairs()
+
+    def collided_robots(self) -> Array:
+        """(robots,) bool: robots that ever collided."""
+        return self.ever.any()
+
+
+@dataclass(frozen=True, eq=False)
+class SparseGraph:
+    """Large N: topology.py's interface over the cell list (`view`)."""
+
+    view: SparseView
+
+    @classmethod
+    def build(cls, robots: int, cfg: SwarmConfig, scale: ScaleConfig) -> SparseGraph:
+        return cls(SparseView(robots, cfg, scale))
+
+    def measure(self, pos: Array, goals: Array, before=None) -> Measured:
+        view, task = self.view, self.view.cfg.task
+        kept = before is not None and not view.cfg.graph.dynamic  # a static graph keeps the first one
+        near = None if before is None else before.contacts.near
+        (near, pairs), graph, m, load = view.measure(pos, goals, before.adjacency if kept else None, near)
+        ever = PartnerSet.empty(view.robots, view.scale.partners) if before is None else before.contacts.ever
+        ever = ever.add(pairs, task.delta, view.scale.step_partners)
+        load = {**load, "partners": ever.load, "hits": ever.hits}
+        if before is not None:
+            load = {key: jnp.maximum(before.contacts.load[key], v) for key, v in load.items()}
+        return Measured(graph, SparseContacts(ever, load, near), m, ())
+
+    def neighbour_features(self, pos: Array, vel: Array, graph: NeighbourGraph, dist=None) -> Array:
+        """From the lists (`dist` is not needed: none is formed)."""
+        return self.view.neighbour_features(pos, vel, graph)
+
+    def nearest(self, state, count: int) -> tuple[Array, Array]:
+        """The graph's own lists (`count` is the dense path's: the lists are what a robot knows of its neighbours)."""
+        return state.adjacency.nbr, state.adjacency.mask
+
+    def flight_view(self, state) -> tuple[Array, Array, Array]:
+        return self.view.flight_view(state.pos, state.goals, state.adjacency)
+
+    def capacity(self) -> dict[str, int]:
+        return self.view.capacity()
 
 
 def _just_above(radius: float) -> float:
@@ -191,9 +205,9 @@ def resized(state, scale: ScaleConfig):
         extra = width - x.shape[-1]
         return x if extra <= 0 else jnp.pad(x, [(0, 0)] * (x.ndim - 1) + [(0, extra)], constant_values=fill)
 
-    ever = state.ever_collided
-    ever = ever.replace(partners=pad(ever.partners, scale.partners, ever.partners.shape[-2]))
+    contacts = state.contacts
+    ever = contacts.ever.replace(partners=pad(contacts.ever.partners, scale.partners, contacts.ever.partners.shape[-2]))
     graph = state.adjacency
     if graph.listed_both_ways:  # a radius graph: its lists are radius_capacity wide
         graph = graph.replace(nbr=pad(graph.nbr, scale.radius_capacity, 0), mask=pad(graph.mask, scale.radius_capacity, False))
-    return state.replace(ever_collided=ever, adjacency=graph)
+    return state.replace(contacts=contacts.replace(ever=ever), adjacency=graph)

@@ -72,7 +72,7 @@ def test_collect_shapes_and_rewards(env):
 def test_episode_summary_and_flight_numbers(env):
     starts = jnp.array([[0.0, 0.0], [3.0, 0.0], [6.0, 0.0]])
     state = jax.jit(env.reset_to)(starts, starts)  # every robot already at its goal, nobody collides
-    s = acting.episode_summary(state, 3, CFG.drone.control_dt)
+    s = acting.episode_summary(env, state)
     assert int(s["robots_at_goal"]) == 3 and bool(s["success"]) and int(s["collisions"]) == 0 and int(s["safe_robots"]) == 3
     assert float(s["time_to_formation_s"]) == 0.0 and float(s["min_separation_m"]) == pytest.approx(3.0)
     batched = {

@@ -151,5 +151,5 @@ def test_the_shield_stops_a_head_on_collision_of_go_to_goal():
     policy = goto_policy_fn(CFG.drone)
     for env, collided in ((plain, True), (guarded, False)):
         final, _ = jax.jit(lambda e=env: acting.unroll(e, policy, e.reset(jax.random.PRNGKey(0)), jax.random.PRNGKey(1), 80))()
-        assert bool(jnp.any(final.ever_collided)) == collided
+        assert bool(jnp.any(final.contacts.collided_robots())) == collided
     assert float(final.min_separation) > CFG.task.delta

@@ -34,7 +34,7 @@ def test_closing_velocity_channel_is_observed_the_same_on_the_dense_and_sparse_p
     cfg = SwarmConfig(graph=GraphConfig(k=3, proximity="inverse", closing_velocity=True))
     scn = density_scenario_fn(24, swap_fraction=0.0, area_per_robot=1.5)
     dense = SwarmEnv(24, scn, cfg)
-    sparse = SwarmEnv(24, scn, cfg, dense.dynamics, scale=ScaleConfig(sparse_from=1, linear_from=10**9))
+    sparse = SwarmEnv(24, scn, cfg, dense.physics, scale=ScaleConfig(sparse_from=1, linear_from=10**9))
     assert dense.obs_dim == sparse.obs_dim == 8 and not dense.sparse and sparse.sparse
     action = jax.random.uniform(jax.random.PRNGKey(1), (24, 2), minval=-1.0, maxval=1.0)
     a, b = jax.jit(dense.reset)(jax.random.PRNGKey(0)), jax.jit(sparse.reset)(jax.random.PRNGKey(0))
@@ -43,3 +43,4 @@ def test_closing_velocity_channel_is_observed_the_same_on_the_dense_and_sparse_p
         a, b = dense_step(a, action), sparse_step(b, action)
     assert a.obs.shape == (24, 8) and float(jnp.max(jnp.abs(a.obs[:, 6:]))) > 0.01  # robots 1 m apart close in
     np.testing.assert_allclose(np.asarray(b.obs), np.asarray(a.obs), atol=1e-4)
+

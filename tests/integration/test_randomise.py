@@ -79,7 +79,7 @@ def test_observation_noise_reaches_the_policy_only():
     velocity_noise = (obs - clean_obs)[..., 2:4] * CFG.drone.v_max
     assert np.std(offset_noise) == pytest.approx(0.05, rel=0.1)
     assert np.std(velocity_noise) == pytest.approx(0.1, rel=0.1)
-    np.testing.assert_array_equal(final.ever_collided, clean_final.ever_collided)
+    np.testing.assert_array_equal(final.contacts.ever, clean_final.contacts.ever)
 
 
 def test_physical_scales_change_the_velocity_mode_time_constant():

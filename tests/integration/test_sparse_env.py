@@ -32,7 +32,7 @@ def shipped():
     scn = build_scenario(ROBOTS, "grid", "random", seed=2, spacing=0.5, distance=3.0)
     fn = fixed_scenario_fn(scn.starts, scn.goals, swarm.drone.dim, swarm.drone.altitude)
     dense = SwarmEnv(ROBOTS, fn, swarm)
-    return policy_of(params), swarm, scn, dense, SwarmEnv(ROBOTS, fn, swarm, dense.dynamics, scale=SPARSE)
+    return policy_of(params), swarm, scn, dense, SwarmEnv(ROBOTS, fn, swarm, dense.physics, scale=SPARSE)
 
 
 def rollout(env, policy, steps=STEPS):
@@ -50,11 +50,11 @@ def test_sparse_measurements_equal_the_dense_ones_along_a_flight(shipped):
     assert sparse.sparse and not dense.sparse
     _, (pos, vel, obs, act, m) = rollout(dense, policy)
     goals = jax.jit(dense.reset)(jax.random.PRNGKey(0)).goals
-    view, first = sparse.sparse_view, jax.jit(sparse.reset)(jax.random.PRNGKey(0))
+    view, first = sparse.topology.view, jax.jit(sparse.reset)(jax.random.PRNGKey(0))
 
     def again(p, v):
         _, g, mm, load = view.measure(p, goals)
-        o = view.observe(p, v, goals, g, sparse.features_with(jnp.zeros_like(v)))
+        o = sparse.observe(p, v, goals, None, g)
         return o, policy(first.replace(obs=o, adjacency=g), jax.random.PRNGKey(0)), mm, load
 
     obs_s, act_s, m_s, load = jax.jit(jax.vmap(again))(pos, vel)
@@ -70,10 +70,10 @@ def test_sparse_measurements_equal_the_dense_ones_along_a_flight(shipped):
 def test_sparse_flight_summary_equals_the_dense_one(shipped):
     policy, _, _, dense, sparse = shipped
     (end_d, _), (end_s, _) = rollout(dense, policy, 15), rollout(sparse, policy, 15)
-    assert all(int(end_s.load[k]) <= c for k, c in sparse.sparse_view.capacity().items()), end_s.load
+    assert all(int(end_s.load[k]) <= c for k, c in sparse.topology.capacity().items()), end_s.load
     np.testing.assert_allclose(np.asarray(end_s.pos), np.asarray(end_d.pos), atol=1e-4)
-    sum_d = acting.episode_summary(end_d, ROBOTS, 0.1)
-    sum_s = acting.episode_summary(end_s, ROBOTS, 0.1)
+    sum_d = acting.episode_summary(dense, end_d)
+    sum_s = acting.episode_summary(sparse, end_s)
     for key in ("collisions", "safe_robots", "robots_at_goal", "min_separation_m"):
         assert float(sum_s[key]) == pytest.approx(float(sum_d[key]), abs=1e-5), key
     assert int(sum_d["collisions"]) > 0

@@ -16,6 +16,7 @@ from swarm_sim.learn import networks
 from swarm_sim.scale import ScaleConfig
 from swarm_sim.task import graph, metrics, neighbour_plan, neighbours, sparse_graph, sparse_step
 from swarm_sim.task.neighbours import CellGrid, PartnerSet
+from swarm_sim.task.topology import DenseContacts
 
 DELTA = 0.3
 
@@ -200,6 +201,10 @@ def test_partner_sets_hold_exactly_the_pairs_that_ever_collided():
     assert int(ever.load) <= 16 and int(ever.hits) <= 8
     assert int(ever.pairs()) == int(dense.sum() // 2) > 0
     np.testing.assert_array_equal(np.asarray(ever.any()), dense.any(axis=1))
+    # the env's two forms of the bookkeeping answer an episode summary alike
+    sets, matrix = sparse_step.SparseContacts(ever, {}), DenseContacts(jnp.asarray(dense))
+    assert int(sets.collided_pairs()) == int(matrix.collided_pairs()) == int(ever.pairs())
+    np.testing.assert_array_equal(np.asarray(sets.collided_robots()), np.asarray(matrix.collided_robots()))
 
 
 def test_overflow_is_reported_not_dropped():

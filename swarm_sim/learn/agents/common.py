@@ -79,7 +79,7 @@ def training_envs(tc: TrainConfig, swarm: SwarmConfig) -> tuple[SwarmEnv, SwarmE
     keeps each world's first graph if static_graph and randomises what tc.randomise asks; the test-time env is `swarm`
     as given, graph rebuilt, nothing randomised."""
     train_env = _training_env(tc, swarm, dataclasses.replace(tc.randomise, quadrotor=0.0))
-    return train_env, SwarmEnv(tc.robots, train_env.scenario_fn, swarm.at_test_time(), train_env.dynamics)
+    return train_env, SwarmEnv(tc.robots, train_env.scenario_fn, swarm.at_test_time(), train_env.physics)
 
 
 def _training_env(tc: TrainConfig, swarm: SwarmConfig, randomise) -> SwarmEnv:
