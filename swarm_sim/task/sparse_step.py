@@ -13,6 +13,7 @@ from typing import Any
 
 import jax
 import jax.numpy as jnp
+import numpy as np
 from flax import struct
 
 from swarm_sim.config import GraphConfig, SwarmConfig
@@ -194,7 +195,7 @@ class SparseGraph:
 
 def _just_above(radius: float) -> float:
     """`dist <= radius` (the dense radius graph) as the strict `<` that `neighbours.within` tests."""
-    return float(jnp.nextafter(jnp.float32(radius), jnp.float32(jnp.inf)))
+    return float(np.nextafter(np.float32(radius), np.float32(np.inf)))  # NumPy: a Python number inside a trace too
 
 
 def resized(state, scale: ScaleConfig):

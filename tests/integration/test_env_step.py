@@ -44,3 +44,19 @@ def test_closing_velocity_channel_is_observed_the_same_on_the_dense_and_sparse_p
     assert a.obs.shape == (24, 8) and float(jnp.max(jnp.abs(a.obs[:, 6:]))) > 0.01  # robots 1 m apart close in
     np.testing.assert_allclose(np.asarray(b.obs), np.asarray(a.obs), atol=1e-4)
 
+
+@pytest.mark.slow
+def test_a_radius_graph_steps_on_the_sparse_path_under_jit_as_on_the_dense_one():
+    """The sparse radius graph's bound is a Python number even inside a trace (it once raised under jit)."""
+    from swarm_sim.config import GraphConfig
+    from swarm_sim.scale import ScaleConfig
+
+    cfg = SwarmConfig(graph=GraphConfig(kind="radius", radius=1.5))
+    dense = SwarmEnv(8, training_scenario_fn(8), cfg)
+    sparse = SwarmEnv(8, training_scenario_fn(8), cfg, dense.physics, scale=ScaleConfig(sparse_from=1, linear_from=10**9))
+    action = jax.random.uniform(jax.random.PRNGKey(1), (8, 2), minval=-1.0, maxval=1.0)
+    run = lambda env: jax.jit(lambda k: env.step(env.reset(k), action))(jax.random.PRNGKey(0))  # noqa: E731
+    a, b = run(dense), run(sparse)
+    assert int(jnp.sum(a.adjacency)) > 0  # some robots are neighbours: the channels compared below are not all zero
+    np.testing.assert_allclose(np.asarray(b.obs), np.asarray(a.obs), atol=1e-4)
+    assert int(b.contacts.collided_pairs()) == int(a.contacts.collided_pairs())
