@@ -116,11 +116,12 @@ class SwarmEnv:
     """Static obstacles every world flies among (scored in every step; physical in quadrotor mode); None: none."""
 
     def __post_init__(self):
-        if self.sparse and self.airframe_model is not None:
+        """Builds every derived piece now, with its checks, never inside a traced step."""
+        if self.airframe_model is not None and self.sparse:
             raise ValueError(f"a perturbed or randomised airframe needs the dense path: below {self.scale.sparse_from} robots")
         if self.physics.name != self.cfg.dynamics:
             raise ValueError(f"dynamics {self.physics.name!r} given for a {self.cfg.dynamics!r} swarm")
-        _ = self.topology, self.shield_filter  # built now, with their checks, never inside a traced step
+        _ = self.topology, self.shield_filter, self.obstacle_arrays
 
     @property
     def sparse(self) -> bool:

@@ -147,7 +147,7 @@ def test_the_shield_stops_a_head_on_collision_of_go_to_goal():
     starts = np.array([[-3.0, 0.0], [3.0, 0.0]])
     scenario = fixed_scenario_fn(starts, starts[::-1].copy())
     plain = SwarmEnv(2, scenario, CFG)
-    guarded = SwarmEnv(2, scenario, CFG, plain.dynamics, shield=ShieldConfig())
+    guarded = SwarmEnv(2, scenario, CFG, plain.physics, shield=ShieldConfig())
     policy = goto_policy_fn(CFG.drone)
     for env, collided in ((plain, True), (guarded, False)):
         final, _ = jax.jit(lambda e=env: acting.unroll(e, policy, e.reset(jax.random.PRNGKey(0)), jax.random.PRNGKey(1), 80))()
