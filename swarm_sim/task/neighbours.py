@@ -260,7 +260,7 @@ def colliding(cand: Candidates, delta: float) -> Array:
 
 @struct.dataclass
 class PartnerSet:
-    """For every robot, the robots it has been closer than delta to: the sparse form of an (N, N) `ever_collided`."""
+    """For every robot, the robots it has been closer than delta to: the sparse form of the dense (N, N) `DenseContacts.ever`."""
 
     partners: Array  # (N, M) robot indices in the order met, N where empty
     load: Array  # () int32: most partners any robot had (> M: some were cut off)
