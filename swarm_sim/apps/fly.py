@@ -21,7 +21,7 @@ from swarm_sim import config, registry
 from swarm_sim.config import AirframeConfig, SwarmConfig
 from swarm_sim.errors import UserError
 from swarm_sim.learn import flights
-from swarm_sim.learn.controllers import DEFAULT_POLICY, load_controller
+from swarm_sim.learn.controllers import DEFAULT_POLICY, flight_shield, load_controller
 from swarm_sim.limits import MAX_RECORDED_ROBOT_STEPS, perturbed_flight_problem
 from swarm_sim.registry import refuse_unsensed
 from swarm_sim.scale import ScaleConfig
@@ -82,9 +82,9 @@ def fly_many(
 
     With request.keep_trajectory, the first scenario's per-step trajectory comes back as NumPy arrays.
     """
-    r = request
     robots = len(scns[0].starts)
-    refuse_unsensed(r.controller, r.obstacles)
+    refuse_unsensed(request.controller, request.obstacles)
+    r = dataclasses.replace(request, shield=flight_shield(request.controller, request.policy, request.shield))
     policy_of, params, swarm, label = load_controller(r.controller, r.policy, r.swarm, robots, r.dynamics)
     if r.physics_hz is not None:
         swarm = dataclasses.replace(swarm, drone=swarm.drone.at_rate(r.physics_hz))

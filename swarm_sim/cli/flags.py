@@ -64,6 +64,9 @@ def add_randomisation_flags(t) -> None:
         help="actuator time constant (velocity: tau; quadrotor: motor lag) x U(1-F, 1+F) per world",
     )
     g.add_argument("--latency", type=argtypes.int_in(0, 2), metavar="L", help="command latency of 0..L control steps (L <= 2)")
+    g.add_argument(
+        "--min-latency", type=argtypes.int_in(0, 2), metavar="L", help="the smallest latency drawn (<= --latency; default 0)"
+    )
     g.add_argument("--pos-noise", type=argtypes.fraction, metavar="M", help="observed position noise, std in m (<= 1)")
     g.add_argument("--vel-noise", type=argtypes.fraction, metavar="M", help="observed velocity noise, std in m/s (<= 1)")
     g.add_argument(

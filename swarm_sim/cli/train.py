@@ -46,10 +46,13 @@ RUN_SETTINGS = {
     "dynamics": ("swarm", "dynamics"),
     "collision_penalty": ("task", "collision_penalty"),
     "settle_penalty": ("task", "settle_penalty"),
+    "goal_precision": ("task", "goal_precision"),
+    "shield": ("train", "shield"),
     "command_history": ("swarm", "command_history"),
     "randomise_mass": ("randomise", "mass"),
     "randomise_tau": ("randomise", "time_constant"),
     "latency": ("randomise", "latency"),
+    "min_latency": ("randomise", "min_latency"),
     "pos_noise": ("randomise", "position_noise"),
     "vel_noise": ("randomise", "velocity_noise"),
     "randomise_lag": ("randomise", "lag"),
@@ -169,6 +172,8 @@ def train_settings(args, writer: bool = True):
     updates = {"updates": flags["updates"]} if "updates" in flags else {}
     if "randomise_lag" in flags and "randomise_tau" in flags:
         raise UserError("--randomise-lag and --randomise-tau both draw the actuator's time constant: give one of them")
+    if flags.get("min_latency", 0) > flags.get("latency", 0):
+        raise UserError("--min-latency L needs --latency L or more: raise --latency, or lower --min-latency")
     tc = TrainConfig(**fields["train"], **updates, randomise=RandomisationConfig(**fields["randomise"]))
     check_sizes(tc)
     pc = PolicyConfig(**fields["policy"])

@@ -102,6 +102,20 @@ def add_scenario_flags(t, tc) -> None:
         f"more than circling it (default {TaskConfig().settle_penalty:g})",
     )
     t.add_argument(
+        "--goal-precision",
+        type=argtypes.float_in(0.0, 1000.0),
+        metavar="P",
+        help="--reward per_robot: subtracted x distance / epsilon on each step a robot ends at its goal, so resting on "
+        f"the goal itself pays more than beside it (default {TaskConfig().goal_precision:g})",
+    )
+    t.add_argument(
+        "--shield",
+        action="store_true",
+        default=None,
+        help="train with the safety layer (task/shield.py) on every command; the policy then always flies with it "
+        "(default off)",
+    )
+    t.add_argument(
         "--scenario",
         choices=TRAINING_SCENARIOS,
         help=f"training scenarios: swaps and lines of goals, or constant density (default {tc.scenario})",

@@ -76,7 +76,9 @@ class RandomisationConfig:
     Below 1."""
     latency: int = 0
     """Largest command latency in control steps (0-2): a world applies the command issued L steps earlier, L drawn
-    uniformly from 0..latency."""
+    uniformly from min_latency..latency."""
+    min_latency: int = 0
+    """Smallest command latency in control steps (0 to `latency`): 1 puts a delay in every training world."""
     position_noise: float = 0.0
     """Standard deviation (m) of Gaussian noise on every position the policy observes (fresh every step)."""
     velocity_noise: float = 0.0
@@ -102,6 +104,8 @@ class RandomisationConfig:
             raise ValueError(f"randomised mass and time constant take half-ranges in [0, 1): {self.mass}, {self.time_constant}")
         if self.latency not in (0, 1, 2):
             raise ValueError(f"command latency must be 0, 1 or 2 control steps, got {self.latency}")
+        if not (isinstance(self.min_latency, int) and 0 <= self.min_latency <= self.latency):
+            raise ValueError(f"the smallest latency takes 0 to the largest ({self.latency}), got {self.min_latency}")
         if not all(_finite(v) and v >= 0.0 for v in (self.position_noise, self.velocity_noise)):
             raise ValueError("observation noise must be a finite non-negative number")
         bounds = {"lag": (0.02, 2.0), "gain": (0.1, 2.0), "damping": (0.05, 5.0), "natural_frequency": (1.0, 100.0)}

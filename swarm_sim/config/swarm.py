@@ -29,6 +29,9 @@ class TaskConfig:
     settle_penalty: float = 0.0
     """Per-robot reward: subtracted x speed / v_max on every step a robot ends within epsilon of its goal, so resting
     on the goal pays more than circling it (what a lagging airframe tempts a policy into)."""
+    goal_precision: float = 0.0
+    """Per-robot reward: subtracted x distance / epsilon on every step a robot ends within epsilon of its goal, so
+    resting on the goal itself pays more than resting beside it (where neighbours resting on goals 1 m away push)."""
 
 
 @dataclass(frozen=True)
@@ -139,6 +142,9 @@ class TrainConfig:
     throughout. Algorithms whose networks serve any N only (gpg, vpg, gppo)."""
     randomise: RandomisationConfig = field(default_factory=RandomisationConfig)
     """Domain randomisation of the training worlds (none by default; evaluations never randomise)."""
+    shield: bool = False
+    """Train with the safety layer (task/shield.py, ShieldConfig's defaults) on every command, so the policy learns to
+    fly with its filter; the checkpoint's policy then flies with it wherever it flies (`fly`, `eval`)."""
 
 
 MAX_COMMAND_HISTORY = 8

@@ -223,7 +223,7 @@ def fly_group(
     row per scenario."""
     from swarm_sim.config import AirframeConfig, SwarmConfig
     from swarm_sim.learn import flights
-    from swarm_sim.learn.controllers import load_controller
+    from swarm_sim.learn.controllers import flight_shield, load_controller
     from swarm_sim.scale import ScaleConfig
     from swarm_sim.task.env import SwarmEnv
     from swarm_sim.task.formations import episode_steps
@@ -237,7 +237,7 @@ def fly_group(
     dynamics, perturbed = AIRFRAMES[airframe]
     policy_of, params, swarm, _ = load_controller(controller, policy, SwarmConfig(), n, dynamics)
     fn = fixed_scenario_fn(scns[0].starts, scns[0].goals, swarm.drone.dim, swarm.drone.altitude)
-    shield = ShieldConfig() if shielded else None
+    shield = flight_shield(controller, policy, ShieldConfig() if shielded else None)  # a shield-trained policy: its own
     env = SwarmEnv(n, fn, swarm, scale=dense, airframe=AirframeConfig(**perturbed), shield=shield)
     steps = [episode_steps(s, swarm) for s in scns]
     numbers, _ = flights.fly_batch(

@@ -14,6 +14,7 @@ from swarm_sim.control.goto import goto_policy_fn
 from swarm_sim.control.reactive import REACTIVE, reactive_policy_of
 from swarm_sim.learn import checkpoint
 from swarm_sim.learn.trainer import BEST
+from swarm_sim.task.shield import ShieldConfig
 
 POLICY_DIR = Path(__file__).resolve().parents[2] / "policies"
 DEFAULT_POLICY = POLICY_DIR / "gppo_airframe2_16robots.msgpack"
@@ -45,6 +46,15 @@ def load_controller(
     blob = checkpoint.load(path)
     policy_of, params = registry.algorithm(blob["algorithm"]).flight_policy(blob, robots)
     return policy_of, params, blob["swarm"].at_test_time().with_dynamics(dynamics), str(path)
+
+
+def flight_shield(controller: str, policy_path: str | Path | None, requested: ShieldConfig | None) -> ShieldConfig | None:
+    """The safety layer a flight flies under: the one asked for, else a learned policy's own (a checkpoint trained with
+    `train --shield` flies with its filter wherever it flies), else none."""
+    if requested is not None or registry.check_controller(controller) != registry.LEARNED:
+        return requested
+    train = checkpoint.load(policy_file(policy_path))["train"]
+    return ShieldConfig() if train is not None and train.shield else None
 
 
 def policy_file(policy_path: str | Path | None) -> Path:

@@ -13,7 +13,7 @@ import json
 from swarm_sim.config import QuadrotorConfig, to_dict
 from swarm_sim.errors import UserError
 
-VERSION = 2
+VERSION = 3
 
 # Version 1 files were written while these fields were added; a file without one was trained and flown as the
 # value here says (before collision_margin, training counted collisions at delta itself).
@@ -62,7 +62,20 @@ def _fill(section, name: str) -> None:
             section.setdefault(key, value)
 
 
-MIGRATIONS = {1: _version_1_to_2}
+def _version_2_to_3(blob: dict) -> dict:
+    """What version 3 added (issue 25), off where a file lacks it: such a file trained without the safety layer in the
+    loop (train.shield), drew latencies from 0 (randomise.min_latency) and had no goal-precision term."""
+    swarm, train = blob.get("swarm"), blob.get("train")
+    if isinstance(swarm, dict) and isinstance(swarm.get("task"), dict):
+        swarm["task"].setdefault("goal_precision", 0.0)
+    if isinstance(train, dict):
+        train.setdefault("shield", False)
+        if isinstance(train.get("randomise"), dict):
+            train["randomise"].setdefault("min_latency", 0)
+    return blob
+
+
+MIGRATIONS = {1: _version_1_to_2, 2: _version_2_to_3}
 
 
 def check_version(blob: dict, path) -> None:

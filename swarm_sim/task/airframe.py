@@ -182,7 +182,7 @@ def randomised_model(cfg: RandomisationConfig, drone: DroneConfig) -> AirframeMo
         return {
             "mass": uniform(k["mass"], (1.0 - cfg.mass, 1.0 + cfg.mass)),
             "time_constant": tau,
-            "latency": jax.random.randint(k["latency"], (), 0, cfg.latency + 1),
+            "latency": jax.random.randint(k["latency"], (), cfg.min_latency, cfg.latency + 1),
             "gain": uniform(k["gain"], cfg.gain) if cfg.gain else jnp.float32(1.0),
             "damping": uniform(k["damping"], cfg.damping),
             "natural_frequency": uniform(k["frequency"], cfg.natural_frequency),

@@ -6,8 +6,9 @@ inside traced code.
   per_robot  robot i's own reward (T, W, N): its progress toward its goal in units of v_max x control_dt (1 is full
              speed straight at it), minus `collision_penalty` on a step it is closer than delta to another robot,
              plus `goal_bonus` on a step it ends within epsilon of its goal, minus `settle_penalty` x its speed /
-             v_max on such a step (resting on the goal pays more than circling it). Credit goes to the robot that
-             earned it.
+             v_max on such a step (resting on the goal pays more than circling it), and minus `goal_precision` x
+             its distance / epsilon there (resting on the goal pays more than beside it). Credit goes to the robot
+             that earned it.
 """
 
 from __future__ import annotations
@@ -39,7 +40,9 @@ def per_robot_reward_fn(cfg: SwarmConfig) -> RewardFn:
         colliding = jnp.any(metrics.pairwise_distances(nxt.pos) < task.delta, axis=-1)
         at_goal = after <= task.epsilon
         out = (before - after) / scale - task.collision_penalty * colliding + task.goal_bonus * at_goal
-        if task.settle_penalty == 0:  # chosen when built: the reward without the term is the same program as before
+        if task.goal_precision > 0:  # chosen when built: without the terms the reward is the same program as before
+            out = out - task.goal_precision * at_goal * after / task.epsilon
+        if task.settle_penalty == 0:
             return out
         return out - task.settle_penalty * at_goal * jnp.linalg.norm(nxt.vel, axis=-1) / cfg.drone.v_max
 

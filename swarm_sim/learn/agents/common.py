@@ -25,6 +25,7 @@ from swarm_sim.errors import UserError
 from swarm_sim.learn import acting, parallel
 from swarm_sim.task.env import SwarmEnv
 from swarm_sim.task.scenarios import density_scenario_fn, training_scenario_fn
+from swarm_sim.task.shield import ShieldConfig
 from swarm_sim.types import Array, PolicyOf
 
 EVAL_SEED = 12345  # evaluation scenarios during training are drawn from this seed, never from the training key
@@ -77,16 +78,18 @@ def build_agent(
 def training_envs(tc: TrainConfig, swarm: SwarmConfig) -> tuple[SwarmEnv, SwarmEnv]:
     """(training env, test-time env): the training scenarios in both; training counts collisions at delta + margin,
     keeps each world's first graph if static_graph and randomises what tc.randomise asks; the test-time env is `swarm`
-    as given, graph rebuilt, nothing randomised."""
+    as given, graph rebuilt, nothing randomised. With tc.shield both filter every command through the safety layer."""
     train_env = _training_env(tc, swarm, dataclasses.replace(tc.randomise, quadrotor=0.0))
-    return train_env, SwarmEnv(tc.robots, train_env.scenario_fn, swarm.at_test_time(), train_env.dynamics)
+    test_env = SwarmEnv(tc.robots, train_env.scenario_fn, swarm.at_test_time(), train_env.dynamics, shield=train_env.shield)
+    return train_env, test_env
 
 
 def _training_env(tc: TrainConfig, swarm: SwarmConfig, randomise) -> SwarmEnv:
     train_graph = dataclasses.replace(swarm.graph, dynamic=not tc.static_graph)
     train_task = dataclasses.replace(swarm.task, delta=swarm.task.delta + tc.collision_margin)
     train_swarm = dataclasses.replace(swarm, graph=train_graph, task=train_task)
-    return SwarmEnv(tc.robots, scenario_fn(tc, tc.robots, swarm), train_swarm, randomise=randomise)
+    shield = ShieldConfig() if tc.shield else None  # the policy's own filter: in training as where it flies
+    return SwarmEnv(tc.robots, scenario_fn(tc, tc.robots, swarm), train_swarm, randomise=randomise, shield=shield)
 
 
 def training_worlds(tc: TrainConfig, swarm: SwarmConfig) -> tuple[tuple[SwarmEnv, int], ...]:
