@@ -199,7 +199,8 @@ def check_no_idle_flags(algo: str, fields: dict, tc, pc) -> None:
         raise UserError("--teacher-share and --teacher-coef weigh the teacher's regression: add --teacher NAME, or drop them")
     if fields["task"] and tc.reward != "per_robot":
         raise UserError(
-            "--collision-penalty and --settle-penalty weigh the per-robot reward: add --reward per_robot (gppo), or drop them"
+            "--collision-penalty, --settle-penalty and --goal-precision weigh the per-robot reward: add --reward per_robot "
+            "(gppo), or drop them"
         )
     if pc.odd and not registry.ALGORITHMS[algo].gcn_actor:
         gcn = " and ".join(a.name for a in registry.ALGORITHMS.values() if a.gcn_actor)

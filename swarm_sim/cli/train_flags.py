@@ -112,8 +112,7 @@ def add_scenario_flags(t, tc) -> None:
         "--shield",
         action="store_true",
         default=None,
-        help="train with the safety layer (task/shield.py) on every command; the policy then always flies with it "
-        "(default off)",
+        help="train with the safety layer (task/shield.py) on every command; the policy then always flies with it (default off)",
     )
     t.add_argument(
         "--scenario",

@@ -69,6 +69,8 @@ def test_bad_airframe_flags_are_one_line_errors(tmp_path, flags, words):
         (["--quadrotor-share", "0.5"], ("--quadrotor-share", "graph PPO")),
         (["--command-history", "99"], ("--command-history", "0 to 8")),
         (["--settle-penalty", "1"], ("--settle-penalty", "per_robot")),
+        (["--goal-precision", "1"], ("--goal-precision", "per_robot")),
+        (["--latency", "1", "--min-latency", "2"], ("--min-latency", "--latency")),
         (["--randomise-lag", "0.1,0.2", "--randomise-tau", "0.2"], ("--randomise-lag", "--randomise-tau", "one of them")),
     ],
 )

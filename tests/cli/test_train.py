@@ -168,11 +168,14 @@ def test_margin_odd_area_and_penalty_reach_the_run_settings(tmp_path):
 
     argv = ["train", "--algo", "gppo", "--collision-margin", "0.4", "--odd", "--scenario", "density"]
     argv += ["--area-per-robot", "2.5", "--reward", "per_robot", "--collision-penalty", "20", "--out", str(tmp_path / "run")]
+    argv += ["--shield", "--latency", "2", "--min-latency", "1", "--goal-precision", "0.5"]
     _, tc, pc, swarm, *_ = train_settings(build_parser().parse_args(argv))
     assert tc.collision_margin == 0.4 and pc.odd and tc.area_per_robot == 2.5 and swarm.task.collision_penalty == 20
+    assert tc.shield and tc.randomise.min_latency == 1 and swarm.task.goal_precision == 0.5
     _, tc, pc, swarm, *_ = train_settings(build_parser().parse_args(["train", "--out", str(tmp_path / "other")]))
     assert tc.collision_margin == 0.2 and not pc.odd and tc.area_per_robot == 4.0 and swarm.task.collision_penalty == 5
-    with pytest.raises(UserError, match="--collision-penalty and --settle-penalty weigh the per-robot reward"):
+    assert not tc.shield and tc.randomise.min_latency == 0 and swarm.task.goal_precision == 0
+    with pytest.raises(UserError, match="--collision-penalty, --settle-penalty and --goal-precision weigh the per-robot reward"):
         train_settings(build_parser().parse_args(["train", "--collision-penalty", "9", "--out", str(tmp_path / "x")]))
 
 

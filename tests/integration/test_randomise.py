@@ -66,6 +66,16 @@ def test_latency_delays_the_command_by_the_drawn_steps():
     np.testing.assert_array_equal(first_move, np.asarray(final.airframe.latency))
 
 
+def test_min_latency_puts_a_delay_in_every_world():
+    """Latencies drawn from min_latency..latency: with 1..2 no world is undelayed, and both delays occur."""
+    env = SwarmEnv(1, fixed_scenario_fn(np.zeros((1, 2)), np.ones((1, 2))), CFG,
+                   randomise=RandomisationConfig(latency=2, min_latency=1))  # fmt: skip
+    drawn = np.asarray(jax.vmap(env.reset)(jax.random.split(jax.random.PRNGKey(3), 64)).airframe.latency)
+    assert set(drawn.tolist()) == {1, 2}
+    with pytest.raises(ValueError, match="smallest latency"):
+        RandomisationConfig(latency=1, min_latency=2)
+
+
 def test_observation_noise_reaches_the_policy_only():
     """Noisy observations, true positions: the physics, metrics and graph are those of the noiseless env."""
     starts = np.stack([2.0 * np.arange(5), np.zeros(5)], axis=1)

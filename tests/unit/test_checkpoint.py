@@ -34,7 +34,7 @@ def test_checkpoint_is_a_msgpack_map_and_not_a_pickle(saved):
     path = saved[0]
     raw = path.read_bytes()
     data = msgpack.unpackb(raw, strict_map_key=False)  # flax's arrays come back as ExtType: fine
-    assert isinstance(data, dict) and data["format"] == "swarm-sim-checkpoint" and data["version"] == 2
+    assert isinstance(data, dict) and data["format"] == "swarm-sim-checkpoint" and data["version"] == migrations.VERSION
     assert data["algorithm"] == "gpg" and data["update"] == 7 and data["meta"] == {"note": "x"}
     with pytest.raises(Exception):  # noqa: B017 (whatever pickle raises: it cannot read the file)
         pickle.loads(raw)
@@ -61,9 +61,11 @@ def test_checkpoint_round_trip_and_refusals(saved, tmp_path):
     foreign.write_bytes(msgpack.packb({"format": "something-else"}))
     with pytest.raises(UserError, match="not a swarm-sim checkpoint"):
         checkpoint.load(foreign)
-    future = tmp_path / "v3.msgpack"
-    future.write_bytes(msgpack.packb({"format": checkpoint.FORMAT, "version": 3}))
-    with pytest.raises(UserError, match=r"is version 3, newer than this swarm-sim reads \(2\): upgrade swarm-sim$"):
+    newer = checkpoint.VERSION + 1
+    future = tmp_path / "future.msgpack"
+    future.write_bytes(msgpack.packb({"format": checkpoint.FORMAT, "version": newer}))
+    want = rf"is version {newer}, newer than this swarm-sim reads \({checkpoint.VERSION}\): upgrade swarm-sim$"
+    with pytest.raises(UserError, match=want):
         checkpoint.load(future)
     for version in (None, 0, "2", True):
         future.write_bytes(msgpack.packb({"format": checkpoint.FORMAT, "version": version}))
@@ -74,7 +76,12 @@ def test_checkpoint_round_trip_and_refusals(saved, tmp_path):
 def test_algorithm_and_agent_config_are_recorded(saved, tmp_path):
     _, params, _, pc, swarm = saved
     path = checkpoint.save(
-        tmp_path / "v.msgpack", params=params, policy=pc, swarm=swarm, train=TrainConfig(), algorithm="vpg",
+        tmp_path / "v.msgpack",
+        params=params,
+        policy=pc,
+        swarm=swarm,
+        train=TrainConfig(),
+        algorithm="vpg",
         agent=VPGConfig(hidden=(8,)),
     )
     blob = checkpoint.load(path)
@@ -134,7 +141,7 @@ def strip_older_fields(blob: dict) -> dict:
 
 
 def test_older_files_migrate_to_what_the_loader_expects(saved, tmp_path):
-    """A version-1 file without the fields added later comes out of migrate() as the version-2 file of the same
+    """A version-1 file without the fields added later comes out of migrate() as the current file of the same
     training; a complete version-1 file changes only its version."""
     _, params, _, pc, swarm = saved
     train = TrainConfig(collision_margin=0.0)  # what training counted before the margin existed
@@ -142,7 +149,7 @@ def test_older_files_migrate_to_what_the_loader_expects(saved, tmp_path):
         tmp_path / "g.msgpack", params=params, policy=pc, swarm=swarm, train=train, algorithm="gppo", agent=GPPOConfig()
     )
     current = raw(path)
-    assert current["version"] == 2
+    assert current["version"] == migrations.VERSION
     old = strip_older_fields(dict(current, version=1))
     assert migrations.migrate(copy.deepcopy(old)).keys() == current.keys()
     upgraded = migrations.migrate(old)
@@ -154,6 +161,17 @@ def test_older_files_migrate_to_what_the_loader_expects(saved, tmp_path):
     assert {k: v for k, v in complete.items() if k not in ("params", "opt_state")} == {
         k: v for k, v in current.items() if k not in ("params", "opt_state")
     }
+
+
+def test_version_2_files_fly_and_train_without_what_version_3_added(saved, tmp_path):
+    """A version-2 file (no training shield, smallest latency or goal precision) loads as trained: all three off."""
+    _, params, _, pc, swarm = saved
+    path = checkpoint.save(tmp_path / "v2.msgpack", params=params, policy=pc, swarm=swarm, train=TrainConfig())
+    blob = raw(path)
+    del blob["train"]["shield"], blob["train"]["randomise"]["min_latency"], blob["swarm"]["task"]["goal_precision"]
+    loaded = checkpoint.load(rewritten(dict(blob, version=2), tmp_path / "old.msgpack"))
+    assert loaded["train"] == TrainConfig() and loaded["swarm"] == swarm
+    assert not loaded["train"].shield and loaded["train"].randomise.min_latency == 0
 
 
 def test_every_older_version_has_a_migration():
