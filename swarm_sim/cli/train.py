@@ -116,6 +116,8 @@ def train_settings(args, writer: bool = True):
     registry.check_algorithm(algo)  # an unknown name is a one-line error before anything is built
     if "train.randomise.lag" in flags and "train.randomise.time_constant" in flags:
         raise UserError("--randomise-lag and --randomise-tau both draw the actuator's time constant: give one of them")
+    if flags.get("train.randomise.min_latency", 0) > flags.get("train.randomise.latency", 0):
+        raise UserError("--min-latency L needs --latency L or more: raise --latency, or lower --min-latency")
     tc = with_values(base["train"], under(flags, "train"))
     check_sizes(tc)
     pc = with_values(base["policy"], under(flags, "policy"))
@@ -142,7 +144,8 @@ def check_no_idle_flags(algo: str, flags: dict, tc, pc) -> None:
         raise UserError("--teacher-share and --teacher-coef weigh the teacher's regression: add --teacher NAME, or drop them")
     if task and tc.reward != "per_robot":
         raise UserError(
-            "--collision-penalty and --settle-penalty weigh the per-robot reward: add --reward per_robot (gppo), or drop them"
+            "--collision-penalty, --settle-penalty and --goal-precision weigh the per-robot reward: add --reward per_robot "
+            "(gppo), or drop them"
         )
     if pc.odd and not registry.ALGORITHMS[algo].gcn_actor:
         gcn = " and ".join(a.name for a in registry.ALGORITHMS.values() if a.gcn_actor)

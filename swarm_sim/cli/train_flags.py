@@ -96,6 +96,16 @@ TRAIN_FLAGS = (
         "more than circling it (default {default:g})", _penalty, metavar="P",
     ),
     Flag(
+        "--goal-precision", "swarm.task.goal_precision",
+        "--reward per_robot: subtracted x distance / epsilon on each step a robot ends at its goal, so resting on the "
+        "goal itself pays more than beside it (default {default:g})", _penalty, metavar="P",
+    ),
+    Flag(
+        "--shield", "train.shield",
+        "train with the safety layer (task/shield.py) on every command; the policy then always flies with it "
+        "(default off)", switch=True,
+    ),
+    Flag(
         "--scenario", "train.scenario",
         "training scenarios: swaps and lines of goals, or constant density (default {default})", choices=TRAINING_SCENARIOS,
     ),
@@ -148,6 +158,10 @@ TRAIN_FLAGS = (
     Flag(
         "--latency", "train.randomise.latency", "command latency of 0..L control steps (L <= 2)", argtypes.int_in(0, 2),
         metavar="L", group=_RANDOMISE,
+    ),
+    Flag(
+        "--min-latency", "train.randomise.min_latency", "the smallest latency drawn (<= --latency; default {default})",
+        argtypes.int_in(0, 2), metavar="L", group=_RANDOMISE,
     ),
     Flag(
         "--pos-noise", "train.randomise.position_noise", "observed position noise, std in m (<= 1)", argtypes.fraction,
