@@ -40,3 +40,48 @@ class ObstacleConfig:
     wall_gap: float = 3.0
     """Walls: m between two parallel walls; a second wall, its doors half a spacing along, goes in where the space
     between the start and goal regions holds it."""
+
+
+SENSING_KINDS = ("none", "points", "rays")
+"""SensingConfig.kind: no obstacle sensing, the nearest obstacles' surface points, or range rays."""
+TRAINING_LAYOUTS = ("none", "forest")
+"""TrainConfig.obstacles: training worlds fly empty, or among a forest drawn per episode (task/obstacle_draws.py)."""
+MAX_SENSING_COUNT = 64
+"""Surface points or rays a robot observes at most."""
+MAX_SENSING_RANGE = 10.0
+"""m a robot senses obstacles within at most: the grid lists every obstacle within the range per cell."""
+MAX_TRAINING_DENSITY = 0.4
+"""A training forest (one tree per grid cell at most, task/obstacle_draws.py) covers at most this share of the area."""
+
+
+@dataclass(frozen=True)
+class SensingConfig:
+    """What a robot observes of obstacles (task/obstacle_sensing.py), appended to its observation; chosen when the env
+    is built and stored in the checkpoint (SwarmConfig.sensing), so obs_dim follows it."""
+
+    kind: str = "none"
+    """'none'; 'points': the nearest point of each of the `count` nearest obstacles, as the vector toward it scaled
+    by 1 - distance / range (0 beyond range, 1 at the surface), `dim` numbers each, nearest first; 'rays': `count`
+    horizontal rays at equal angles from +x, each 1 - hit distance / range (0: nothing within range)."""
+    count: int = 4
+    """Points or rays per robot."""
+    range: float = 1.5
+    """m within which obstacles are sensed; the features saturate at it."""
+
+    def __post_init__(self):
+        if self.kind not in SENSING_KINDS:
+            raise ValueError(f"unknown obstacle sensing {self.kind!r}: choose one of {', '.join(SENSING_KINDS)}")
+        if not (1 <= self.count <= MAX_SENSING_COUNT and 0.0 < self.range <= MAX_SENSING_RANGE):
+            raise ValueError(
+                f"obstacle sensing takes 1 to {MAX_SENSING_COUNT} points or rays within 0 to {MAX_SENSING_RANGE:g} m, got "
+                f"{self.count} within {self.range:g} m"
+            )
+
+    def width(self, dim: int) -> int:
+        """Observation features it adds: count x dim for points, count for rays, 0 for none."""
+        return {"none": 0, "points": self.count * dim, "rays": self.count}[self.kind]
+
+
+TRAINING_SENSING = SensingConfig(kind="points")
+"""The sensing of a run trained among obstacles when its flags choose none (SensingConfig's own default senses
+nothing, so every checkpoint written before sensing existed flies as it did)."""

@@ -7,6 +7,7 @@ import dataclasses
 
 from swarm_sim.config.airframe import AirframeConfig, RandomisationConfig
 from swarm_sim.config.drone import DroneConfig, QuadrotorConfig
+from swarm_sim.config.obstacles import SensingConfig
 from swarm_sim.config.swarm import GraphConfig, PolicyConfig, SwarmConfig, TaskConfig, TrainConfig
 
 
@@ -74,5 +75,6 @@ _DATACLASSES = {
         QuadrotorConfig,
         RandomisationConfig,
         AirframeConfig,
+        SensingConfig,
     )
 }

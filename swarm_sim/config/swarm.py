@@ -7,6 +7,7 @@ from dataclasses import dataclass, field
 
 from swarm_sim.config.airframe import RandomisationConfig
 from swarm_sim.config.drone import DYNAMICS, DroneConfig, QuadrotorConfig
+from swarm_sim.config.obstacles import MAX_TRAINING_DENSITY, TRAINING_LAYOUTS, ObstacleConfig, SensingConfig
 
 
 @dataclass(frozen=True)
@@ -139,6 +140,27 @@ class TrainConfig:
     throughout. Algorithms whose networks serve any N only (gpg, vpg, gppo)."""
     randomise: RandomisationConfig = field(default_factory=RandomisationConfig)
     """Domain randomisation of the training worlds (none by default; evaluations never randomise)."""
+    obstacles: str = "none"
+    """Training worlds fly empty ('none') or among a 'forest' drawn per episode from the world's key
+    (task/obstacle_draws.py); touching a tree counts in the reward as a collision does."""
+    obstacle_density: float = ObstacleConfig.density
+    """obstacles='forest': the share of the area the trees cover (in expectation), when obstacle_curriculum is empty."""
+    obstacle_curriculum: tuple[float, ...] = ()
+    """obstacles='forest': forest densities to train on in turn (an equal share of the updates each, in the order
+    given; gppo); the evaluations fly the last. Empty: obstacle_density throughout."""
+
+    def __post_init__(self):
+        if self.obstacles not in TRAINING_LAYOUTS:
+            raise ValueError(f"unknown training obstacles {self.obstacles!r}: choose one of {', '.join(TRAINING_LAYOUTS)}")
+        if not all(0.0 <= d <= MAX_TRAINING_DENSITY for d in (self.obstacle_density, *self.obstacle_curriculum)):
+            raise ValueError(f"training forest densities must be from 0 to {MAX_TRAINING_DENSITY:g}")
+
+    @property
+    def obstacle_densities(self) -> tuple[float, ...]:
+        """The forest density of each stage of the run (one stage without a curriculum); () without obstacles."""
+        if self.obstacles == "none":
+            return ()
+        return tuple(self.obstacle_curriculum) or (self.obstacle_density,)
 
 
 MAX_COMMAND_HISTORY = 8
@@ -159,6 +181,8 @@ class SwarmConfig:
     command_history: int = 0
     """How many of its own last commanded velocities a robot observes (/ v_max, newest first): what a delayed or
     lagging airframe has yet to act on. 0: none."""
+    sensing: SensingConfig = field(default_factory=SensingConfig)
+    """What a robot observes of obstacles, appended to its observation (none by default)."""
 
     def __post_init__(self):
         if self.dynamics not in DYNAMICS:
@@ -170,8 +194,9 @@ class SwarmConfig:
     def obs_dim(self) -> int:
         """Width of a robot's observation (task/env.py `observe`): goal offset, velocity and neighbour offsets, plus
         neighbours' relative velocities with graph.closing_velocity and the last command_history commands; `dim`
-        numbers each."""
-        return ((4 if self.graph.closing_velocity else 3) + self.command_history) * self.drone.dim
+        numbers each; then the obstacle sensing's features (SensingConfig.width)."""
+        own = ((4 if self.graph.closing_velocity else 3) + self.command_history) * self.drone.dim
+        return own + self.sensing.width(self.drone.dim)
 
     def with_dynamics(self, dynamics: str | None) -> SwarmConfig:
         """This swarm flown with another physics mode (None keeps its own)."""

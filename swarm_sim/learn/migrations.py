@@ -11,9 +11,10 @@ from __future__ import annotations
 import json
 
 from swarm_sim.config import QuadrotorConfig, to_dict
+from swarm_sim.config.obstacles import ObstacleConfig, SensingConfig
 from swarm_sim.errors import UserError
 
-VERSION = 2
+VERSION = 3
 
 # Version 1 files were written while these fields were added; a file without one was trained and flown as the
 # value here says (before collision_margin, training counted collisions at delta itself).
@@ -62,7 +63,19 @@ def _fill(section, name: str) -> None:
             section.setdefault(key, value)
 
 
-MIGRATIONS = {1: _version_1_to_2}
+def _version_2_to_3(blob: dict) -> dict:
+    """Obstacle sensing and training among obstacles: a version-2 file observed no obstacles and trained in empty
+    worlds."""
+    swarm, train = blob.get("swarm"), blob.get("train")
+    if isinstance(swarm, dict):
+        swarm.setdefault("sensing", json.loads(json.dumps(to_dict(SensingConfig()))))
+    if isinstance(train, dict):
+        for key, value in (("obstacles", "none"), ("obstacle_density", ObstacleConfig.density), ("obstacle_curriculum", [])):
+            train.setdefault(key, value)
+    return blob
+
+
+MIGRATIONS = {1: _version_1_to_2, 2: _version_2_to_3}
 
 
 def check_version(blob: dict, path) -> None:

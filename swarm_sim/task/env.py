@@ -24,10 +24,13 @@ Either way the env sees positions and velocities of dimension `dim`.
 Obstacles (sim/obstacles.py), when the env has them, ride in the state as fixed-size arrays (`EnvState.obstacles`),
 and every step records which robots touched one (`ever_touched`, task/obstacle_geometry.py); in quadrotor mode the
 block model holds them as geoms too, so drones hit them. Without obstacles both fields are () and nothing is computed.
+A touch counts in the reward as a collision does. With SwarmConfig.sensing the observation ends in what each robot
+senses of them (task/obstacle_sensing.py; zeros among none), and an `obstacle_sampler` draws each world's on reset.
 """
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -40,11 +43,14 @@ from swarm_sim.scale import ScaleConfig
 from swarm_sim.sim._mjx import mjx
 from swarm_sim.sim.dynamics import Dynamics, dynamics_for
 from swarm_sim.sim.obstacles import Obstacles
-from swarm_sim.task import airframe, graph, metrics, obstacle_geometry, sparse_step
+from swarm_sim.task import airframe, graph, metrics, obstacle_geometry, obstacle_sensing, sparse_step
 from swarm_sim.task.neighbours import PartnerSet
 from swarm_sim.task.shield import ShieldConfig, nearest, shield_fn
 from swarm_sim.task.sparse_graph import NeighbourGraph
 from swarm_sim.types import Array, ScenarioFn
+
+ObstacleSampler = Callable[[Array, Array, Array], Any]
+"""(key, starts (N, dim), goals (N, dim)) -> the world's ObstacleArrays, drawn on reset (fixed shapes)."""
 
 
 @struct.dataclass
@@ -57,7 +63,7 @@ class EnvState:
     pos: Array  # (robots, dim) positions, m
     vel: Array  # (robots, dim) velocities, m/s
     adjacency: Array | NeighbourGraph  # the graph the policy sees: (robots, robots), or neighbour lists (sparse)
-    obs: Array  # (robots, obs_dim) goal offset, velocity, neighbour offsets[, relative velocities] (see `observe`)
+    obs: Array  # (robots, obs_dim) goal offset, velocity, neighbour offsets[, ...][, obstacle sensing] (see `observe`)
     reward: Array  # () reward of the last step
     metrics: dict[str, Array]  # per-step scalars (metrics.step_metrics)
     ever_collided: Array | PartnerSet  # pairs that were closer than delta at any step: (robots, robots) bool or sets
@@ -90,6 +96,8 @@ class SwarmEnv:
     """A safety filter on every commanded velocity (task/shield.py), whatever the controller; None: none."""
     obstacles: Obstacles | None = None
     """Static obstacles every world flies among (scored in every step; physical in quadrotor mode); None: none."""
+    obstacle_sampler: ObstacleSampler | None = None
+    """Draws each world's obstacles on reset instead (training forests, task/obstacle_draws.py); None: `obstacles`."""
 
     def __post_init__(self):
         model = airframe.model_for(self.randomise, self.airframe, self.cfg.drone, self.cfg.dynamics)
@@ -99,7 +107,9 @@ class SwarmEnv:
         if self.shield is not None:
             object.__setattr__(self, "shield_filter", shield_fn(self.shield, self.cfg.task.delta, self.cfg.drone.v_max))
         among = self.obstacles if self.obstacles is not None and self.obstacles.count else None
-        object.__setattr__(self, "obstacle_arrays", among.arrays() if among is not None else None)
+        grid = obstacle_sensing.grid_config(self.cfg.sensing)  # the grid's reach covers the sensing range
+        object.__setattr__(self, "obstacle_arrays", among.arrays(grid) if among is not None else None)
+        object.__setattr__(self, "sense", obstacle_sensing.sense_fn(self.cfg.sensing, self.dim))
         if self.dynamics is None:
             linear = self.robots >= self.scale.linear_from and model is None
             object.__setattr__(self, "dynamics", dynamics_for(self.cfg, linear, among))
@@ -129,21 +139,27 @@ class SwarmEnv:
         return self.cfg.obs_dim
 
     def reset(self, key: Array) -> EnvState:
+        if self.obstacle_sampler is not None:  # a key of their own, so the scenario's draws are the same without
+            key, k_obstacles = jax.random.split(key)
         if self.airframe_model is None:
-            return self.reset_to(*self.scenario_fn(key))
-        k_scenario, k_airframe = jax.random.split(key)
-        return self.reset_to(*self.scenario_fn(k_scenario), k_airframe)
+            starts, goals, k_airframe = *self.scenario_fn(key), None
+        else:
+            k_scenario, k_airframe = jax.random.split(key)
+            starts, goals = self.scenario_fn(k_scenario)
+        among = None if self.obstacle_sampler is None else self.obstacle_sampler(k_obstacles, starts, goals)
+        return self.reset_to(starts, goals, k_airframe, among)
 
-    def reset_to(self, starts: Array, goals: Array, key: Array | None = None) -> EnvState:
-        """The world at `starts`, at rest, flying to `goals`. `key` draws the world's airframe (a nominal env ignores
-        the key; another with no key draws from PRNGKey(0))."""
+    def reset_to(self, starts: Array, goals: Array, key: Array | None = None, obstacles=None) -> EnvState:
+        """The world at `starts`, at rest, flying to `goals`, among `obstacles` (ObstacleArrays; None: the env's own).
+        `key` draws the world's airframe (a nominal env ignores the key; another with no key draws from PRNGKey(0))."""
+        among = self.obstacle_arrays if obstacles is None else obstacles
         zeros = jnp.zeros_like(starts)
         data, onboard = self.dynamics.init(starts, zeros)
         earlier = self._earlier(zeros)
-        features = self.features_with(zeros, earlier)
+        features = self.features_with(zeros, earlier, among)
         if self.sparse:
             fields = self.sparse_view.reset(data, starts, goals, features)
-            return self._touched(EnvState(**fields, onboard=onboard, airframe=(), earlier=earlier), self.obstacle_arrays)
+            return self._touched(EnvState(**fields, onboard=onboard, airframe=(), earlier=earlier), among)
         af = ()
         if self.airframe_model is not None:
             af = self.airframe_model.draw(jax.random.PRNGKey(0) if key is None else key, self.robots, self.dim)
@@ -165,7 +181,7 @@ class SwarmEnv:
             earlier=earlier,
             **metrics.first_progress(m, self.robots, self.cfg.task.beta),
         )
-        return self._touched(state, self.obstacle_arrays)
+        return self._touched(state, among)
 
     def step(self, state: EnvState, action: Array) -> EnvState:
         d, task = self.cfg.drone, self.cfg.task
@@ -175,7 +191,7 @@ class SwarmEnv:
         data, onboard, af = self._advance(state, cmd)
         pos, vel = self.dynamics.positions(data), self.dynamics.velocities(data)
         earlier = self._earlier(state.cmd, state.earlier)
-        features = self.features_with(cmd, earlier)
+        features = self.features_with(cmd, earlier, state.obstacles)
         if self.sparse:
             nxt = self.sparse_view.step(state, data, cmd, pos, vel, features).replace(onboard=onboard, earlier=earlier)
             return self._touched(nxt, state.obstacles, state.ever_touched)
@@ -200,13 +216,14 @@ class SwarmEnv:
 
     def _touched(self, state: EnvState, obstacles, ever=()) -> EnvState:
         """`state` among `obstacles` (ObstacleArrays, or () / None: none), with the robots touching one now added to
-        `ever` and counted in its metrics (`obstacle_contacts`)."""
+        `ever` and counted in its metrics (`obstacle_contacts`) and its reward (-beta, as a collision)."""
         if obstacles is None or isinstance(obstacles, tuple):
             return state
         now = obstacle_geometry.touching(state.pos, obstacles, self.cfg.drone.collision_radius)
         touched = now if isinstance(ever, tuple) else ever | now
         m = {**state.metrics, "obstacle_contacts": jnp.sum(now)}
-        return state.replace(obstacles=obstacles, ever_touched=touched, metrics=m)
+        reward = jnp.where(jnp.any(now), -self.cfg.task.beta, state.reward)
+        return state.replace(obstacles=obstacles, ever_touched=touched, metrics=m, reward=reward)
 
     def _advance(self, state: EnvState, cmd: Array):
         """(data, onboard, airframe) after one control step of the physics under command `cmd`: through the airframe's
@@ -263,12 +280,13 @@ class SwarmEnv:
         trained in.
         """
         cmd = jnp.zeros_like(vel) if cmd is None else cmd
-        features = self.features_with(cmd, self._earlier(jnp.zeros_like(vel)))
+        features = self.features_with(cmd, self._earlier(jnp.zeros_like(vel)), self.obstacle_arrays)
         return features(pos, vel, goals, self.neighbour_features(pos, vel, dist, adjacency))
 
-    def features_with(self, cmd: Array, earlier=()):
-        """(pos, vel, goals, neighbour features) -> the observation, with the commands `cmd` and `earlier` in it; both
-        paths share it (the sparse one computes the neighbour features from lists)."""
+    def features_with(self, cmd: Array, earlier=(), obstacles=None):
+        """(pos, vel, goals, neighbour features) -> the observation, with the commands `cmd` and `earlier` in it and,
+        if the env senses obstacles, what it senses of `obstacles` (task/obstacle_sensing.py; nothing where there are
+        none); both paths share it (the sparse one computes the neighbour features from lists)."""
         task, d = self.cfg.task, self.cfg.drone
         commands = [] if self.cfg.command_history == 0 else [cmd, *(earlier if not isinstance(earlier, tuple) else ())]
 
@@ -276,6 +294,14 @@ class SwarmEnv:
             offset = pos - goals
             norm = jnp.linalg.norm(offset, axis=-1, keepdims=True)
             offset = offset * jnp.minimum(1.0, task.goal_clip / jnp.maximum(norm, 1e-9)) / task.goal_clip
-            return jnp.concatenate([offset, vel / d.v_max, near, *(c / d.v_max for c in commands)], axis=-1)
+            sensed = [] if self.sense is None else [self._sensed(pos, obstacles)]
+            return jnp.concatenate([offset, vel / d.v_max, near, *(c / d.v_max for c in commands), *sensed], axis=-1)
 
         return features
+
+    def _sensed(self, pos: Array, obstacles) -> Array:
+        """(N, SensingConfig.width) what the robots at `pos` sense of `obstacles`: zeros (nothing within range) where
+        there are none."""
+        if obstacles is None or isinstance(obstacles, tuple):
+            return jnp.zeros((pos.shape[0], self.cfg.sensing.width(self.dim)), pos.dtype)
+        return self.sense(pos, obstacles)

@@ -60,18 +60,25 @@ def surfaces(pos: Array, obstacles: ObstacleArrays) -> tuple[Array, Array]:
     """(signed distance (N, m), outward unit normal in the plane (N, m, 2)) to the obstacles each robot's grid cell
     lists, circles first (slots past a cell's list hold the far stand-in). Every obstacle within reach is among them.
     In 3-D the distance is to the prism (its top face above `height`); the normal stays horizontal."""
+    return prism_surfaces(pos, *listed(pos, obstacles), obstacles.height)
+
+
+def listed(pos: Array, obstacles: ObstacleArrays) -> tuple[Array, Array]:
+    """(circles (N, Kc, 3), polygons (N, Kp, V, 2)): the obstacles each robot's grid cell lists (every one within
+    reach of it; slots past a cell's list hold the far stand-ins)."""
     o = jax.tree_util.tree_map(jnp.asarray, obstacles)  # host arrays (an env's first state) gather as device ones
     row = grid_rows(pos[:, :2], o)
-    near = (o.circles[o.near_circles[row]], o.polygons[o.near_polygons[row]])
-    return _prisms(pos, *near, obstacles.height)
+    return o.circles[o.near_circles[row]], o.polygons[o.near_polygons[row]]
 
 
 def all_surfaces(pos: Array, obstacles: ObstacleArrays) -> tuple[Array, Array]:
     """`surfaces` against every obstacle, (N, C + P + 2) with the two stand-ins: O(N M), the grid's reference."""
-    return _prisms(pos, obstacles.circles, obstacles.polygons, obstacles.height)
+    return prism_surfaces(pos, obstacles.circles, obstacles.polygons, obstacles.height)
 
 
-def _prisms(pos: Array, circles: Array, polygons: Array, height: float) -> tuple[Array, Array]:
+def prism_surfaces(pos: Array, circles: Array, polygons: Array, height: float) -> tuple[Array, Array]:
+    """(signed distance (N, m), outward normal in the plane (N, m, 2)) from robots `pos` (N, dim) to prisms of
+    `height` on circles (C, 3) or (N, C, 3) and polygons (P, V, 2) or (N, P, V, 2), circles first."""
     xy = pos[:, :2]
     d_c, n_c = circle_surfaces(xy, circles)
     d_p, n_p = polygon_surfaces(xy, polygons)
