@@ -74,13 +74,13 @@ def check_algorithm(name: str) -> str:
     return name
 
 
-def refuse_unsensed(controller: str, obstacles) -> None:
+def refuse_unsensed(controller: str, obstacles, swarm) -> None:
     """A UserError if `controller` would fly among `obstacles` (any value but None: a layout, or the name of one)
-    without sensing them: the learned policies observe no obstacles yet."""
-    if obstacles is not None and controller not in CLASSICAL:
+    without sensing them: a learned policy whose swarm config (its checkpoint's) has SwarmConfig.sensing none."""
+    if obstacles is not None and controller not in CLASSICAL and swarm.sensing.kind == "none":
         raise UserError(
-            f"the {controller} controller does not sense obstacles yet: fly --controller orca, reactive or goto among "
-            "them, or drop --obstacles"
+            f"the {controller} policy does not sense obstacles (trained without --sensing): fly --controller orca, "
+            "reactive or goto among them, a policy trained with swarm-sim train --obstacles forest, or drop --obstacles"
         )
 
 

@@ -84,8 +84,8 @@ def fly_many(
     """
     r = request
     robots = len(scns[0].starts)
-    refuse_unsensed(r.controller, r.obstacles)
     policy_of, params, swarm, label = load_controller(r.controller, r.policy, r.swarm, robots, r.dynamics)
+    refuse_unsensed(r.controller, r.obstacles, swarm)
     if r.physics_hz is not None:
         swarm = dataclasses.replace(swarm, drone=swarm.drone.at_rate(r.physics_hz))
     steps = max(episode_steps(s, swarm, r.duration) for s in scns)

@@ -148,12 +148,12 @@ def airframe_of(args, dynamics: str | None):
     return AirframeConfig(**given)
 
 
-def add_obstacle_flags(parser, supported: bool = True) -> None:
-    """--obstacles none|forest|walls|FILE and --obstacle-density (config/obstacles.py); `supported` False: accepted,
-    and refused unless none (`refuse_obstacles`), by a command that cannot fly among them yet."""
+def add_obstacle_flags(parser, note: str = "") -> None:
+    """--obstacles none|forest|walls|FILE and --obstacle-density (config/obstacles.py); `note` ends --obstacles'
+    help (where a command takes them only in some modes, `refuse_obstacles` refuses the rest)."""
     from swarm_sim.config.obstacles import MAX_OBSTACLE_DENSITY, ObstacleConfig
 
-    later = "" if supported else "; not supported here yet"
+    later = f"; {note}" if note else ""
     parser.add_argument(
         "--obstacles",
         default="none",
@@ -175,7 +175,10 @@ def refuse_obstacles(args, command: str) -> None:
     from swarm_sim.errors import UserError
 
     if args.obstacles != "none" or args.obstacle_density is not None:
-        raise UserError(f"{command} does not support obstacles yet (swarm-sim fly does): drop --obstacles and --obstacle-density")
+        raise UserError(
+            f"{command} does not support obstacles yet (swarm-sim fly, train and eval --suite density do): drop "
+            "--obstacles and --obstacle-density"
+        )
 
 
 def obstacles_of(args, starts, goals, drone):

@@ -149,7 +149,7 @@ def add_eval(sub) -> None:
     from swarm_sim.experiments.command import add_eval_arguments
 
     add_eval_arguments(e)
-    add_obstacle_flags(e, supported=False)
+    add_obstacle_flags(e, "--suite density only: forest or walls")
 
 
 def add_view(sub) -> None:
@@ -216,8 +216,6 @@ def cmd_fly(args) -> int:
     from swarm_sim.task.formations import build_scenario  # NumPy only: input mistakes are reported before JAX loads
 
     args.controller = registry.check_controller(args.controller)
-    if args.obstacles != "none":
-        registry.refuse_unsensed(args.controller, args.obstacles)
     if args.policy is not None and args.controller != registry.LEARNED:
         raise UserError(
             f"--policy is what --controller {registry.LEARNED} flies; {args.controller} has none: drop --policy, "
@@ -363,7 +361,8 @@ def cmd_view(args) -> int:
 
 
 def cmd_eval(args) -> int:
-    refuse_obstacles(args, "eval")
+    if args.suite != "density":  # the density suite flies among obstacles (experiments/density.py)
+        refuse_obstacles(args, f"eval --suite {args.suite}")
     from swarm_sim.experiments.command import run_eval
 
     return run_eval(args)

@@ -12,7 +12,7 @@ import sys
 from pathlib import Path
 
 from swarm_sim import interrupts, limits, registry
-from swarm_sim.cli.flags import refuse_obstacles
+from swarm_sim.cli import train_obstacles
 from swarm_sim.errors import UserError
 from swarm_sim.learn import distributed
 
@@ -59,6 +59,7 @@ RUN_SETTINGS = {
     "teacher": ("agent", "teacher"),
     "teacher_share": ("agent", "teacher_share"),
     "teacher_coef": ("agent", "teacher_coef"),
+    **train_obstacles.RUN_SETTINGS,
 }
 CHANGEABLE_ON_RESUME = ("updates", "devices", "no_record")
 PROCESS_FLAGS = ("coordinator", "num_processes", "process_id", "coordinator_timeout")  # how to run, not what to train
@@ -81,7 +82,6 @@ def given(args) -> dict:
 
 
 def cmd_train(args) -> int:
-    refuse_obstacles(args, "train")
     processes = distributed.start(args)  # one process (JAX not loaded yet), or join the others before any device is used
 
     def prepare():
@@ -155,6 +155,7 @@ def train_settings(args, writer: bool = True):
     defaults, or from the checkpoint of the run given to --resume. Only the `writer` process checks that a new run
     folder can be created (the others write nothing)."""
     from swarm_sim.config import GraphConfig, PolicyConfig, RandomisationConfig, SwarmConfig, TaskConfig, TrainConfig
+    from swarm_sim.config.obstacles import SensingConfig
     from swarm_sim.io_utils import creatable_folder
 
     flags = given(args)
@@ -164,15 +165,19 @@ def train_settings(args, writer: bool = True):
     registry.check_algorithm(algo)  # an unknown name is a one-line error before anything is built
     fields = {
         section: {f: flags[d] for d, (s, f) in RUN_SETTINGS.items() if s == section and d in flags}
-        for section in ("train", "policy", "graph", "swarm", "task", "randomise", "agent")
+        for section in ("train", "policy", "graph", "swarm", "task", "randomise", "agent", "sensing")
     }
+    train_obstacles.check(algo, fields, flags.get("curriculum", ()), flags.get("odd", False))
     updates = {"updates": flags["updates"]} if "updates" in flags else {}
     if "randomise_lag" in flags and "randomise_tau" in flags:
         raise UserError("--randomise-lag and --randomise-tau both draw the actuator's time constant: give one of them")
     tc = TrainConfig(**fields["train"], **updates, randomise=RandomisationConfig(**fields["randomise"]))
     check_sizes(tc)
     pc = PolicyConfig(**fields["policy"])
-    swarm = SwarmConfig(graph=GraphConfig(**fields["graph"]), task=TaskConfig(**fields["task"]), **fields["swarm"])
+    sensing = SensingConfig(**fields["sensing"])
+    swarm = SwarmConfig(
+        graph=GraphConfig(**fields["graph"]), task=TaskConfig(**fields["task"]), sensing=sensing, **fields["swarm"]
+    )
     check_no_idle_flags(algo, fields, tc, pc)
     check_graph_ppo_size(algo, tc)
     agent_cls = registry.ALGORITHMS[algo].config
@@ -251,6 +256,7 @@ def resumed_settings(args, flags: dict):
     sections["graph"] = vars(blob["swarm"].graph)
     sections["swarm"] = {"dynamics": blob["swarm"].dynamics, "command_history": blob["swarm"].command_history}
     sections["task"] = vars(blob["swarm"].task)
+    sections["sensing"] = vars(blob["swarm"].sensing)
     sections["randomise"] = vars(blob["train"].randomise)
     sections["agent"] = vars(blob["agent"]) if blob["agent"] is not None else {}
     conflicts = [

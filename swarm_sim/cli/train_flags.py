@@ -6,7 +6,8 @@ from __future__ import annotations
 import argparse
 
 from swarm_sim import argtypes, limits, registry
-from swarm_sim.cli.flags import add_dynamics_flag, add_obstacle_flags, add_randomisation_flags
+from swarm_sim.cli import train_obstacles
+from swarm_sim.cli.flags import add_dynamics_flag, add_randomisation_flags
 from swarm_sim.config import GRAPH_KINDS, PROXIMITY, REWARDS, SHIFTS, TRAINING_SCENARIOS
 from swarm_sim.learn import distributed
 
@@ -64,7 +65,7 @@ def add_train(sub) -> None:
     add_graph_flags(t)
     add_dynamics_flag(t, "physics to train on", default=None, shown_default="default velocity")
     add_randomisation_flags(t)
-    add_obstacle_flags(t, supported=False)
+    train_obstacles.add_flags(t)
     add_teacher_flags(t)
     t.add_argument("--out", help="run folder (default runs/gcn-<robots>robots-k<hops>-seed<seed>)")
     t.add_argument("--resume", metavar="RUN", help="continue the run in this folder up to --updates, with its own settings")

@@ -113,7 +113,11 @@ def orca_policy_fn(drone: DroneConfig, params: ORCAParams = ORCA, delta: float =
             if among:
                 circles, polys = obstacles[0].reshape(-1, *obstacles[0].shape[-2:]), obstacles[1]
                 polys = polys.reshape(-1, *polys.shape[-3:])
-                per_world.append([obstacle_polygons(c, p) for c, p in zip(circles, polys, strict=True)])
+                reach = params.time_horizon_obst * speed + radius  # RVO2 ignores obstacles farther than this
+                pos_w = per_world[0]
+                per_world.append([
+                    obstacle_polygons(near_circles(c, xy, reach), p) for c, p, xy in zip(circles, polys, pos_w, strict=True)
+                ])  # fmt: skip
             dt = drone.control_dt
             worlds = [orca_velocities(*w[:3], params, radius, speed, dt, *w[3:]) for w in zip(*per_world, strict=True)]
             return np.stack(worlds).reshape(pos.shape)
@@ -123,6 +127,15 @@ def orca_policy_fn(drone: DroneConfig, params: ORCAParams = ORCA, delta: float =
         return (v - state.cmd) / drone.dv_max
 
     return policy
+
+
+def near_circles(circles: np.ndarray, pos: np.ndarray, reach: float) -> np.ndarray:
+    """The circles (C, 3) whose circumscribed polygon may come within `reach` of a robot at `pos` (N, 2): RVO2 builds
+    its ORCA lines from obstacle edges within reach only, so the rest change nothing and cost their tree's build."""
+    if len(circles) == 0 or len(pos) == 0:
+        return circles
+    gap = np.linalg.norm(circles[None, :, :2] - pos[:, None, :2], axis=-1) - circles[None, :, 2] / np.cos(np.pi / CIRCLE_SIDES)
+    return circles[np.min(gap, axis=0) <= reach + 1e-3]
 
 
 def obstacle_polygons(circles: np.ndarray, polygons: np.ndarray) -> list[np.ndarray]:

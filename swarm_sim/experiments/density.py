@@ -11,6 +11,12 @@ Flyers: learned policies (checkpoints or run folders, controller learned) and th
 goto, reactive and orca, all with the same velocity limits, metrics and flight lengths (episode_steps); the flyers
 named in `shielded` fly a second time with the safety layer under them (task/shield.py), as "<flyer>+shield".
 Airframes: the physics mode and the perturbations of each cell (AIRFRAMES); the density suite flies "nominal".
+Obstacles (`--obstacles forest|walls`, the density suite only): every flight among a layout of its own, the same for
+every flyer: a forest drawn from the flight's seed (task/obstacle_layouts.py), or walls with doors between the start
+and goal regions. Walls need a gap between those regions, so they fly the formations from random starts only
+(WALL_SCENARIOS: swap and random have none), each `walls_distance` m from its starts, which holds two walls. The
+learned policies must sense obstacles (SwarmConfig.sensing): among obstacles the suite flies none by default (no
+shipped policy senses them), only those --policies names.
 
 Numbers per flight: the flight program's (learn/flights.flights_fn) success, robots at goal, safe robots, colliding
 pairs, minimum separation, time to formation (the makespan) and path ratio. Tables and plots: density_report.py.
@@ -29,6 +35,9 @@ from swarm_sim import argtypes, interrupts, limits, registry
 from swarm_sim.errors import UserError
 
 SCENARIOS = ("swap", "random", "arrowhead", "circle", "figure8", "grid")
+WALL_SCENARIOS = ("arrowhead", "circle", "figure8", "grid")
+"""The scenarios flown among walls: the formations from random starts, whose goals lie beyond a gap."""
+SUITE_OBSTACLES = ("none", "forest", "walls")
 POLICIES = Path(__file__).resolve().parents[2] / "policies"  # the shipped ones, found from any working folder
 DEFAULT_POLICIES = tuple(
     str(POLICIES / name) for name in ("gppo_closing_16robots.msgpack", "gppo_16robots.msgpack", "gcn_3robots.msgpack")
@@ -78,6 +87,10 @@ class DensitySuite:
     """Airframe cells (AIRFRAMES) every flyer flies."""
     shielded: tuple[str, ...] = ()
     """Flyers (labels: a policy's file stem, a controller's name) that also fly with the safety layer."""
+    obstacles: str = "none"
+    """SUITE_OBSTACLES: every flight in empty space, in a forest of its own, or through walls with doors."""
+    obstacle_density: float = 0.1
+    """obstacles='forest': the share of the area the trees cover (ObstacleConfig.density)."""
 
 
 QUICK = DensitySuite(robots=(8, 16), seeds=2, scenarios=("swap", "random", "circle"), policies=DEFAULT_POLICIES[:1])
@@ -139,7 +152,7 @@ def suite_from_args(args) -> DensitySuite:
     for dest in ("shielded", "controllers"):
         if given.get(dest) == ("none",):
             given[dest] = ()
-    suite = replace(quick if args.quick else full, **given)
+    suite = replace(quick if args.quick else full, **given, **obstacle_axis(args, full if not args.quick else quick, given))
     _check_names("scenario", suite.scenarios, SCENARIOS)
     _check_names("controller", suite.controllers, registry.CLASSICAL)
     _check_names("airframe", suite.airframes, tuple(AIRFRAMES))
@@ -152,14 +165,42 @@ def suite_from_args(args) -> DensitySuite:
     return suite
 
 
+def obstacle_axis(args, preset: DensitySuite, given: dict) -> dict:
+    """The suite's fields for --obstacles and --obstacle-density (none: {}); a UserError for what does not go with
+    them. Among walls the preset's scenarios without a gap are left out; among any obstacles the default policies
+    (which sense none) are."""
+    from swarm_sim.config.obstacles import ObstacleConfig
+
+    kind, density = getattr(args, "obstacles", "none"), getattr(args, "obstacle_density", None)
+    if density is not None and kind != "forest":
+        raise UserError("--obstacle-density sets how much of the area a forest covers: add --obstacles forest, or drop it")
+    if kind == "none":
+        return {}
+    if kind not in SUITE_OBSTACLES:
+        raise UserError(f"--obstacles {kind}: the density suite flies among forest or walls (a file's layout: swarm-sim fly)")
+    if args.suite != "density":
+        raise UserError(f"--obstacles goes with --suite density, not {args.suite}: drop it, or use --suite density")
+    out = {"obstacles": kind, "obstacle_density": ObstacleConfig.density if density is None else density}
+    if kind == "walls":
+        gapless = [name for name in given.get("scenarios", ()) if name not in WALL_SCENARIOS]
+        if gapless:
+            raise UserError(f"walls need a gap between starts and goals, which {', '.join(gapless)} lack: choose from "
+                            f"{', '.join(WALL_SCENARIOS)}")  # fmt: skip
+        out["scenarios"] = given.get("scenarios") or tuple(n for n in preset.scenarios if n in WALL_SCENARIOS) or WALL_SCENARIOS
+    if "policies" not in given:
+        out["policies"] = ()
+    return out
+
+
 def _check_names(what: str, names: tuple[str, ...], known: tuple[str, ...]) -> None:
     for name in names:
         if name not in known:
             raise UserError(f"unknown {what} {name!r} for the suite: choose from {', '.join(known)}")
 
 
-def scenario_of(name: str, robots: int, seed: int):
-    """The Scenario a flight of the suite flies (seeded NumPy, the same for every flyer)."""
+def scenario_of(name: str, robots: int, seed: int, walls: bool = False):
+    """The Scenario a flight of the suite flies (seeded NumPy, the same for every flyer); `walls`: a formation's
+    goals `walls_distance` away."""
     import numpy as np
 
     from swarm_sim.task.formations import build_scenario
@@ -167,11 +208,45 @@ def scenario_of(name: str, robots: int, seed: int):
     if name == "random":
         return build_scenario(robots, "random", seed=seed)
     if name != "swap":
-        return build_scenario(robots, name, start="random", seed=seed)
+        distance = walls_distance(name, robots, seed) if walls else 10.0
+        return build_scenario(robots, name, start="random", seed=seed, distance=distance)
     scn = build_scenario(robots, "swap", seed=seed)
     angle = np.random.default_rng(seed).uniform(0.0, 2 * math.pi)
     rot = np.array([[math.cos(angle), -math.sin(angle)], [math.sin(angle), math.cos(angle)]])
     return replace(scn, starts=scn.starts @ rot.T, goals=scn.goals @ rot.T)
+
+
+WALL_SLACK = 1.0
+"""m beyond what two walls need between the start and goal regions (the flight's axis is only nearly along x)."""
+
+
+def walls_distance(name: str, robots: int, seed: int) -> float:
+    """m from the starts' centre to the formation's (build_scenario's `distance`, at least its default 10) at which
+    the start and goal regions hold two walls (task/obstacle_layouts.walls), WALL_SLACK to spare."""
+    from swarm_sim.config import DroneConfig
+    from swarm_sim.config.obstacles import ObstacleConfig
+    from swarm_sim.task.formations import build_scenario
+
+    cfg, scn = ObstacleConfig(), build_scenario(robots, name, start="random", seed=seed, distance=0.0)
+    keep = DroneConfig().collision_radius + cfg.clearance
+    overlap = float(scn.starts[:, 0].max() - scn.goals[:, 0].min())
+    return max(10.0, overlap + 2 * keep + 2 * cfg.wall_thickness + cfg.wall_gap + WALL_SLACK)
+
+
+def suite_obstacles(suite: DensitySuite, scns: list) -> list | None:
+    """Each scenario's obstacles (sim/obstacles.Obstacles) for the suite's layout, None without: the forest of the
+    flight's seed, or the walls between its starts and goals."""
+    import dataclasses
+
+    from swarm_sim.config import DroneConfig
+    from swarm_sim.config.obstacles import ObstacleConfig
+    from swarm_sim.task.obstacle_layouts import layout_obstacles
+
+    if suite.obstacles == "none":
+        return None
+    cfg = dataclasses.replace(ObstacleConfig(), density=suite.obstacle_density)
+    keep = DroneConfig().collision_radius + cfg.clearance
+    return [layout_obstacles(suite.obstacles, s.starts, s.goals, s.seed, keep, cfg) for s in scns]
 
 
 def flyers_of(suite: DensitySuite) -> list[tuple[str, str, str | None, bool]]:
@@ -189,7 +264,8 @@ def check_policies(suite: DensitySuite) -> None:
     from swarm_sim.learn.controllers import policy_file
 
     for p in suite.policies:
-        checkpoint.load(policy_file(p))
+        blob = checkpoint.load(policy_file(p))
+        registry.refuse_unsensed(registry.LEARNED, None if suite.obstacles == "none" else suite.obstacles, blob["swarm"])
 
 
 def run_suite(suite: DensitySuite, progress: bool = True) -> tuple[list[dict[str, Any]], dict[str, float]]:
@@ -198,7 +274,7 @@ def run_suite(suite: DensitySuite, progress: bool = True) -> tuple[list[dict[str
     from tqdm import tqdm
 
     flyers = flyers_of(suite)
-    rows, wall = [], {}
+    rows, wall, flown = [], {}, {}  # flown: (size, scenario) -> (scenarios, obstacles), the same for every flyer
     total = len(flyers) * len(suite.airframes) * len(suite.robots) * len(suite.scenarios)
     with tqdm(total=total, disable=not progress, desc="flight groups", unit="group", dynamic_ncols=True) as bar:
         for label, controller, policy, shielded in flyers:
@@ -208,8 +284,10 @@ def run_suite(suite: DensitySuite, progress: bool = True) -> tuple[list[dict[str
                     for name in suite.scenarios:
                         interrupts.check()  # a SIGTERM whose raise was dropped stops the suite here
                         bar.set_postfix_str(f"{label} {airframe} {name} {n}")
-                        scns = [scenario_of(name, n, s) for s in range(suite.seeds)]
-                        flights = fly_group(scns, controller, policy, airframe, shielded)
+                        if (n, name) not in flown:
+                            scns = [scenario_of(name, n, s, suite.obstacles == "walls") for s in range(suite.seeds)]
+                            flown[n, name] = scns, suite_obstacles(suite, scns)
+                        flights = fly_group(*flown[n, name][:1], controller, policy, airframe, shielded, flown[n, name][1])
                         rows += [{"flyer": label, "airframe": airframe, "scenario": name, **f} for f in flights]
                         bar.update(1)
             wall[label] = round(time.perf_counter() - t0, 1)
@@ -217,10 +295,11 @@ def run_suite(suite: DensitySuite, progress: bool = True) -> tuple[list[dict[str
 
 
 def fly_group(
-    scns: list, controller: str, policy: str | None, airframe: str = "nominal", shielded: bool = False
+    scns: list, controller: str, policy: str | None, airframe: str = "nominal", shielded: bool = False, obstacles=None
 ) -> list[dict[str, Any]]:
     """Flights of one size on one airframe cell through the one flight program, each for its own episode_steps; one
-    row per scenario."""
+    row per scenario; `obstacles` (one sim.obstacles.Obstacles per scenario) flies each among its own (velocity
+    physics: the metrics score every touch)."""
     from swarm_sim.config import AirframeConfig, SwarmConfig
     from swarm_sim.learn import flights
     from swarm_sim.learn.controllers import load_controller
@@ -240,10 +319,17 @@ def fly_group(
     shield = ShieldConfig() if shielded else None
     env = SwarmEnv(n, fn, swarm, scale=dense, airframe=AirframeConfig(**perturbed), shield=shield)
     steps = [episode_steps(s, swarm) for s in scns]
+    among = None
+    if obstacles is not None:
+        from swarm_sim.sim.obstacles import stack_arrays
+        from swarm_sim.task.obstacle_sensing import grid_config
+
+        among = stack_arrays(obstacles, grid_config(swarm.sensing))  # one shape: the flights share one program
     numbers, _ = flights.fly_batch(
         flights.flights_fn(env, policy_of), params, [s.starts for s in scns], [s.goals for s in scns], steps,
-        [s.seed for s in scns], swarm,
+        [s.seed for s in scns], swarm, obstacles=among,
     )  # fmt: skip
     dt = swarm.drone.control_dt
-    flown = zip(scns, steps, numbers, strict=True)
-    return [{"robots": n, "seed": s.seed, "sim_time_s": round(k * dt, 3), **x} for s, k, x in flown]
+    counts = [{"obstacles": o.count} for o in obstacles] if obstacles is not None else [{}] * len(scns)
+    flown = zip(scns, steps, numbers, counts, strict=True)
+    return [{"robots": n, "seed": s.seed, "sim_time_s": round(k * dt, 3), **c, **x} for s, k, x, c in flown]

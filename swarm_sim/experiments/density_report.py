@@ -101,6 +101,11 @@ def tables_of(suite: DensitySuite, summary: dict, verdicts: list[dict]) -> list[
             ("goal error m", "f3")]  # fmt: skip
     keys = ("success_rate", "share_at_goal", "share_safe", "colliding_pairs", "min_separation_m", "makespan_s")
     keys += ("path_ratio", "final_goal_error_m")
+    among = ""
+    if suite.obstacles != "none":  # robots that touched an obstacle, mean over flights, after the colliding pairs
+        cols.insert(6, ("obstacle hits", "f1"))
+        keys = (*keys[:4], "obstacle_collisions", *keys[4:])
+        among = f" among {suite.obstacles}" + (f" ({suite.obstacle_density:.0%} cover)" if suite.obstacles == "forest" else "")
     grid = suite.airframes != ("nominal",)
     out = []
     for airframe in suite.airframes:
@@ -111,8 +116,8 @@ def tables_of(suite: DensitySuite, summary: dict, verdicts: list[dict]) -> list[
                 if scn == name and af == airframe
             ]
             title = f"{airframe}, {name}" if grid else name
-            out.append(table(f"density-{airframe}-{name}" if grid else f"density-{name}", f"{title}: {suite.seeds} "
-                             "seeds per size", cols, rows))  # fmt: skip
+            out.append(table(f"density-{airframe}-{name}" if grid else f"density-{name}", f"{title}{among}: "
+                             f"{suite.seeds} seeds per size", cols, rows))  # fmt: skip
     out.append(verdict_table(verdicts))
     return out
 
@@ -189,6 +194,9 @@ def write_report(out: Path, results: dict) -> None:
         "at the end. Every flight is zero-shot; '+shield' rows fly with the safety layer (task/shield.py).",
         "",
     ]
+    if results["suite"].get("obstacles", "none") != "none":
+        lines += ["Among obstacles (docs/obstacles.md), each flight its own layout: obstacle hits are the robots that",
+                  "touched one (mean over flights); success and safe robots count those touches too.", ""]  # fmt: skip
     if results["format"] == "swarm-sim-robustness":
         lines += ["Airframe cells (physics, perturbations):", ""]
         lines += [f"- {name}: {dyn}, {fields or 'nominal'}" for name, (dyn, fields) in density.AIRFRAMES.items()

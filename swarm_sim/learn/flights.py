@@ -77,9 +77,9 @@ class FlightCarry:
 class FlightProgram:
     """The flight program in three pure parts over ONE flight (vmap them over flights):
 
-    start(starts (N, dim), goals (N, dim)) -> carry; advance(params, carry, keys (S, 2), limit) -> (carry, per-step
-    record or ()), one call per segment of S steps (step t of the flight draws keys[t]); finish(carry, limit) -> the
-    summary. `flights_fn` runs them as one program; `fly` runs sparse flights segment by segment."""
+    start(starts (N, dim), goals (N, dim)[, this flight's ObstacleArrays]) -> carry; advance(params, carry, keys
+    (S, 2), limit) -> (carry, per-step record or ()), one call per segment of S steps (step t of the flight draws
+    keys[t]); finish(carry, limit) -> the summary. `flights_fn` runs them as one program; `fly` runs sparse flights segment by segment."""
 
     start: Callable
     advance: Callable
@@ -104,8 +104,8 @@ def flight_program(env: SwarmEnv, policy_of: PolicyOf, keep_trajectory: bool = F
         m = metrics.step_metrics(nxt.pos, nxt.goals, metrics.pairwise_distances(nxt.pos), training_delta, task.epsilon)
         return kept, jnp.where(active, metrics.reward(m, task.beta), 0.0), flown
 
-    def start(starts, goals) -> FlightCarry:
-        first = env.reset_to(starts, goals)
+    def start(starts, goals, obstacles=None) -> FlightCarry:
+        first = env.reset_to(starts, goals, obstacles=obstacles)
         zero = jnp.zeros(())
         return FlightCarry(first, zero, zero, zero, jnp.sum(jnp.linalg.norm(first.goals - first.pos, axis=-1)))
 
@@ -136,7 +136,9 @@ def flights_fn(
     batched_params: bool = False,
     training_delta: float | None = None,
 ) -> Callable:
-    """jit(params, starts (F, N, dim), goals (F, N, dim), limits (F,), keys (F, 2), steps) -> (summaries, trajectory).
+    """jit(params, starts (F, N, dim), goals (F, N, dim), limits (F,), keys (F, 2), steps[, obstacles]) ->
+    (summaries, trajectory); `obstacles` (ObstacleArrays stacked over the flights, sim/obstacles.stack_arrays) gives
+    each flight its own layout instead of the env's.
 
     Each flight runs `limits[f]` control steps (`steps`, static, is at least the largest). Summaries are
     episode_summary plus the mean per-step reward; with `training_delta` also the mean reward that training sees
@@ -150,8 +152,8 @@ def flights_fn(
         final, record = program.advance(params, first, jax.random.split(key, steps), limit)
         return program.finish(final, limit), record, first.state
 
-    def run(params, starts, goals, limits, keys, steps):
-        first = jax.vmap(program.start, axis_name=WORLDS)(starts, goals)  # batched in every leaf: see reset_worlds
+    def run(params, starts, goals, limits, keys, steps, obstacles=None):
+        first = jax.vmap(program.start, axis_name=WORLDS)(starts, goals, obstacles)  # batched in every leaf: see reset_worlds
         in_axes = (0 if batched_params else None, 0, 0, 0, None)
         summ, traj, first = jax.vmap(one, in_axes=in_axes, axis_name=WORLDS)(params, first, limits, keys, steps)
         if not keep_trajectory:
@@ -184,6 +186,7 @@ def fly_batch(
     bar=None,
     cap: int | None = None,
     step_bucket: int = STEP_BUCKET,
+    obstacles=None,
 ):
     """Run flights through a `flights_fn` program in memory-bounded chunks of equal size, shortest flights together.
 
@@ -191,7 +194,7 @@ def fly_batch(
     flight. `cap` (default: bounded by memory) is the most flights per chunk; a chunk runs its longest flight's steps
     rounded up to `step_bucket` (1: exactly). Returns (one dict of Python numbers per flight in the order given,
     and for a `keep_trajectory` program the trajectory of the shortest flight: the first one given when all lengths
-    are equal, as in `fly`).
+    are equal, as in `fly`). `obstacles` (stacked ObstacleArrays, one layout per flight) flies each among its own.
     """
     count, robots = len(limits), len(starts[0])
     cap = cap or max(1, min(MAX_FLIGHT_WORLDS, FLIGHT_MEMORY_ENTRIES // (robots * robots)))
@@ -204,6 +207,7 @@ def fly_batch(
         idx = order[lo : lo + chunk]
         idx = idx + [idx[-1]] * (chunk - len(idx))  # pad with a repeat: one program for every chunk
         steps = step_bucket * math.ceil(max(limits[i] for i in idx) / step_bucket)
+        among = () if obstacles is None else (jax.tree_util.tree_map(lambda x, rows=np.asarray(idx): x[rows], obstacles),)
         chunk_params = (
             jax.tree_util.tree_map(lambda *x: jnp.stack(x), *[params[i] for i in idx]) if isinstance(params, list) else params
         )
@@ -215,6 +219,7 @@ def fly_batch(
                 jnp.asarray([limits[i] for i in idx], jnp.int32),
                 jnp.stack([jax.random.PRNGKey(seeds[i]) for i in idx]),
                 steps,
+                *among,
             )
         )
         summ = jax.tree_util.tree_map(np.asarray, summ)

@@ -23,6 +23,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
+import jax
 import numpy as np
 from flax import struct
 
@@ -62,17 +63,15 @@ class Obstacles:
 
     def arrays(self, cfg: ObstacleConfig = ObstacleConfig()) -> ObstacleArrays:
         """The fixed-size form for traced code, with its grid of cfg.grid_cell cells seeing cfg.reach around."""
-        circles = np.concatenate([np.asarray(self.circles, float).reshape(-1, 3), [[FAR, FAR, 1.0]]])
-        polys = [*self.convex_polygons(), np.array([[FAR, -FAR], [FAR + 1.0, -FAR], [FAR, 1.0 - FAR]])]
-        width = max(len(p) for p in polys)
-        padded = np.stack([np.concatenate([p, np.repeat(p[-1:], width - len(p), axis=0)]) for p in polys])
+        return jax.tree_util.tree_map(lambda x: x[0], stack_arrays([self], cfg))
+
+    def _shapes(self) -> tuple[np.ndarray, list[np.ndarray], list]:
+        """(circles (C + 1, 3) with the far stand-in last, convex polygons with the stand-in last, the bounding box
+        (lo, hi) of each circle and then each polygon but the stand-ins)."""
+        circles = np.concatenate([np.asarray(self.circles, float).reshape(-1, 3), [FAR_CIRCLE]])
+        polys = [*self.convex_polygons(), FAR_POLYGON]
         bounds = [(c[:2] - c[2], c[:2] + c[2]) for c in circles[:-1]] + [(p.min(0), p.max(0)) for p in polys[:-1]]
-        origin, cell, cols, rows = grid_frame(bounds, cfg)
-        near = cell_lists(bounds, circles, origin, cell, cols, rows, cfg.reach)
-        return ObstacleArrays(
-            circles.astype(np.float32), padded.astype(np.float32), origin.astype(np.float32), *near,
-            float(self.height), cell, cols, rows,
-        )  # fmt: skip
+        return circles, polys, bounds
 
     def describe(self) -> dict:
         """What a flight summary says of them."""
@@ -92,6 +91,42 @@ class ObstacleArrays:
     cell: float = struct.field(pytree_node=False, default=ObstacleConfig.grid_cell)  # m, side of a grid cell
     cols: int = struct.field(pytree_node=False, default=1)  # grid cells along x
     rows: int = struct.field(pytree_node=False, default=1)  # grid cells along y
+
+
+FAR_CIRCLE = np.array([FAR, FAR, 1.0])
+"""The stand-in circle: what a slot holds where a layout has no circle (or fewer than another layout it is stacked
+with)."""
+FAR_POLYGON = np.array([[FAR, -FAR], [FAR + 1.0, -FAR], [FAR, 1.0 - FAR]])
+"""The stand-in polygon, likewise."""
+
+
+def stack_arrays(layouts: list[Obstacles], cfg: ObstacleConfig = ObstacleConfig()) -> ObstacleArrays:
+    """The ObstacleArrays of several layouts stacked on a leading axis (F, ...), all of one shape so that the worlds
+    of one batch fly different layouts: one grid frame over all of them, and circles, polygons (and their vertices)
+    and each cell's lists padded with the far stand-ins to the most any layout has. One layout: its own arrays."""
+    shapes = [o._shapes() for o in layouts]
+    origin, cell, cols, rows = grid_frame([b for _, _, bounds in shapes for b in bounds], cfg)
+    count_c = max(len(c) for c, _, _ in shapes)
+    count_p, width = max(len(p) for _, p, _ in shapes), max(len(q) for _, p, _ in shapes for q in p)
+    circles, polygons, near = [], [], []
+    for c, polys, bounds in shapes:
+        circles.append(np.concatenate([c, np.repeat([FAR_CIRCLE], count_c - len(c), axis=0)]))
+        stand_ins = (len(c) - 1, len(polys) - 1)  # where each kind's stand-in sits (the padding after it is far too)
+        polys = polys + [FAR_POLYGON] * (count_p - len(polys))
+        polygons.append(np.stack([np.concatenate([q, np.repeat(q[-1:], width - len(q), axis=0)]) for q in polys]))
+        near.append(list(zip(cell_lists(bounds, c, origin, cell, cols, rows, cfg.reach), stand_ins, strict=True)))
+    tables = [_padded([kind[k] for kind in near]) for k in (0, 1)]
+    return ObstacleArrays(
+        np.stack(circles).astype(np.float32), np.stack(polygons).astype(np.float32),
+        np.repeat(origin[None].astype(np.float32), len(layouts), axis=0), *tables,
+        float(layouts[0].height), cell, cols, rows,
+    )  # fmt: skip
+
+
+def _padded(tables: list[tuple[np.ndarray, int]]) -> np.ndarray:
+    """(F, cells + 1, K) the cell tables (each with its stand-in's index) padded with the stand-in to the widest."""
+    width = max(t.shape[1] for t, _ in tables)
+    return np.stack([np.pad(t, ((0, 0), (0, width - t.shape[1])), constant_values=far) for t, far in tables])
 
 
 def grid_frame(bounds: list, cfg: ObstacleConfig) -> tuple[np.ndarray, float, int, int]:

@@ -8,6 +8,9 @@ inside traced code.
              plus `goal_bonus` on a step it ends within epsilon of its goal, minus `settle_penalty` x its speed /
              v_max on such a step (resting on the goal pays more than circling it). Credit goes to the robot that
              earned it.
+
+Among obstacles a robot touching one (task/obstacle_geometry.py) collides as one closer than delta to another does:
+the team reward is -beta on such a step (the env's own reward), and the robot pays `collision_penalty`.
 """
 
 from __future__ import annotations
@@ -18,7 +21,7 @@ import jax.numpy as jnp
 
 from swarm_sim.config import REWARDS, SwarmConfig
 from swarm_sim.errors import UserError
-from swarm_sim.task import metrics
+from swarm_sim.task import metrics, obstacle_geometry
 from swarm_sim.task.env import EnvState
 from swarm_sim.types import Array
 
@@ -37,6 +40,8 @@ def per_robot_reward_fn(cfg: SwarmConfig) -> RewardFn:
         before = jnp.linalg.norm(state.pos - state.goals, axis=-1)
         after = jnp.linalg.norm(nxt.pos - nxt.goals, axis=-1)
         colliding = jnp.any(metrics.pairwise_distances(nxt.pos) < task.delta, axis=-1)
+        if not isinstance(nxt.obstacles, tuple):  # among obstacles (fixed when the env is built)
+            colliding = colliding | obstacle_geometry.touching(nxt.pos, nxt.obstacles, cfg.drone.collision_radius)
         at_goal = after <= task.epsilon
         out = (before - after) / scale - task.collision_penalty * colliding + task.goal_bonus * at_goal
         if task.settle_penalty == 0:  # chosen when built: the reward without the term is the same program as before

@@ -86,7 +86,36 @@ def _training_env(tc: TrainConfig, swarm: SwarmConfig, randomise) -> SwarmEnv:
     train_graph = dataclasses.replace(swarm.graph, dynamic=not tc.static_graph)
     train_task = dataclasses.replace(swarm.task, delta=swarm.task.delta + tc.collision_margin)
     train_swarm = dataclasses.replace(swarm, graph=train_graph, task=train_task)
-    return SwarmEnv(tc.robots, scenario_fn(tc, tc.robots, swarm), train_swarm, randomise=randomise)
+    scenarios = scenario_fn(tc, tc.robots, swarm)
+    sampler = training_forest(tc, swarm, scenarios)
+    return SwarmEnv(tc.robots, scenarios, train_swarm, randomise=randomise, obstacle_sampler=sampler)
+
+
+def training_forest(tc: TrainConfig, swarm: SwarmConfig, scenarios):
+    """The sampler of each training world's forest at the run's last obstacle density (a stage of a curriculum is a
+    TrainConfig of its own density), over the scenarios' extent and ObstacleConfig.margin beyond; None without
+    obstacles."""
+    if tc.obstacles == "none":
+        return None
+    if swarm.dynamics != "velocity" or tc.randomise.quadrotor > 0:
+        raise UserError("training forests fly in velocity mode (quadrotor blocks hold one fixed layout): drop --dynamics")
+    from swarm_sim.task.obstacle_draws import forest_sampler, scenario_extent
+    from swarm_sim.task.obstacle_sensing import grid_config
+
+    cfg = grid_config(swarm.sensing)
+    extent = scenario_extent(scenarios) + cfg.margin
+    return forest_sampler(extent, tc.obstacle_densities[-1], swarm.drone.collision_radius + cfg.clearance, cfg)
+
+
+def stages(tc: TrainConfig) -> tuple[str, tuple[TrainConfig, ...], tuple[float, ...]]:
+    """(what the curve logs per stage, each stage's TrainConfig, its value) of a run trained in stages: swarm sizes
+    (TrainConfig.curriculum) or forest densities (obstacle_curriculum); one stage without a curriculum."""
+    if tc.obstacle_curriculum:
+        densities = tuple(tc.obstacle_curriculum)
+        each = tuple(dataclasses.replace(tc, obstacle_density=d, obstacle_curriculum=()) for d in densities)
+        return "obstacle_density", each, densities
+    sizes = tuple(tc.curriculum) or (tc.robots,)
+    return "robots", tuple(dataclasses.replace(tc, robots=n) for n in sizes), sizes
 
 
 def training_worlds(tc: TrainConfig, swarm: SwarmConfig) -> tuple[tuple[SwarmEnv, int], ...]:

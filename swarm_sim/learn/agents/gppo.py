@@ -7,12 +7,12 @@ PPO's clipped surrogate, a value regression and an entropy bonus, epochs of mini
 
 With TrainConfig.curriculum (sizes, smallest first), update u trains on sizes[u * K // updates]: every size is its own
 env and collection, all compiled into one update with `lax.switch`, so the whole update stays one jitted program and
-the parameters (which serve any N) carry over.
+the parameters (which serve any N) carry over. TrainConfig.obstacle_curriculum (forest densities) stages a run the
+same way, one env per density (common.stages).
 """
 
 from __future__ import annotations
 
-import dataclasses
 from functools import partial
 
 import jax
@@ -30,6 +30,7 @@ from swarm_sim.learn.agents.common import (
     evaluator,
     minibatch_epochs,
     next_state,
+    stages,
     training_envs,
     training_worlds,
 )
@@ -49,10 +50,6 @@ def init_all(actor, critic, key, robots: int, obs_dim: int) -> dict:
     return {"actor": init_params(actor, k_actor, obs_dim, robots), "critic": critic.init(k_critic, obs, eye)}
 
 
-def sizes_of(tc: TrainConfig) -> tuple[int, ...]:
-    return tuple(tc.curriculum) or (tc.robots,)
-
-
 def build(
     tc: TrainConfig, pc: PolicyConfig, swarm: SwarmConfig, agent_cfg: GPPOConfig | None = None, mesh: Mesh | None = None
 ) -> Agent:
@@ -61,8 +58,8 @@ def build(
     actor, critic = networks(pc, cfg, swarm.drone.dim)
     env, eval_env = training_envs(tc, swarm)
     optimizer = adam(cfg.lr, tc.updates * cfg.epochs * cfg.minibatches)
-    sizes = sizes_of(tc)
-    branches = [size_update(dataclasses.replace(tc, robots=n), swarm, actor, critic, cfg, optimizer, mesh) for n in sizes]
+    logged, stage_cfgs, values = stages(tc)
+    branches = [size_update(stage, swarm, actor, critic, cfg, optimizer, mesh) for stage in stage_cfgs]
 
     def init(seed: int) -> TrainState:
         params = init_all(actor, critic, jax.random.PRNGKey(seed), tc.robots, env.obs_dim)
@@ -71,9 +68,9 @@ def build(
     def update(ts: TrainState):
         if len(branches) == 1:
             return branches[0](ts)
-        stage = jnp.minimum(ts.update * len(sizes) // max(1, tc.updates), len(sizes) - 1)
+        stage = jnp.minimum(ts.update * len(branches) // max(1, tc.updates), len(branches) - 1)
         new_ts, stats = jax.lax.switch(stage, branches, ts)
-        return new_ts, {**stats, "robots": jnp.asarray(sizes)[stage].astype(jnp.float32)}
+        return new_ts, {**stats, logged: jnp.asarray(values)[stage].astype(jnp.float32)}
 
     policy_of = actor_policy_of(actor, swarm.graph.shift, deterministic=True)
     full_policy_of = lambda params: policy_of(params["actor"])  # noqa: E731
