@@ -6,6 +6,9 @@ from dataclasses import dataclass
 
 OBSTACLE_LAYOUTS = ("none", "forest", "walls")
 """`--obstacles` names; anything else is a .json or .csv file of circles, boxes and polygons (task/obstacle_files.py)."""
+OBSTACLE_STREAM = 26
+"""The obstacles' own stream of draws: the second word of a flight's layout seed sequence (its seed the first), and
+what a training world's reset key is folded with: the starts and goals are the same with and without obstacles."""
 MAX_GRID_CELLS = 1 << 20
 """Cells of an obstacle grid at most: a few MB of indices, whatever area a layout spans."""
 MAX_OBSTACLE_DENSITY = 0.5

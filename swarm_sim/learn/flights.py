@@ -79,7 +79,8 @@ class FlightProgram:
 
     start(starts (N, dim), goals (N, dim)[, this flight's ObstacleArrays]) -> carry; advance(params, carry, keys
     (S, 2), limit) -> (carry, per-step record or ()), one call per segment of S steps (step t of the flight draws
-    keys[t]); finish(carry, limit) -> the summary. `flights_fn` runs them as one program; `fly` runs sparse flights segment by segment."""
+    keys[t]); finish(carry, limit) -> the summary. `flights_fn` runs them as one program; `fly` runs sparse flights
+    segment by segment."""
 
     start: Callable
     advance: Callable

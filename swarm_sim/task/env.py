@@ -39,6 +39,7 @@ import jax.numpy as jnp
 from flax import struct
 
 from swarm_sim.config import AirframeConfig, RandomisationConfig, SwarmConfig
+from swarm_sim.config.obstacles import OBSTACLE_STREAM
 from swarm_sim.scale import ScaleConfig
 from swarm_sim.sim._mjx import mjx
 from swarm_sim.sim.dynamics import Dynamics, dynamics_for
@@ -139,8 +140,8 @@ class SwarmEnv:
         return self.cfg.obs_dim
 
     def reset(self, key: Array) -> EnvState:
-        if self.obstacle_sampler is not None:  # a key of their own, so the scenario's draws are the same without
-            key, k_obstacles = jax.random.split(key)
+        if self.obstacle_sampler is not None:  # a stream of their own: the scenario's draws are the same without
+            k_obstacles = jax.random.fold_in(key, OBSTACLE_STREAM)
         if self.airframe_model is None:
             starts, goals, k_airframe = *self.scenario_fn(key), None
         else:

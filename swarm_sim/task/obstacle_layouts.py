@@ -16,13 +16,11 @@ import math
 
 import numpy as np
 
-from swarm_sim.config.obstacles import MAX_OBSTACLE_DENSITY, OBSTACLE_LAYOUTS, ObstacleConfig
+from swarm_sim.config.obstacles import MAX_OBSTACLE_DENSITY, OBSTACLE_LAYOUTS, OBSTACLE_STREAM, ObstacleConfig
 from swarm_sim.errors import UserError
 from swarm_sim.limits import MAX_OBSTACLES
 from swarm_sim.sim.obstacles import Obstacles
 
-OBSTACLE_STREAM = 26
-"""Second word of the obstacles' seed sequence (the flight's seed is the first): their own stream of draws."""
 FOREST_DRAWS_PER_TREE = 400
 """Candidate trees drawn per tree the forest needs before it counts as not fitting (a one-line error, not a hang)."""
 

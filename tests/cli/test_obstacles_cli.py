@@ -1,6 +1,6 @@
 """`--obstacles` through the command line: a flight among a forest with its summary and pictures, the scene with its
 obstacle geoms, and the refusals (bad files, layouts that do not fit, flags that do not go together, commands and
-controllers that do not support obstacles yet), which leave nothing behind."""
+policies that do not sense obstacles), which leave nothing behind."""
 
 from __future__ import annotations
 
@@ -79,11 +79,10 @@ def test_obstacle_flag_mistakes_are_one_line_errors(tmp_path, args, words):
 @pytest.mark.parametrize(
     "args, words",
     [
-        (["fly", "--obstacles", "forest"], ("does not sense obstacles yet", "orca")),
-        (["train", "--obstacles", "forest"], ("train does not support obstacles yet",)),
-        (["eval", "--quick", "--obstacles", "walls"], ("eval does not support obstacles yet",)),
+        (["fly", "--obstacles", "forest"], ("does not sense obstacles", "orca", "train --obstacles forest")),
+        (["eval", "--quick", "--obstacles", "walls"], ("eval --suite matrix does not support obstacles yet",)),
     ],
 )
-def test_what_does_not_fly_among_obstacles_yet_says_so(tmp_path, args, words):
+def test_what_does_not_fly_among_obstacles_says_so(tmp_path, args, words):
     assert_user_error(run_cli(*args, cwd=tmp_path), *words)
     assert list(tmp_path.iterdir()) == []

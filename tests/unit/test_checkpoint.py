@@ -34,7 +34,7 @@ def test_checkpoint_is_a_msgpack_map_and_not_a_pickle(saved):
     path = saved[0]
     raw = path.read_bytes()
     data = msgpack.unpackb(raw, strict_map_key=False)  # flax's arrays come back as ExtType: fine
-    assert isinstance(data, dict) and data["format"] == "swarm-sim-checkpoint" and data["version"] == 2
+    assert isinstance(data, dict) and data["format"] == "swarm-sim-checkpoint" and data["version"] == checkpoint.VERSION
     assert data["algorithm"] == "gpg" and data["update"] == 7 and data["meta"] == {"note": "x"}
     with pytest.raises(Exception):  # noqa: B017 (whatever pickle raises: it cannot read the file)
         pickle.loads(raw)
@@ -61,9 +61,9 @@ def test_checkpoint_round_trip_and_refusals(saved, tmp_path):
     foreign.write_bytes(msgpack.packb({"format": "something-else"}))
     with pytest.raises(UserError, match="not a swarm-sim checkpoint"):
         checkpoint.load(foreign)
-    future = tmp_path / "v3.msgpack"
-    future.write_bytes(msgpack.packb({"format": checkpoint.FORMAT, "version": 3}))
-    with pytest.raises(UserError, match=r"is version 3, newer than this swarm-sim reads \(2\): upgrade swarm-sim$"):
+    future, newer = tmp_path / "future.msgpack", checkpoint.VERSION + 1
+    future.write_bytes(msgpack.packb({"format": checkpoint.FORMAT, "version": newer}))
+    with pytest.raises(UserError, match=rf"is version {newer}, newer than this swarm-sim reads \({newer - 1}\): upgrade"):
         checkpoint.load(future)
     for version in (None, 0, "2", True):
         future.write_bytes(msgpack.packb({"format": checkpoint.FORMAT, "version": version}))
@@ -98,8 +98,8 @@ def test_files_written_before_the_algorithm_field_load_as_gpg(saved, tmp_path):
     del blob["algorithm"], blob["agent"]
     loaded = checkpoint.load(rewritten(dict(blob, version=1), tmp_path / "old.msgpack"))
     assert loaded["algorithm"] == "gpg" and loaded["agent"] is None
-    with pytest.raises(UserError, match="damaged or hand-edited"):  # version 2 files hold every field
-        checkpoint.load(rewritten(blob, tmp_path / "v2.msgpack"))
+    with pytest.raises(UserError, match="damaged or hand-edited"):  # files of this version hold every field
+        checkpoint.load(rewritten(blob, tmp_path / "current.msgpack"))
 
 
 def test_every_shipped_policy_loads():
@@ -134,7 +134,7 @@ def strip_older_fields(blob: dict) -> dict:
 
 
 def test_older_files_migrate_to_what_the_loader_expects(saved, tmp_path):
-    """A version-1 file without the fields added later comes out of migrate() as the version-2 file of the same
+    """A version-1 file without the fields added later comes out of migrate() as the current file of the same
     training; a complete version-1 file changes only its version."""
     _, params, _, pc, swarm = saved
     train = TrainConfig(collision_margin=0.0)  # what training counted before the margin existed
@@ -142,7 +142,7 @@ def test_older_files_migrate_to_what_the_loader_expects(saved, tmp_path):
         tmp_path / "g.msgpack", params=params, policy=pc, swarm=swarm, train=train, algorithm="gppo", agent=GPPOConfig()
     )
     current = raw(path)
-    assert current["version"] == 2
+    assert current["version"] == checkpoint.VERSION
     old = strip_older_fields(dict(current, version=1))
     assert migrations.migrate(copy.deepcopy(old)).keys() == current.keys()
     upgraded = migrations.migrate(old)
@@ -163,3 +163,17 @@ def test_every_older_version_has_a_migration():
 def test_resolve_a_run_folder(tmp_path):
     assert checkpoint.resolve(tmp_path) == tmp_path / "checkpoint.msgpack"
     assert checkpoint.resolve(tmp_path / "x.msgpack") == tmp_path / "x.msgpack"
+
+
+def test_version_2_files_sense_no_obstacles_and_trained_in_empty_worlds(saved, tmp_path):
+    """A version-2 file (before obstacle sensing) loads as the same swarm and training, sensing nothing, so it keeps
+    its observation width and flies the numbers it flew."""
+    _, params, _, pc, swarm = saved
+    current = raw(checkpoint.save(tmp_path / "g.msgpack", params=params, policy=pc, swarm=swarm, train=TrainConfig()))
+    old = copy.deepcopy(current)
+    del old["swarm"]["sensing"]
+    for key in ("obstacles", "obstacle_density", "obstacle_curriculum"):
+        del old["train"][key]
+    loaded = checkpoint.load(rewritten(dict(old, version=2), tmp_path / "v2.msgpack"))
+    assert loaded["swarm"] == swarm and loaded["train"] == TrainConfig() and loaded["swarm"].obs_dim == 6
+    assert loaded["swarm"].sensing.kind == "none"

@@ -77,9 +77,13 @@ def build_agent(
 def training_envs(tc: TrainConfig, swarm: SwarmConfig) -> tuple[SwarmEnv, SwarmEnv]:
     """(training env, test-time env): the training scenarios in both; training counts collisions at delta + margin,
     keeps each world's first graph if static_graph and randomises what tc.randomise asks; the test-time env is `swarm`
-    as given, graph rebuilt, nothing randomised."""
+    as given, graph rebuilt, nothing randomised. Among obstacles both draw each world's forest (at the run's last
+    density) on reset."""
     train_env = _training_env(tc, swarm, dataclasses.replace(tc.randomise, quadrotor=0.0))
-    return train_env, SwarmEnv(tc.robots, train_env.scenario_fn, swarm.at_test_time(), train_env.dynamics)
+    test_env = SwarmEnv(
+        tc.robots, train_env.scenario_fn, swarm.at_test_time(), train_env.dynamics, obstacle_sampler=train_env.obstacle_sampler
+    )
+    return train_env, test_env
 
 
 def _training_env(tc: TrainConfig, swarm: SwarmConfig, randomise) -> SwarmEnv:
