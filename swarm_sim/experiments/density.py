@@ -152,7 +152,8 @@ def suite_from_args(args) -> DensitySuite:
     for dest in ("shielded", "controllers"):
         if given.get(dest) == ("none",):
             given[dest] = ()
-    suite = replace(quick if args.quick else full, **given, **obstacle_axis(args, full if not args.quick else quick, given))
+    preset = quick if args.quick else full
+    suite = replace(preset, **{**given, **obstacle_axis(args, preset, given)})
     _check_names("scenario", suite.scenarios, SCENARIOS)
     _check_names("controller", suite.controllers, registry.CLASSICAL)
     _check_names("airframe", suite.airframes, tuple(AIRFRAMES))

@@ -96,15 +96,19 @@ def test_suite_obstacle_mistakes_are_one_line_errors(tmp_path, args, words):
 
 @pytest.mark.fast
 def test_walls_suite_flies_formations_with_room_for_two_walls():
-    """Among walls the suite flies the formations only, each far enough from its starts for two walls."""
+    """Among walls the suite flies the formations only (the preset's, or those given), no default policy, each
+    formation far enough from its starts for two walls."""
     import argparse
 
-    from swarm_sim.experiments.density import QUICK, WALL_SCENARIOS, obstacle_axis, scenario_of, suite_obstacles
+    from swarm_sim.experiments import density
 
-    args = argparse.Namespace(obstacles="walls", obstacle_density=None, suite="density")
-    axis = obstacle_axis(args, QUICK, {})
-    assert axis["scenarios"] == ("circle",) and axis["policies"] == () and set(axis["scenarios"]) <= set(WALL_SCENARIOS)
-    suite = QUICK.__class__(**{**vars(QUICK), **axis, "robots": (16,)})
+    flags = {f"density_{dest}": None for _, dest, _, _ in density._FLAGS}
+    args = argparse.Namespace(**flags, suite="density", quick=True, obstacles="walls", obstacle_density=None)
+    suite = density.suite_from_args(args)
+    assert suite.scenarios == ("circle",) and suite.policies == () and suite.obstacles == "walls"
+    args.density_scenarios = ("grid", "arrowhead")
+    assert density.suite_from_args(args).scenarios == ("grid", "arrowhead")
+    scenario_of, suite_obstacles = density.scenario_of, density.suite_obstacles
     scns = [scenario_of("arrowhead", 16, seed, walls=True) for seed in range(2)]
     for scn, walls in zip(scns, suite_obstacles(suite, scns), strict=True):
         axis = scn.goals.mean(0) - scn.starts.mean(0)
