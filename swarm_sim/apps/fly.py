@@ -65,8 +65,8 @@ class FlightRequest:
     progress: bool = False
     """A progress bar over a sparse flight's segments (large swarms)."""
     obstacles: Obstacles | None = None
-    """Static obstacles every scenario flies among (task/obstacle_layouts.py lays them out); None: none. The learned
-    controller does not sense them yet and refuses them."""
+    """Static obstacles every scenario flies among (task/obstacle_layouts.py lays them out); None: none. A learned
+    policy flies among them only if its checkpoint senses them (SwarmConfig.sensing)."""
 
 
 def fly(scn: Scenario, request: FlightRequest = FlightRequest()) -> tuple[dict[str, Any], dict[str, np.ndarray] | None]:

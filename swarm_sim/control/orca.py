@@ -9,7 +9,9 @@ vmapped batch in one host call per step, one after the other). Planar only: RVO2
 
 Among obstacles RVO2 also gets every obstacle as a counterclockwise polygon (circles as circumscribed
 `CIRCLE_SIDES`-gons, which contain them) and keeps velocities free of them for `time_horizon_obst`; the solver is
-built afresh every step, obstacles included (RVO2 builds its obstacle tree in O(M log M)).
+built afresh every step, with the circles that may come within RVO2's obstacle reach of a robot (time_horizon_obst x
+speed + radius: it builds ORCA lines from those only, so the rest change nothing and would cost their tree's build,
+O(M log M)).
 """
 
 from __future__ import annotations
