@@ -98,16 +98,13 @@ def test_suite_obstacle_mistakes_are_one_line_errors(tmp_path, args, words):
 def test_walls_suite_flies_formations_with_room_for_two_walls():
     """Among walls the suite flies the formations only (the preset's, or those given), no default policy, each
     formation far enough from its starts for two walls."""
-    import argparse
-
     from swarm_sim.experiments import density
 
-    flags = {f"density_{dest}": None for _, dest, _, _ in density._FLAGS}
-    args = argparse.Namespace(**flags, suite="density", quick=True, obstacles="walls", obstacle_density=None)
-    suite = density.suite_from_args(args)
+    suite = density.suite_of("density", True, {"obstacles": "walls"})
     assert suite.scenarios == ("circle",) and suite.policies == () and suite.obstacles == "walls"
-    args.density_scenarios = ("grid", "arrowhead")
-    assert density.suite_from_args(args).scenarios == ("grid", "arrowhead")
+    assert density.suite_of("density", True, {"obstacles": "walls", "scenarios": ("grid", "arrowhead")}).scenarios == (
+        "grid", "arrowhead",
+    )  # fmt: skip
     scenario_of, suite_obstacles = density.scenario_of, density.suite_obstacles
     scns = [scenario_of("arrowhead", 16, seed, walls=True) for seed in range(2)]
     for scn, walls in zip(scns, suite_obstacles(suite, scns), strict=True):
