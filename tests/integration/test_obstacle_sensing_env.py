@@ -28,14 +28,18 @@ def env_of(sensing: SensingConfig, sparse: bool, obstacles=TREES) -> SwarmEnv:
 
 
 def steps(env: SwarmEnv, count: int = 3):
-    state = env.reset(jax.random.PRNGKey(0))
-    states = [state]
-    for _ in range(count):
-        state = env.step(state, jnp.full((4, 2), 0.7))
-        states.append(state)
-    return states
+    """The first state and `count` more, every robot speeding up along +x and +y."""
+
+    def run(key):
+        first = env.reset(key)
+        last, rest = jax.lax.scan(lambda s, _: (env.step(s, jnp.full((4, 2), 0.7)),) * 2, first, None, length=count)
+        return first, rest
+
+    first, rest = jax.jit(run)(jax.random.PRNGKey(0))
+    return [first] + [jax.tree_util.tree_map(lambda x, t=t: x[t], rest) for t in range(count)]
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("sensing", [SensingConfig(kind="points", count=3), SensingConfig(kind="rays", count=8)])
 def test_sensed_features_end_the_observation_alike_on_both_paths(sensing):
     dense, sparse = env_of(sensing, False), env_of(sensing, True)
@@ -51,7 +55,7 @@ def test_sensed_features_end_the_observation_alike_on_both_paths(sensing):
 
 def test_a_sensing_env_without_obstacles_senses_nothing():
     sensing = SensingConfig(kind="points", count=2)
-    state = env_of(sensing, False, obstacles=None).reset(jax.random.PRNGKey(0))
+    state = jax.jit(env_of(sensing, False, obstacles=None).reset)(jax.random.PRNGKey(0))
     np.testing.assert_array_equal(state.obs[:, -4:], 0.0)
 
 
@@ -61,11 +65,10 @@ def test_each_world_flies_its_own_layout():
     env = env_of(sensing, False, obstacles=None)
     layouts = [TREES, Obstacles(circles=np.array([[1.2, 0.0, 0.2]]))]
     stacked = stack_arrays(layouts)
-    first = jax.vmap(lambda o: env.reset_to(jnp.asarray(STARTS, jnp.float32), jnp.asarray(GOALS, jnp.float32), obstacles=o))(
-        stacked
-    )  # fmt: skip
+    starts, goals = jnp.asarray(STARTS, jnp.float32), jnp.asarray(GOALS, jnp.float32)
+    first = jax.jit(jax.vmap(lambda o: env.reset_to(starts, goals, obstacles=o)))(stacked)
     for w, layout in enumerate(layouts):
-        alone = env_of(sensing, False, obstacles=layout).reset(jax.random.PRNGKey(0))
+        alone = jax.jit(env_of(sensing, False, obstacles=layout).reset)(jax.random.PRNGKey(0))
         np.testing.assert_allclose(first.obs[w], alone.obs, atol=1e-5)
         np.testing.assert_array_equal(first.ever_touched[w], alone.ever_touched)
 
@@ -75,13 +78,14 @@ def test_training_worlds_draw_their_own_forests_and_sense_them():
 
     tc = TrainConfig(robots=4, obstacles="forest", obstacle_density=0.2)
     env, eval_env = training_envs(tc, SwarmConfig(sensing=SensingConfig(kind="points")))
-    states = jax.vmap(env.reset)(jax.random.split(jax.random.PRNGKey(1), 3))
+    states = jax.jit(jax.vmap(env.reset))(jax.random.split(jax.random.PRNGKey(1), 3))
     trees = np.asarray(states.obstacles.circles[..., 0] < 1e5).sum(axis=1)
     assert np.all(trees > 10) and len(set(trees.tolist())) > 1  # every world a forest, not the same one
     assert not np.array_equal(states.obstacles.circles[0], states.obstacles.circles[1])
     assert eval_env.obstacle_sampler is env.obstacle_sampler
     plain, _ = training_envs(TrainConfig(robots=4), SwarmConfig())
-    np.testing.assert_array_equal(states.pos, jax.vmap(plain.reset)(jax.random.split(jax.random.PRNGKey(1), 3)).pos[:, :, :2])
+    plain_pos = jax.jit(jax.vmap(plain.reset))(jax.random.split(jax.random.PRNGKey(1), 3)).pos
+    np.testing.assert_array_equal(states.pos, plain_pos)  # the forest's draws leave the scenario's alone
 
 
 def test_orca_gets_only_the_trees_in_reach_and_flies_the_same():

@@ -19,7 +19,7 @@ RAYS = SensingConfig(kind="rays", count=4, range=2.0)
 
 def sensed(sensing, obstacles: Obstacles, pos) -> np.ndarray:
     pos = jnp.asarray(pos, jnp.float32)
-    return np.asarray(sense_fn(sensing, pos.shape[1])(pos, obstacles.arrays(grid_config(sensing))))
+    return np.asarray(jax.jit(sense_fn(sensing, pos.shape[1]))(pos, obstacles.arrays(grid_config(sensing))))
 
 
 def test_points_next_to_a_circle_and_a_box():
@@ -61,8 +61,9 @@ def test_grid_equals_every_obstacle(sensing):
         among = random_layout(np.random.default_rng(seed))
         pos = jnp.asarray(rng.uniform(-9, 9, (200, 2)), jnp.float32)
         arrays = among.arrays(grid_config(sensing))
-        fast = sense_fn(sensing, 2)(pos, arrays)
-        np.testing.assert_allclose(fast, sense_all(sensing, pos, arrays), atol=1e-5)
+        fast = jax.jit(sense_fn(sensing, 2))(pos, arrays)
+        every = jax.jit(lambda p, o: sense_all(sensing, p, o))(pos, arrays)
+        np.testing.assert_allclose(fast, every, atol=1e-5)
         assert np.count_nonzero(np.asarray(fast)) > 20  # robots near obstacles sense them
 
 
@@ -106,13 +107,12 @@ def test_training_forest_keeps_clear_and_covers_its_density():
         trees = np.asarray(arrays.circles)[np.asarray(arrays.circles)[:, 0] < 1e5]
         gaps = np.linalg.norm(trees[:, None, :2] - trees[None, :, :2], axis=-1) - trees[:, None, 2] - trees[None, :, 2]
         assert np.all(gaps[~np.eye(len(trees), dtype=bool)] >= -1e-6)
-        clear = obstacle_geometry.nearest_surface(jnp.concatenate([starts, goals]), arrays)
+        clear = jax.jit(obstacle_geometry.nearest_surface)(jnp.concatenate([starts, goals]), arrays)
         assert float(jnp.min(clear)) >= 0.4 - 1e-5
         pos = jnp.asarray(np.random.default_rng(seed).uniform(-10, 10, (300, 2)), jnp.float32)
-        np.testing.assert_allclose(
-            obstacle_geometry.surfaces(pos, arrays)[0].min(1).clip(max=1.5),
-            obstacle_geometry.all_surfaces(pos, arrays)[0].min(1).clip(max=1.5), atol=1e-5,
-        )  # fmt: skip
+        nearest = [jax.jit(lambda p, o, f=f: f(p, o)[0].min(1).clip(max=1.5))(pos, arrays)
+                   for f in (obstacle_geometry.surfaces, obstacle_geometry.all_surfaces)]  # fmt: skip
+        np.testing.assert_allclose(*nearest, atol=1e-5)
         covered.append(np.sum(np.pi * trees[:, 2] ** 2) / (16 * 16))
         layouts.add(trees.round(4).tobytes())
     assert 0.15 < np.mean(covered) < 0.21  # 0.2 asked, a little lost around the 16 starts and goals
