@@ -81,7 +81,7 @@ def training_envs(tc: TrainConfig, swarm: SwarmConfig) -> tuple[SwarmEnv, SwarmE
     density) on reset."""
     train_env = _training_env(tc, swarm, dataclasses.replace(tc.randomise, quadrotor=0.0))
     test_env = SwarmEnv(
-        tc.robots, train_env.scenario_fn, swarm.at_test_time(), train_env.dynamics, obstacle_sampler=train_env.obstacle_sampler
+        tc.robots, train_env.scenario_fn, swarm.at_test_time(), train_env.physics, obstacle_sampler=train_env.obstacle_sampler
     )
     return train_env, test_env
 
