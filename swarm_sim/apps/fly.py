@@ -67,8 +67,8 @@ class FlightRequest:
     progress: bool = False
     """A progress bar over a sparse flight's segments (large swarms)."""
     obstacles: Obstacles | None = None
-    """Static obstacles every scenario flies among (task/obstacle_layouts.py lays them out); None: none. The learned
-    controller does not sense them yet and refuses them."""
+    """Static obstacles every scenario flies among (task/obstacle_layouts.py lays them out); None: none. A learned
+    policy flies among them only if its checkpoint senses them (SwarmConfig.sensing)."""
 
 
 def fly(scn: Scenario, request: FlightRequest = FlightRequest()) -> tuple[dict[str, Any], dict[str, np.ndarray] | None]:
@@ -85,9 +85,9 @@ def fly_many(
     With request.keep_trajectory, the first scenario's per-step trajectory comes back as NumPy arrays.
     """
     robots = len(scns[0].starts)
-    refuse_unsensed(request.controller, request.obstacles)
     r = dataclasses.replace(request, shield=flight_shield(request.controller, request.policy, request.shield))
     policy_of, params, swarm, label = load_controller(r.controller, r.policy, r.swarm, robots, r.dynamics)
+    refuse_unsensed(r.controller, r.obstacles, swarm)
     if r.physics_hz is not None:
         swarm = dataclasses.replace(swarm, drone=swarm.drone.at_rate(r.physics_hz))
     steps = max(episode_steps(s, swarm, r.duration) for s in scns)

@@ -12,8 +12,9 @@ import sys
 from pathlib import Path
 
 from swarm_sim import interrupts, limits, registry
+from swarm_sim.cli import train_obstacles
 from swarm_sim.cli.flag_table import MISSING, by_path, given, under, value_at, with_values
-from swarm_sim.cli.flags import process_request, refuse_obstacles
+from swarm_sim.cli.flags import process_request
 from swarm_sim.cli.train_flags import TRAIN_FLAGS, defaults
 from swarm_sim.errors import UserError
 from swarm_sim.learn import distributed
@@ -32,7 +33,6 @@ RUN_FILES = {  # what a finished run folder holds, as the end of `train` lists i
 
 
 def cmd_train(args) -> int:
-    refuse_obstacles(args, "train")
     # one process (JAX not loaded yet), or join the others before any device is used
     processes = distributed.start(process_request(args, args.devices))
 
@@ -114,6 +114,7 @@ def train_settings(args, writer: bool = True):
     base = defaults()
     algo = flags.get("algorithm", base["algorithm"])
     registry.check_algorithm(algo)  # an unknown name is a one-line error before anything is built
+    train_obstacles.check(algo, flags)  # a run among obstacles senses them unless its flags say otherwise
     if "train.randomise.lag" in flags and "train.randomise.time_constant" in flags:
         raise UserError("--randomise-lag and --randomise-tau both draw the actuator's time constant: give one of them")
     if flags.get("train.randomise.min_latency", 0) > flags.get("train.randomise.latency", 0):

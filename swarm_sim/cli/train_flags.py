@@ -8,9 +8,9 @@ import argparse
 
 from swarm_sim import limits, registry
 from swarm_sim.agent_config import TEACHERS, GPPOConfig
-from swarm_sim.cli import argtypes
+from swarm_sim.cli import argtypes, train_obstacles
 from swarm_sim.cli.flag_table import Flag, add_flags
-from swarm_sim.cli.flags import add_obstacle_flags, add_process_flags, dynamics_help
+from swarm_sim.cli.flags import add_process_flags, dynamics_help
 from swarm_sim.config import (
     DYNAMICS,
     GRAPH_KINDS,
@@ -203,6 +203,7 @@ TRAIN_FLAGS = (
         "--teacher-coef", "agent.teacher_coef", "the teacher's weight at the first update (default {default})",
         argtypes.float_in(0.0, 100.0),
     ),
+    *train_obstacles.FLAGS,
 )  # fmt: skip
 """Every flag that sets a training setting, by its path in `defaults()`'s tree."""
 
@@ -210,7 +211,6 @@ TRAIN_FLAGS = (
 def add_train(sub) -> None:
     t = sub.add_parser("train", help="train a policy (GPG by default; --algo for the baselines)")
     add_flags(t, TRAIN_FLAGS, defaults())
-    add_obstacle_flags(t, supported=False)
     t.add_argument("--out", help="run folder (default runs/gcn-<robots>robots-k<hops>-seed<seed>)")
     t.add_argument("--resume", metavar="RUN", help="continue the run in this folder up to --updates, with its own settings")
     t.add_argument("--no-record", action="store_true", help="do not write Rerun recordings of evaluation rollouts")

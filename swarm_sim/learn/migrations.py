@@ -11,6 +11,7 @@ from __future__ import annotations
 import json
 
 from swarm_sim.config import QuadrotorConfig, to_dict
+from swarm_sim.config.obstacles import ObstacleConfig, SensingConfig
 from swarm_sim.errors import UserError
 
 VERSION = 3
@@ -63,15 +64,20 @@ def _fill(section, name: str) -> None:
 
 
 def _version_2_to_3(blob: dict) -> dict:
-    """What version 3 added (issue 25), off where a file lacks it: such a file trained without the safety layer in the
-    loop (train.shield), drew latencies from 0 (randomise.min_latency) and had no goal-precision term."""
+    """What version 3 added, off where a file lacks it: such a file trained without the safety layer in the loop
+    (train.shield), drew latencies from 0 (randomise.min_latency), had no goal-precision term, observed no obstacles
+    (swarm.sensing) and trained in empty worlds (train.obstacles)."""
     swarm, train = blob.get("swarm"), blob.get("train")
-    if isinstance(swarm, dict) and isinstance(swarm.get("task"), dict):
-        swarm["task"].setdefault("goal_precision", 0.0)
+    if isinstance(swarm, dict):
+        swarm.setdefault("sensing", json.loads(json.dumps(to_dict(SensingConfig()))))
+        if isinstance(swarm.get("task"), dict):
+            swarm["task"].setdefault("goal_precision", 0.0)
     if isinstance(train, dict):
         train.setdefault("shield", False)
         if isinstance(train.get("randomise"), dict):
             train["randomise"].setdefault("min_latency", 0)
+        for key, value in (("obstacles", "none"), ("obstacle_density", ObstacleConfig.density), ("obstacle_curriculum", [])):
+            train.setdefault(key, value)
     return blob
 
 

@@ -25,10 +25,13 @@ Either way the env sees positions and velocities of dimension `dim`.
 Obstacles (sim/obstacles.py), when the env has them, ride in the state as fixed-size arrays (`EnvState.obstacles`),
 and every step records which robots touched one (`ever_touched`, task/obstacle_geometry.py); in quadrotor mode the
 block model holds them as geoms too, so drones hit them. Without obstacles both fields are () and nothing is computed.
+A touch counts in the reward as a collision does. With SwarmConfig.sensing the observation ends in what each robot
+senses of them (task/obstacle_sensing.py; zeros among none), and an `obstacle_sampler` draws each world's on reset.
 """
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from functools import cached_property
 from typing import Any, Generic, NamedTuple, TypeVar
@@ -38,15 +41,19 @@ import jax.numpy as jnp
 from flax import struct
 
 from swarm_sim.config import AirframeConfig, RandomisationConfig, SwarmConfig
+from swarm_sim.config.obstacles import OBSTACLE_STREAM
 from swarm_sim.scale import ScaleConfig
 from swarm_sim.sim._mjx import mjx
 from swarm_sim.sim.dynamics import Dynamics, dynamics_for
 from swarm_sim.sim.obstacles import ObstacleArrays, Obstacles
-from swarm_sim.task import airframe, metrics, obstacle_geometry
+from swarm_sim.task import airframe, metrics, obstacle_geometry, obstacle_sensing
 from swarm_sim.task.shield import ShieldConfig, shield_fn
 from swarm_sim.task.sparse_step import SparseGraph
 from swarm_sim.task.topology import DenseGraph, Topology
 from swarm_sim.types import Array, ScenarioFn
+
+ObstacleSampler = Callable[[Array, Array, Array], Any]
+"""(key, starts (N, dim), goals (N, dim)) -> the world's ObstacleArrays, drawn on reset (fixed shapes)."""
 
 GraphT = TypeVar("GraphT")
 """The graph the policy sees, fixed by the env's topology: (robots, robots) 0/1 Array (DenseGraph) or
@@ -65,7 +72,7 @@ class EnvState(Generic[GraphT, ContactsT]):
     pos: Array  # (robots, dim) positions, m
     vel: Array  # (robots, dim) velocities, m/s
     adjacency: GraphT  # the graph the policy sees (see GraphT)
-    obs: Array  # (robots, obs_dim) goal offset, velocity, neighbour offsets[, relative velocities] (see `observe`)
+    obs: Array  # (robots, obs_dim) goal offset, velocity, neighbour offsets[, ...][, obstacle sensing] (see `observe`)
     reward: Array  # () reward of the last step
     metrics: dict[str, Array]  # per-step scalars (metrics.step_metrics)
     contacts: ContactsT  # pairs closer than delta at any step, and the cell list's largest counts (see ContactsT)
@@ -114,6 +121,8 @@ class SwarmEnv:
     """A safety filter on every commanded velocity (task/shield.py), whatever the controller; None: none."""
     obstacles: Obstacles | None = None
     """Static obstacles every world flies among (scored in every step; physical in quadrotor mode); None: none."""
+    obstacle_sampler: ObstacleSampler | None = None
+    """Draws each world's obstacles on reset instead (training forests, task/obstacle_draws.py); None: `obstacles`."""
 
     def __post_init__(self):
         """Builds every derived piece now, with its checks, never inside a traced step."""
@@ -121,7 +130,7 @@ class SwarmEnv:
             raise ValueError(f"a perturbed or randomised airframe needs the dense path: below {self.scale.sparse_from} robots")
         if self.physics.name != self.cfg.dynamics:
             raise ValueError(f"dynamics {self.physics.name!r} given for a {self.cfg.dynamics!r} swarm")
-        _ = self.topology, self.shield_filter, self.obstacle_arrays
+        _ = self.topology, self.shield_filter, self.obstacle_arrays, self.sense
 
     @property
     def sparse(self) -> bool:
@@ -153,8 +162,14 @@ class SwarmEnv:
 
     @cached_property
     def obstacle_arrays(self) -> ObstacleArrays | None:
-        """The obstacles as the arrays a state carries; None without any."""
-        return self.obstacles.arrays() if self.among_obstacles else None
+        """The obstacles as the arrays a state carries, their grid's reach covering the sensing range; None without
+        any."""
+        return self.obstacles.arrays(obstacle_sensing.grid_config(self.cfg.sensing)) if self.among_obstacles else None
+
+    @cached_property
+    def sense(self) -> obstacle_sensing.Sense | None:
+        """(pos, obstacles) -> what the robots sense of them (SwarmConfig.sensing); None: the env senses nothing."""
+        return obstacle_sensing.sense_fn(self.cfg.sensing, self.dim)
 
     @property
     def among_obstacles(self) -> bool:
@@ -175,20 +190,26 @@ class SwarmEnv:
         return self.cfg.obs_dim
 
     def reset(self, key: Array) -> EnvState:
+        if self.obstacle_sampler is not None:  # a stream of their own: the scenario's draws are the same without
+            k_obstacles = jax.random.fold_in(key, OBSTACLE_STREAM)
         if self.airframe_model is None:
-            return self.reset_to(*self.scenario_fn(key))
-        k_scenario, k_airframe = jax.random.split(key)
-        return self.reset_to(*self.scenario_fn(k_scenario), k_airframe)
+            starts, goals, k_airframe = *self.scenario_fn(key), None
+        else:
+            k_scenario, k_airframe = jax.random.split(key)
+            starts, goals = self.scenario_fn(k_scenario)
+        among = None if self.obstacle_sampler is None else self.obstacle_sampler(k_obstacles, starts, goals)
+        return self.reset_to(starts, goals, k_airframe, among)
 
-    def reset_to(self, starts: Array, goals: Array, key: Array | None = None) -> EnvState:
-        """The world at `starts`, at rest, flying to `goals`. `key` draws the world's airframe (a nominal env ignores
-        the key; another with no key draws from PRNGKey(0))."""
+    def reset_to(self, starts: Array, goals: Array, key: Array | None = None, obstacles=None) -> EnvState:
+        """The world at `starts`, at rest, flying to `goals`, among `obstacles` (ObstacleArrays; None: the env's own).
+        `key` draws the world's airframe (a nominal env ignores the key; another with no key draws from PRNGKey(0))."""
         zeros = jnp.zeros_like(starts)
         data, onboard = self.physics.init(starts, zeros)
         af = ()
         if self.airframe_model is not None:
             af = self.airframe_model.draw(jax.random.PRNGKey(0) if key is None else key, self.robots, self.dim)
-        return self._settle(None, Landed(data, onboard, af, zeros, starts, zeros, goals, self._earlier(zeros)))
+        among = self.obstacle_arrays if obstacles is None else obstacles
+        return self._settle(None, Landed(data, onboard, af, zeros, starts, zeros, goals, self._earlier(zeros)), among)
 
     def step(self, state: EnvState, action: Array) -> EnvState:
         d = self.cfg.drone
@@ -200,9 +221,10 @@ class SwarmEnv:
         earlier = self._earlier(state.cmd, state.earlier)
         return self._settle(state, Landed(data, onboard, af, cmd, pos, vel, state.goals, earlier))
 
-    def _settle(self, before: EnvState | None, at: Landed) -> EnvState:
-        """THE bookkeeping of reset (`before` None) and step: the world measured where it landed (`at`), observed,
-        and its progress and obstacle contacts carried on from `before`."""
+    def _settle(self, before: EnvState | None, at: Landed, obstacles=None) -> EnvState:
+        """THE bookkeeping of reset (`before` None, the world among `obstacles`) and step: the world measured where it
+        landed (`at`), observed, and its progress and obstacle contacts carried on from `before`."""
+        among = obstacles if before is None else before.obstacles
         measured = self.topology.measure(at.pos, at.goals, before)
         seen_pos, seen_vel, af = self._seen(at.airframe, at.pos, at.vel)
         dist = None if self._position_noise else measured.dist  # the measured distances serve unless positions are noisy
@@ -221,30 +243,30 @@ class SwarmEnv:
             pos=at.pos,
             vel=at.vel,
             adjacency=measured.graph,
-            obs=self.features_with(at.cmd, at.earlier)(seen_pos, seen_vel, at.goals, near),
+            obs=self.features_with(at.cmd, at.earlier, among)(seen_pos, seen_vel, at.goals, near),
             contacts=measured.contacts,
             earlier=at.earlier,
             **progress,
         )
-        if before is None:
-            return self._touched(state, self.obstacle_arrays)
-        return self._touched(state, before.obstacles, before.ever_touched)
+        return self._touched(state, among, None if before is None else before.ever_touched)
 
     def _touched(self, state: EnvState, obstacles, ever: Array | None = None) -> EnvState:
-        """`state` among `obstacles` (ObstacleArrays), with the robots touching one now added to `ever` (None: at
-        reset) and counted in its metrics (`obstacle_contacts`); without obstacles, `state` as it is."""
-        if not self.among_obstacles:
+        """`state` among `obstacles` (ObstacleArrays; None or (): none), with the robots touching one now added to
+        `ever` (None: at reset) and counted in its metrics (`obstacle_contacts`) and its reward (-beta, as a
+        collision); without obstacles, `state` as it is."""
+        if not _among(obstacles):
             return state
         now = obstacle_geometry.touching(state.pos, obstacles, self.cfg.drone.collision_radius)
         touched = now if ever is None else ever | now
         m = {**state.metrics, "obstacle_contacts": jnp.sum(now)}
-        return state.replace(obstacles=obstacles, ever_touched=touched, metrics=m)
+        reward = jnp.where(jnp.any(now), -self.cfg.task.beta, state.reward)
+        return state.replace(obstacles=obstacles, ever_touched=touched, metrics=m, reward=reward)
 
     def flight_view(self, state: EnvState) -> tuple[Array, Array, Array]:
         """(edges (N, M), valid (N, M), status (N,)) of a state for recordings: the topology's view, with a robot
         touching an obstacle shown as colliding."""
         edges, valid, status = self.topology.flight_view(state)
-        if self.among_obstacles:
+        if _among(state.obstacles):
             hit = obstacle_geometry.touching(state.pos, state.obstacles, self.cfg.drone.collision_radius)
             status = jnp.where(hit, metrics.STATUS_COLLISION, status).astype(status.dtype)
         return edges, valid, status
@@ -301,12 +323,13 @@ class SwarmEnv:
         trained in.
         """
         cmd = jnp.zeros_like(vel) if cmd is None else cmd
-        features = self.features_with(cmd, self._earlier(jnp.zeros_like(vel)))
+        features = self.features_with(cmd, self._earlier(jnp.zeros_like(vel)), self.obstacle_arrays)
         return features(pos, vel, goals, self.topology.neighbour_features(pos, vel, adjacency, dist))
 
-    def features_with(self, cmd: Array, earlier=()):
-        """(pos, vel, goals, neighbour features) -> the observation, with the commands `cmd` and `earlier` in it; both
-        topologies share it (each computes the neighbour features its own way)."""
+    def features_with(self, cmd: Array, earlier=(), obstacles=None):
+        """(pos, vel, goals, neighbour features) -> the observation, with the commands `cmd` and `earlier` in it and,
+        if the env senses obstacles, what it senses of `obstacles` (task/obstacle_sensing.py; nothing where there are
+        none); both topologies share it (each computes the neighbour features its own way)."""
         task, d = self.cfg.task, self.cfg.drone
         history = self.cfg.command_history
         commands = [] if history == 0 else [cmd, *(earlier if history > 1 else ())]  # earlier: (history - 1, N, dim)
@@ -315,6 +338,20 @@ class SwarmEnv:
             offset = pos - goals
             norm = jnp.linalg.norm(offset, axis=-1, keepdims=True)
             offset = offset * jnp.minimum(1.0, task.goal_clip / jnp.maximum(norm, 1e-9)) / task.goal_clip
-            return jnp.concatenate([offset, vel / d.v_max, near, *(c / d.v_max for c in commands)], axis=-1)
+            sensed = [] if self.sense is None else [self._sensed(pos, obstacles)]
+            return jnp.concatenate([offset, vel / d.v_max, near, *(c / d.v_max for c in commands), *sensed], axis=-1)
 
         return features
+
+    def _sensed(self, pos: Array, obstacles) -> Array:
+        """(N, SensingConfig.width) what the robots at `pos` sense of `obstacles`: zeros (nothing within range) where
+        there are none."""
+        if not _among(obstacles):
+            return jnp.zeros((pos.shape[0], self.cfg.sensing.width(self.dim)), pos.dtype)
+        return self.sense(pos, obstacles)
+
+
+def _among(obstacles) -> bool:
+    """Whether a world's `obstacles` are some (ObstacleArrays), not none (None, or a state's ()): fixed when a
+    program is traced."""
+    return obstacles is not None and not isinstance(obstacles, tuple)

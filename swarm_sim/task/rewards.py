@@ -9,6 +9,9 @@ inside traced code.
              v_max on such a step (resting on the goal pays more than circling it), and minus `goal_precision` x
              its distance / epsilon there (resting on the goal pays more than beside it). Credit goes to the robot
              that earned it.
+
+Among obstacles a robot touching one (task/obstacle_geometry.py) collides as one closer than delta to another does:
+the team reward is -beta on such a step (the env's own reward), and the robot pays `collision_penalty`.
 """
 
 from __future__ import annotations
@@ -19,7 +22,7 @@ import jax.numpy as jnp
 
 from swarm_sim.config import REWARDS, SwarmConfig
 from swarm_sim.errors import UserError
-from swarm_sim.task import metrics
+from swarm_sim.task import metrics, obstacle_geometry
 from swarm_sim.task.env import EnvState
 from swarm_sim.types import Array
 
@@ -38,6 +41,8 @@ def per_robot_reward_fn(cfg: SwarmConfig) -> RewardFn:
         before = jnp.linalg.norm(state.pos - state.goals, axis=-1)
         after = jnp.linalg.norm(nxt.pos - nxt.goals, axis=-1)
         colliding = jnp.any(metrics.pairwise_distances(nxt.pos) < task.delta, axis=-1)
+        if not isinstance(nxt.obstacles, tuple):  # among obstacles (fixed when the env is built)
+            colliding = colliding | obstacle_geometry.touching(nxt.pos, nxt.obstacles, cfg.drone.collision_radius)
         at_goal = after <= task.epsilon
         out = (before - after) / scale - task.collision_penalty * colliding + task.goal_bonus * at_goal
         if task.goal_precision > 0:  # chosen when built: without the terms the reward is the same program as before

@@ -105,8 +105,8 @@ def test_files_written_before_the_algorithm_field_load_as_gpg(saved, tmp_path):
     del blob["algorithm"], blob["agent"]
     loaded = checkpoint.load(rewritten(dict(blob, version=1), tmp_path / "old.msgpack"))
     assert loaded["algorithm"] == "gpg" and loaded["agent"] is None
-    with pytest.raises(UserError, match="damaged or hand-edited"):  # version 2 files hold every field
-        checkpoint.load(rewritten(blob, tmp_path / "v2.msgpack"))
+    with pytest.raises(UserError, match="damaged or hand-edited"):  # files of this version hold every field
+        checkpoint.load(rewritten(blob, tmp_path / "current.msgpack"))
 
 
 def test_every_shipped_policy_loads():
@@ -181,3 +181,17 @@ def test_every_older_version_has_a_migration():
 def test_resolve_a_run_folder(tmp_path):
     assert checkpoint.resolve(tmp_path) == tmp_path / "checkpoint.msgpack"
     assert checkpoint.resolve(tmp_path / "x.msgpack") == tmp_path / "x.msgpack"
+
+
+def test_version_2_files_sense_no_obstacles_and_trained_in_empty_worlds(saved, tmp_path):
+    """A version-2 file (before obstacle sensing) loads as the same swarm and training, sensing nothing, so it keeps
+    its observation width and flies the numbers it flew."""
+    _, params, _, pc, swarm = saved
+    current = raw(checkpoint.save(tmp_path / "g.msgpack", params=params, policy=pc, swarm=swarm, train=TrainConfig()))
+    old = copy.deepcopy(current)
+    del old["swarm"]["sensing"]
+    for key in ("obstacles", "obstacle_density", "obstacle_curriculum"):
+        del old["train"][key]
+    loaded = checkpoint.load(rewritten(dict(old, version=2), tmp_path / "v2.msgpack"))
+    assert loaded["swarm"] == swarm and loaded["train"] == TrainConfig() and loaded["swarm"].obs_dim == 6
+    assert loaded["swarm"].sensing.kind == "none"
