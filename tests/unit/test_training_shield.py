@@ -47,6 +47,7 @@ def test_training_envs_filter_every_command_with_the_shield():
 class _State:
     def __init__(self, pos, goals, vel):
         self.pos, self.goals, self.vel = jnp.asarray(pos), jnp.asarray(goals), jnp.asarray(vel)
+        self.obstacles = ()  # EnvState's value in a world without obstacles
 
 
 @pytest.mark.parametrize("precision", [0.5, 2.0])
