@@ -23,6 +23,7 @@ from swarm_sim.errors import UserError
 from swarm_sim.learn import flights
 from swarm_sim.learn.controllers import DEFAULT_POLICY, load_controller
 from swarm_sim.limits import MAX_RECORDED_ROBOT_STEPS, perturbed_flight_problem
+from swarm_sim.phases import Phases
 from swarm_sim.registry import refuse_unsensed
 from swarm_sim.scale import ScaleConfig
 from swarm_sim.sim.obstacles import Obstacles
@@ -69,23 +70,27 @@ class FlightRequest:
     controller does not sense them yet and refuses them."""
 
 
-def fly(scn: Scenario, request: FlightRequest = FlightRequest()) -> tuple[dict[str, Any], dict[str, np.ndarray] | None]:
+def fly(
+    scn: Scenario, request: FlightRequest = FlightRequest(), phases: Phases | None = None
+) -> tuple[dict[str, Any], dict[str, np.ndarray] | None]:
     """Fly one episode; returns the summary and, if asked, the per-step trajectory as NumPy arrays."""
-    summaries, trajectory = fly_many([scn], request)
+    summaries, trajectory = fly_many([scn], request, phases)
     return summaries[0], trajectory
 
 
 def fly_many(
-    scns: list[Scenario], request: FlightRequest = FlightRequest()
+    scns: list[Scenario], request: FlightRequest = FlightRequest(), phases: Phases | None = None
 ) -> tuple[list[dict[str, Any]], dict[str, np.ndarray] | None]:
     """Fly scenarios of one swarm size as parallel worlds in one program, each for the longest one's steps.
 
-    With request.keep_trajectory, the first scenario's per-step trajectory comes back as NumPy arrays.
+    With request.keep_trajectory, the first scenario's per-step trajectory comes back as NumPy arrays. `phases`
+    takes the time of each phase (controller, plan, env, compile, flight, summary, recording).
     """
-    r = request
+    r, phases = request, phases or Phases()
     robots = len(scns[0].starts)
     refuse_unsensed(r.controller, r.obstacles)
-    policy_of, params, swarm, label = load_controller(r.controller, r.policy, r.swarm, robots, r.dynamics)
+    with phases("controller"):
+        policy_of, params, swarm, label = load_controller(r.controller, r.policy, r.swarm, robots, r.dynamics)
     if r.physics_hz is not None:
         swarm = dataclasses.replace(swarm, drone=swarm.drone.at_rate(r.physics_hz))
     steps = max(episode_steps(s, swarm, r.duration) for s in scns)
@@ -95,7 +100,9 @@ def fly_many(
             "one recording holds: lower --duration or --robots, or fly without --record, --video and --plot"
         )
     t0 = time.perf_counter()
-    numbers, traj = fly_scenarios(policy_of, params, scns, swarm, steps, r.keep_trajectory, progress=r.progress, request=r)
+    numbers, traj = fly_scenarios(
+        policy_of, params, scns, swarm, steps, r.keep_trajectory, progress=r.progress, request=r, phases=phases
+    )
     wall = time.perf_counter() - t0
     perturbed = {"airframe": config.to_dict(r.airframe)} if not r.airframe.nominal else {}
     rate = {"physics_hz": r.physics_hz} if r.physics_hz is not None else {}
@@ -141,65 +148,92 @@ def fly_scenarios(
     scale: ScaleConfig = ScaleConfig(),
     progress: bool = False,
     request: FlightRequest = FlightRequest(),
+    phases: Phases | None = None,
 ):
     """(numbers per scenario as `fly` prints them, first scenario's trajectory or None): every scenario flies `steps`,
-    on request.airframe with request.shield (the rest of the request is already in the arguments).
+    on request.airframe with request.shield (the rest of the request is already in the arguments); `phases` takes
+    the time of planning, building the env, compiling and flying.
 
     On the sparse path the cell list is sized from the layouts (`scale` gives the modes and the least capacities)
     and the flight runs in segments (`fly_in_segments`); `progress` shows a bar over them. A perturbed airframe flies
     the dense path (its per-world physics need MJX), up to limits.MAX_PERTURBED_ROBOTS robots."""
-    robots = len(scns[0].starts)
+    robots, phases = len(scns[0].starts), phases or Phases()
     scenario_fn = fixed_scenario_fn(scns[0].starts, scns[0].goals, swarm.drone.dim, swarm.drone.altitude)
     if not request.airframe.nominal:
         if problem := perturbed_flight_problem(robots):
             raise UserError(f"{problem}: lower --robots or drop the airframe flags")
         scale = dataclasses.replace(scale, sparse_from=robots + 1, linear_from=robots + 1)
-    scale = neighbour_plan.plan(np.concatenate([s.starts for s in scns]), np.concatenate([s.goals for s in scns]), swarm, scale)
-    env = SwarmEnv(
-        robots, scenario_fn, swarm, scale=scale, airframe=request.airframe, shield=request.shield, obstacles=request.obstacles
-    )
+    with phases("plan"):
+        scale = neighbour_plan.plan(np.concatenate([s.starts for s in scns]), np.concatenate([s.goals for s in scns]), swarm, scale)
+    with phases("env"):
+        env = SwarmEnv(
+            robots, scenario_fn, swarm, scale=scale, airframe=request.airframe, shield=request.shield, obstacles=request.obstacles
+        )
     if env.sparse:
-        return fly_in_segments(env, policy_of, params, scns, steps, keep_trajectory, progress)
-    run = flights.flights_fn(env, policy_of, keep_trajectory)
-    numbers, traj = flights.fly_batch(
-        run, params, [s.starts for s in scns], [s.goals for s in scns], [steps] * len(scns),
-        [s.seed for s in scns], swarm, cap=len(scns), step_bucket=1,
-    )  # fmt: skip
+        return fly_in_segments(env, policy_of, params, scns, steps, keep_trajectory, progress, phases)
+    run = precompiled(flights.flights_fn(env, policy_of, keep_trajectory), phases, static=(5,))
+    with phases("flight"):
+        numbers, traj = flights.fly_batch(
+            run, params, [s.starts for s in scns], [s.goals for s in scns], [steps] * len(scns),
+            [s.seed for s in scns], swarm, cap=len(scns), step_bucket=1,
+        )  # fmt: skip
     return [fly_numbers(n) for n in numbers], traj
 
 
-def fly_in_segments(env: SwarmEnv, policy_of: PolicyOf, params, scns: list[Scenario], steps: int, keep: bool, progress: bool):
+def precompiled(jitted, phases: Phases, static: tuple[int, ...] = ()):
+    """`jitted` (a jax.jit function), compiled ahead of its first call for each value of its static arguments (their
+    positions: `static`) and timed as phase "compile", so that a flight's phase is its run alone."""
+    programs = {}
+
+    def call(*args):
+        key = tuple(args[i] for i in static)
+        if key not in programs:
+            with phases("compile"):
+                programs[key] = jitted.lower(*args).compile()
+        return programs[key](*(a for i, a in enumerate(args) if i not in static))
+
+    return call
+
+
+def fly_in_segments(
+    env: SwarmEnv, policy_of: PolicyOf, params, scns: list[Scenario], steps: int, keep: bool, progress: bool,
+    phases: Phases | None = None,
+):  # fmt: skip
     """A sparse flight (scenarios as parallel worlds) in segments of SEGMENT_STEPS: after each, the host checks the
     cell list's loads; a segment over capacity is flown again from its start with room for what it needed
     (`neighbour_plan.grow`), at most MAX_CAPACITY_RERUNS times. Step t of flight f draws split(PRNGKey(seed_f),
-    steps)[t], as in one program."""
+    steps)[t], as in one program. One compiled program serves every segment of one cell-list size."""
     from tqdm import tqdm
 
-    swarm, robots = env.cfg, env.robots
+    swarm, robots, phases = env.cfg, env.robots, phases or Phases()
     limits = jnp.full(len(scns), steps, jnp.int32)
     seg = min(SEGMENT_STEPS, steps)
     keys = jnp.stack([jax.random.split(jax.random.PRNGKey(s.seed), steps) for s in scns])
     keys = jnp.concatenate([keys, jnp.repeat(keys[:, -1:], -steps % seg, axis=1)], axis=1)  # past the limit: unused
-    parts = segment_program(env, policy_of, keep)
+    parts = segment_program(env, policy_of, keep, phases)
     d = swarm.drone
     starts, goals = (scenarios.lift_layouts([getattr(s, f) for s in scns], d.dim, d.altitude) for f in ("starts", "goals"))
-    carry = parts.start(starts, goals)
+    with phases("flight"):
+        carry = parts.start(starts, goals)
     records = []
     with tqdm(total=steps, disable=not progress, desc=f"flying {robots:,} robots", unit="step", dynamic_ncols=True) as bar:
         for lo in range(0, steps, seg):
             for _ in range(MAX_CAPACITY_RERUNS + 1):
-                nxt, record = parts.advance(params, carry, keys[:, lo : lo + seg], limits)
+                with phases("flight"):
+                    nxt, record = parts.advance(params, carry, keys[:, lo : lo + seg], limits)
+                    load = jax.tree_util.tree_map(np.asarray, nxt.state.load)  # waits for the segment
                 try:  # outside jit: the segment again with room for what it needed
-                    flights.check_capacity({"load": nxt.state.load, "capacity": env.sparse_view.capacity()})
+                    flights.check_capacity({"load": load, "capacity": env.sparse_view.capacity()})
                     break
                 except CapacityOverflow as exc:
                     last = exc
-                    scale = neighbour_plan.grow(env.scale, exc.load, robots)
-                    env = SwarmEnv(
-                        robots, env.scenario_fn, swarm, env.dynamics, scale=scale, shield=env.shield, obstacles=env.obstacles
-                    )
-                    parts = segment_program(env, policy_of, keep)
-                    carry = carry.replace(state=sparse_step.resized(carry.state, scale))
+                    with phases("env"):
+                        scale = neighbour_plan.grow(env.scale, exc.load, robots)
+                        env = SwarmEnv(
+                            robots, env.scenario_fn, swarm, env.dynamics, scale=scale, shield=env.shield, obstacles=env.obstacles
+                        )
+                        parts = segment_program(env, policy_of, keep, phases)
+                        carry = carry.replace(state=sparse_step.resized(carry.state, scale))
             else:
                 raise UserError(
                     f"the neighbour search overflowed {MAX_CAPACITY_RERUNS + 1} times ({last}): the robots bunch up more "
@@ -207,24 +241,29 @@ def fly_in_segments(env: SwarmEnv, policy_of: PolicyOf, params, scns: list[Scena
                 )
             carry = nxt
             if keep:
-                records.append(jax.tree_util.tree_map(lambda x: np.asarray(x[0]), record))
+                with phases("recording"):
+                    records.append(jax.tree_util.tree_map(lambda x: np.asarray(x[0]), record))
             bar.update(min(seg, steps - lo))
-    summ = jax.tree_util.tree_map(np.asarray, parts.finish(carry, limits))
-    numbers = [fly_numbers(flights.flight_numbers(summ, j)) for j in range(len(scns))]
+    with phases("summary"):
+        summ = jax.tree_util.tree_map(np.asarray, parts.finish(carry, limits))
+        numbers = [fly_numbers(flights.flight_numbers(summ, j)) for j in range(len(scns))]
     if not keep:
         return numbers, None
-    per_step = jax.tree_util.tree_map(lambda *x: np.concatenate(x), *records)
-    return numbers, flights.plain_trajectory((per_step, starts[0], goals[0]), steps, swarm)
+    with phases("recording"):
+        per_step = jax.tree_util.tree_map(lambda *x: np.concatenate(x), *records)
+        return numbers, flights.plain_trajectory((per_step, starts[0], goals[0]), steps, swarm)
 
 
-def segment_program(env: SwarmEnv, policy_of: PolicyOf, keep: bool) -> flights.FlightProgram:
-    """The flight program's parts vmapped over flights and compiled (one compilation per cell-list size)."""
+def segment_program(env: SwarmEnv, policy_of: PolicyOf, keep: bool, phases: Phases) -> flights.FlightProgram:
+    """The flight program's parts vmapped over flights, each compiled on its first call (one compilation per cell-list
+    size, timed as phase "compile")."""
     parts = flights.flight_program(env, policy_of, keep)
 
     def advance(params, carry, keys, limits):
         return jax.vmap(lambda c, k, limit: parts.advance(params, c, k, limit), axis_name=WORLDS)(carry, keys, limits)
 
-    return flights.FlightProgram(jax.jit(jax.vmap(parts.start)), jax.jit(advance), jax.jit(jax.vmap(parts.finish)))
+    start, finish = jax.jit(jax.vmap(parts.start)), jax.jit(jax.vmap(parts.finish))
+    return flights.FlightProgram(*(precompiled(f, phases) for f in (start, jax.jit(advance), finish)))
 
 
 def fly_numbers(numbers: dict[str, Any]) -> dict[str, Any]:

@@ -108,6 +108,7 @@ def add_fly(sub) -> None:
     add_airframe_flags(f)
     add_obstacle_flags(f)
     f.add_argument("--json", action="store_true", help="print one JSON object on stdout instead of the summary")
+    f.add_argument("--verbose", action="store_true", help="also print where the time went, phase by phase (--json: phases_s)")
     f.add_argument(
         "--record",
         nargs="?",
@@ -212,8 +213,12 @@ def cmd_scene(args) -> int:
 
 
 def cmd_fly(args) -> int:
-    from swarm_sim.io_utils import check_distinct, ensure_writable
-    from swarm_sim.task.formations import build_scenario  # NumPy only: input mistakes are reported before JAX loads
+    from swarm_sim.phases import Phases, phase_lines
+
+    phases = Phases()
+    with phases("imports"):
+        from swarm_sim.io_utils import check_distinct, ensure_writable
+        from swarm_sim.task.formations import build_scenario  # NumPy only: input mistakes are reported before JAX loads
 
     args.controller = registry.check_controller(args.controller)
     if args.obstacles != "none":
@@ -232,31 +237,39 @@ def cmd_fly(args) -> int:
     check_distinct({"--record": record, "--video": args.video, "--plot": args.plot})
     if record is not None:
         ensure_writable(record)
-    pictures = picture_outputs(args)
-    scn = build_scenario(args.robots, args.formation, args.start, args.seed, args.spacing, args.distance, args.assign)
-    from swarm_sim.config import DroneConfig
-
-    obstacles = obstacles_of(args, scn.starts, scn.goals, DroneConfig())
-    from swarm_sim.apps.fly import FlightRequest, fly
-    from swarm_sim.task.shield import ShieldConfig
+    with phases("imports"):
+        pictures = picture_outputs(args)
+    with phases("scenario"):
+        scn = build_scenario(
+            args.robots, args.formation, args.start, args.seed, args.spacing, args.distance, args.assign, phases=phases
+        )
+    with phases("imports"):
+        from swarm_sim.apps.fly import FlightRequest, fly
+        from swarm_sim.config import DroneConfig
+        from swarm_sim.task.obstacle_layouts import layout_obstacles  # noqa: F401  (obstacles_of's, timed here)
+        from swarm_sim.task.shield import ShieldConfig
+    with phases("scenario"):
+        obstacles = obstacles_of(args, scn.starts, scn.goals, DroneConfig())
 
     request = FlightRequest(
         controller=args.controller, policy=args.policy, dynamics=args.dynamics, airframe=airframe,
         shield=ShieldConfig() if args.shield else None, physics_hz=physics_hz, duration=args.duration,
         keep_trajectory=record is not None or bool(pictures), progress=not args.json, obstacles=obstacles,
     )  # fmt: skip
-    summary, traj = fly(scn, request)
+    summary, traj = fly(scn, request, phases)
     if record is not None:
-        from swarm_sim.apps.record import write_flight
-
-        write_flight(record, traj, summary)
+        with phases("imports"):
+            from swarm_sim.apps.record import write_flight
+        with phases("recording"):
+            write_flight(record, traj, summary)
         summary["recording"] = str(record)
     for key, write in pictures.items():
-        summary[key] = str(write(traj, summary))
+        summary[key] = str(phases.call(key, write, traj, summary))
+    summary["phases_s"] = phases.rounded()
     if args.json:
         print(json.dumps(json_safe(summary), allow_nan=False))
     else:
-        print(format_summary(summary))
+        print("\n".join([format_summary(summary), *(["  phases:"] + phase_lines(summary["phases_s"]) if args.verbose else [])]))
     return 0
 
 

@@ -127,7 +127,8 @@ def check_algorithm(blob: dict, algorithm: str, path) -> None:
 
 
 def restore_params(blob: dict, template):
-    """Parameters from a loaded checkpoint, shaped like `template`; a mismatch is a UserError."""
+    """Parameters from a loaded checkpoint, shaped like `template` (arrays, or the ShapeDtypeStructs of jax.eval_shape:
+    only its shapes are read); a mismatch is a UserError."""
     want = jax.tree_util.tree_map(np.shape, serialization.to_state_dict(template))
     got = jax.tree_util.tree_map(np.shape, blob["params"])
     if want != got:

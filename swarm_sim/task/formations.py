@@ -20,6 +20,7 @@ from swarm_sim.config import SwarmConfig, TaskConfig
 from swarm_sim.errors import UserError
 from swarm_sim.io_utils import read_user_text
 from swarm_sim.limits import MAX_COORDINATE_M, MAX_FORMATION_FILE_BYTES, MAX_STEPS
+from swarm_sim.phases import Phases
 
 FORMATIONS = ("line", "arrowhead", "circle", "figure8", "grid", "swap", "random")
 STARTS = ("random", "line", "circle")
@@ -290,6 +291,7 @@ def build_scenario(
     distance: float = 10.0,
     assign: str = "optimal",
     delta: float = TaskConfig.delta,
+    phases: Phases | None = None,
 ) -> Scenario:
     """Starts centred on the origin, the formation centred `distance` m along +x, goals assigned per robot.
 
@@ -297,7 +299,8 @@ def build_scenario(
     `start`, `distance`, `spacing` and `assign`: random_pairs, constant density.
     `formation` may also be the path of a .csv or .json file of goal points (used as given, not recentred).
     A UserError if any coordinate is beyond MAX_COORDINATE_M or two starts or two goals are closer than `delta`
-    (those robots would be in collision from the start, or certainly collide at their goals).
+    (those robots would be in collision from the start, or certainly collide at their goals). `phases` takes the
+    goal assignment's time (phase "assignment").
     """
     if robots < 1:
         raise UserError(f"--robots must be a positive integer, got {robots}")
@@ -317,7 +320,7 @@ def build_scenario(
             named_formation(formation, robots, spacing) + np.array([distance, 0.0]), "lower --distance, --spacing or --robots"
         )
     starts = _near(start_layout(start, robots, spacing, rng), "lower --spacing or --robots")
-    goals = assign_goals(starts, goals, assign)
+    goals = (phases or Phases()).call("assignment", assign_goals, starts, goals, assign)
     return _apart(Scenario(starts, goals, formation, start, seed), delta)
 
 

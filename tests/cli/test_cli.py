@@ -3,12 +3,13 @@
 from __future__ import annotations
 
 import json
+import time
 
 import mujoco
 import pytest
 
 from swarm_sim.limits import MAX_ROBOTS
-from tests.conftest import ROOT, assert_user_error, run_cli
+from tests.conftest import ROOT, assert_user_error, in_process, run_cli
 
 
 @pytest.mark.fast
@@ -140,3 +141,16 @@ def test_bench_json_rows():
         assert {"engine", "device", "robots", "worlds", "steps", "robot_steps_per_s"} <= set(r)
         assert r["robots"] == 2 and r["worlds"] == 3 and r["robot_steps_per_s"] > 0
     assert_user_error(run_cli("bench", "--engines", "warp"), "unknown engine")
+
+
+def test_fly_reports_its_phases():
+    t0 = time.perf_counter()
+    proc = in_process("fly", "--robots", "3", "--controller", "goto", "--duration", "1", "--json")
+    wall = time.perf_counter() - t0
+    assert proc.returncode == 0, proc.stderr
+    phases = json.loads(proc.stdout)["phases_s"]
+    for name in ("imports", "scenario", "assignment", "controller", "plan", "env", "compile", "flight"):
+        assert name in phases, name
+    assert all(s >= 0 for s in phases.values()) and sum(phases.values()) <= wall
+    shown = in_process("fly", "--robots", "3", "--controller", "goto", "--duration", "1", "--verbose").stdout
+    assert "phases:" in shown and "compile:" in shown and "flight:" in shown

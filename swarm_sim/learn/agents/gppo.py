@@ -172,6 +172,6 @@ def flight_policy(blob: dict, robots: int) -> tuple[PolicyOf, object]:
     """(policy builder, actor parameters) of a graph PPO checkpoint: its GCN actor flies any number of robots."""
     swarm, pc, cfg = blob["swarm"], blob["policy"], blob["agent"]
     actor, critic = networks(pc, cfg, swarm.drone.dim)
-    template = init_all(actor, critic, jax.random.PRNGKey(0), 3, swarm.obs_dim)
+    template = jax.eval_shape(lambda: init_all(actor, critic, jax.random.PRNGKey(0), 3, swarm.obs_dim))
     params = checkpoint.restore_params(blob, template)
     return actor_policy_of(actor, swarm.graph.shift, deterministic=True), params["actor"]

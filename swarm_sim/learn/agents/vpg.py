@@ -32,5 +32,5 @@ def flight_policy(blob: dict, robots: int) -> tuple[PolicyOf, object]:
     """(policy builder, parameters) of a VPG checkpoint: the per-robot MLP flies any number of robots."""
     swarm = blob["swarm"]
     model = network(blob["agent"], swarm.drone.dim)
-    params = checkpoint.restore_params(blob, init_params(model, jax.random.PRNGKey(0), swarm.obs_dim))
+    params = checkpoint.restore_params(blob, jax.eval_shape(lambda: init_params(model, jax.random.PRNGKey(0), swarm.obs_dim)))
     return actor_policy_of(model, swarm.graph.shift, deterministic=True), params

@@ -1,0 +1,37 @@
+"""The phase timer behind `fly --verbose` and `phases_s`: nested phases count their own time only."""
+
+from __future__ import annotations
+
+from swarm_sim.phases import ORDER, Phases, phase_lines
+
+
+def test_nested_phases_count_their_own_time_and_add_up_to_the_wall():
+    now = [0.0]
+    phases = Phases(clock=lambda: now[0])
+
+    def advance(seconds: float) -> None:
+        now[0] += seconds
+
+    with phases("flight"):
+        advance(1.0)
+        phases.call("compile", advance, 3.0)  # a compilation inside the flight's phase is not the flight's
+        advance(2.0)
+    with phases("flight"):  # entered again: accumulated
+        advance(0.5)
+    phases.call("scenario", advance, 0.25)
+    assert phases.seconds == {"flight": 3.5, "compile": 3.0, "scenario": 0.25}
+    assert sum(phases.seconds.values()) == now[0]
+    assert list(phases.rounded()) == [n for n in ORDER if n in phases.seconds]  # reported in the order fly runs them
+
+
+def test_a_phase_left_by_an_exception_is_still_charged():
+    now = [0.0]
+    phases = Phases(clock=lambda: now[0])
+    try:
+        with phases("plan"):
+            now[0] += 2.0
+            raise ValueError
+    except ValueError:
+        pass
+    assert phases.seconds == {"plan": 2.0}
+    assert phase_lines({"plan": 2.0, "flight": 6.0})[1].split()[:2] == ["flight:", "6.00"]
