@@ -164,7 +164,8 @@ def fly_scenarios(
             raise UserError(f"{problem}: lower --robots or drop the airframe flags")
         scale = dataclasses.replace(scale, sparse_from=robots + 1, linear_from=robots + 1)
     with phases("plan"):
-        scale = neighbour_plan.plan(np.concatenate([s.starts for s in scns]), np.concatenate([s.goals for s in scns]), swarm, scale)
+        layouts = [np.concatenate([getattr(s, f) for s in scns]) for f in ("starts", "goals")]
+        scale = neighbour_plan.plan(*layouts, swarm, scale)
     with phases("env"):
         env = SwarmEnv(
             robots, scenario_fn, swarm, scale=scale, airframe=request.airframe, shield=request.shield, obstacles=request.obstacles

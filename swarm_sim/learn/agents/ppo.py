@@ -98,5 +98,6 @@ def flight_policy(blob: dict, robots: int) -> tuple[PolicyOf, object]:
         raise UserError(f"this PPO policy is centralised and flies only {trained} robots, not {robots}: pass --robots {trained}")
     swarm, cfg = blob["swarm"], blob["agent"]
     actor, critic = networks(cfg, swarm.drone.dim)
-    params = checkpoint.restore_params(blob, jax.eval_shape(lambda: init_params(actor, critic, jax.random.PRNGKey(0), trained, swarm.obs_dim)))
+    template = jax.eval_shape(lambda: init_params(actor, critic, jax.random.PRNGKey(0), trained, swarm.obs_dim))
+    params = checkpoint.restore_params(blob, template)
     return actor_policy_of(actor, swarm.graph.shift, deterministic=True), params["actor"]
