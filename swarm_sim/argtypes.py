@@ -6,8 +6,9 @@ import argparse
 import math
 
 
-def int_at_least(minimum: int, maximum: int | None = None):
-    """Parser of an integer >= minimum ('a positive integer' for minimum 1), and <= maximum if given."""
+def int_at_least(minimum: int, maximum: int | None = None, beyond=None):
+    """Parser of an integer >= minimum ('a positive integer' for minimum 1), and <= maximum if given; `beyond(value)`
+    (if given) says what a value over the maximum would cost, after the message."""
     what = "a positive integer" if minimum == 1 else f"an integer >= {minimum}"
     if maximum is not None:
         what = f"an integer from {minimum:,} to {maximum:,}"
@@ -18,7 +19,8 @@ def int_at_least(minimum: int, maximum: int | None = None):
         except ValueError:
             raise argparse.ArgumentTypeError(f"expected {what}, got {text!r}") from None
         if value < minimum or (maximum is not None and value > maximum):
-            raise argparse.ArgumentTypeError(f"expected {what}, got {value:,}")
+            cost = f" ({beyond(value)})" if beyond is not None and value > maximum else ""
+            raise argparse.ArgumentTypeError(f"expected {what}, got {value:,}{cost}")
         return value
 
     return parse

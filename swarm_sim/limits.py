@@ -8,10 +8,14 @@ values meet them. The checks here are pure arithmetic; callers turn a message in
 
 from __future__ import annotations
 
-MAX_ROBOTS = 100_000
+MAX_ROBOTS = 1_000_000
 """Robots in one world. From ScaleConfig.sparse_from robots on, graph and metrics come from a cell list in O(N k)
-memory (a 100,000-robot world needs about 0.2 GB on a GPU, docs/scale.md); `fly`'s optimal goal assignment is exact
-up to ASSIGN_EXACT_MAX robots and blockwise beyond (task/formations.py)."""
+memory (about DEVICE_BYTES_PER_ROBOT: a million-robot world needs about 4.2 GB on a GPU, docs/scale.md) and every
+host step before the flight is O(N log N); `fly`'s optimal goal assignment is exact up to ASSIGN_EXACT_MAX robots
+and blockwise beyond (task/formations.py)."""
+DEVICE_BYTES_PER_ROBOT = 8_000
+"""Device memory one robot of a sparse flight takes, an upper estimate: XLA's own account of the compiled flight
+program is 4.2 kB a robot on an H100 and 7.7 kB on the CPU, at 10,000 and 100,000 robots alike (docs/scale.md)."""
 MAX_PERTURBED_ROBOTS = 4096
 """Robots of one flight on a perturbed airframe (`fly --latency ...`): its per-world physics need MJX and the dense path,
 whose N x N distances take 64 MB per world at this size."""
@@ -43,8 +47,8 @@ MAX_LAYERS = 64
 MAX_COORDINATE_M = 1e5
 """Largest |x| or |y| in m of a start or goal. Positions are float32: at 100 km their resolution is 8 mm, still well
 below the 0.2 m goal radius and 0.3 m collision distance; beyond it distances lose the precision the metrics need."""
-MAX_FORMATION_FILE_BYTES = 16 << 20
-"""A formation file holds one x,y pair per robot: 16 MiB is far more than MAX_ROBOTS rows."""
+MAX_FORMATION_FILE_BYTES = 64 << 20
+"""A formation file holds one x,y pair per robot: 64 MiB holds MAX_ROBOTS rows of 60 characters."""
 MAX_OBSTACLES = 10_000
 """Obstacles of one layout: its grid is built on the host obstacle by obstacle (sim/obstacles.py), ORCA's solver takes
 every one each step, and in quadrotor mode each drone's MJX block holds every one as a geom."""
@@ -52,6 +56,28 @@ MAX_POLYGON_VERTICES = 64
 """Vertices of one obstacle polygon: every polygon is padded to the largest's count in the traced arrays."""
 MAX_OBSTACLE_FILE_BYTES = 16 << 20
 """An obstacle file holds at most MAX_OBSTACLES shapes: 16 MiB is far more."""
+
+
+def robots_memory(robots: int) -> str:
+    """The device memory one world of `robots` robots needs, in words (what a refused --robots is told)."""
+    need = gigabytes(robots * DEVICE_BYTES_PER_ROBOT)
+    return f"limits.MAX_ROBOTS: one world of {robots:,} robots would need about {need} of device memory"
+
+
+def gigabytes(size: float) -> str:
+    return f"{size / 1e9:,.1f} GB" if size >= 1e8 else f"{size / 1e6:,.0f} MB"
+
+
+def device_memory_problem(robots: int, worlds: int, available: int | None) -> str | None:
+    """Why `worlds` sparse worlds of `robots` robots do not fit `available` bytes of device memory, or None (also when
+    the device does not say how much it has)."""
+    need = robots * worlds * DEVICE_BYTES_PER_ROBOT
+    if available is None or need <= available:
+        return None
+    return (
+        f"{worlds:,} world(s) of {robots:,} robots need about {gigabytes(need)} of device memory "
+        f"({DEVICE_BYTES_PER_ROBOT / 1e3:g} kB a robot), more than the {gigabytes(available)} this device has"
+    )
 
 
 def training_size_problem(robots: int, worlds: int, horizon: int, eval_episodes: int) -> str | None:

@@ -8,6 +8,7 @@ numbers ready for JSON.
 from __future__ import annotations
 
 import dataclasses
+import os
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -22,7 +23,7 @@ from swarm_sim.config import AirframeConfig, SwarmConfig
 from swarm_sim.errors import UserError
 from swarm_sim.learn import flights
 from swarm_sim.learn.controllers import DEFAULT_POLICY, load_controller
-from swarm_sim.limits import MAX_RECORDED_ROBOT_STEPS, perturbed_flight_problem
+from swarm_sim.limits import MAX_RECORDED_ROBOT_STEPS, device_memory_problem, perturbed_flight_problem
 from swarm_sim.phases import Phases
 from swarm_sim.registry import refuse_unsensed
 from swarm_sim.scale import ScaleConfig
@@ -166,6 +167,8 @@ def fly_scenarios(
     with phases("plan"):
         layouts = [np.concatenate([getattr(s, f) for s in scns]) for f in ("starts", "goals")]
         scale = neighbour_plan.plan(*layouts, swarm, scale)
+    if robots >= scale.sparse_from and (problem := device_memory_problem(robots, len(scns), device_bytes())):
+        raise UserError(f"{problem}: lower --robots")  # before anything compiles, not XLA's out-of-memory error
     with phases("env"):
         env = SwarmEnv(
             robots, scenario_fn, swarm, scale=scale, airframe=request.airframe, shield=request.shield, obstacles=request.obstacles
@@ -179,6 +182,14 @@ def fly_scenarios(
             [s.seed for s in scns], swarm, cap=len(scns), step_bucket=1,
         )  # fmt: skip
     return [fly_numbers(n) for n in numbers], traj
+
+
+def device_bytes() -> int | None:
+    """Memory of the device flights run on: the accelerator's own limit, the host's physical memory on the CPU."""
+    device = jax.devices()[0]
+    if device.platform == "cpu":
+        return os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES")
+    return (device.memory_stats() or {}).get("bytes_limit")
 
 
 def precompiled(jitted, phases: Phases, static: tuple[int, ...] = ()):

@@ -37,7 +37,7 @@ class _Parser(argparse.ArgumentParser):
 
 
 positive_float = argtypes.positive_float
-robots_type = argtypes.int_at_least(1, limits.MAX_ROBOTS)
+robots_type = argtypes.int_at_least(1, limits.MAX_ROBOTS, limits.robots_memory)
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -10,6 +10,8 @@ from __future__ import annotations
 import csv
 import json
 import math
+import os
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -21,6 +23,7 @@ from swarm_sim.errors import UserError
 from swarm_sim.io_utils import read_user_text
 from swarm_sim.limits import MAX_COORDINATE_M, MAX_FORMATION_FILE_BYTES, MAX_STEPS
 from swarm_sim.phases import Phases
+from swarm_sim.task.dart_throw import dart_throw
 
 FORMATIONS = ("line", "arrowhead", "circle", "figure8", "grid", "swap", "random")
 STARTS = ("random", "line", "circle")
@@ -78,41 +81,6 @@ def grid(n: int, spacing: float) -> np.ndarray:
 def random_rectangle(n: int, spacing: float, rng: np.random.Generator) -> np.ndarray:
     """Uniform random points in a square sized for n robots, at least `spacing` apart (dart throwing)."""
     return dart_throw(n, spacing * math.sqrt(n) * 1.6 + spacing, spacing, rng)
-
-
-def dart_throw(n: int, side: float, gap: float, rng: np.random.Generator) -> np.ndarray:
-    """n uniform random points in a centred square of `side`, at least `gap` apart: candidates in order, each kept
-    if far enough from those kept; a square too dense to fill grows by 20% after 50 rounds instead of looping."""
-    pts: list[tuple[float, float]] = []
-    cells: dict[tuple[int, int], list[int]] = {}  # kept points by cell of side `gap`: only the 3 x 3 block can be closer
-    tries = 0
-    while len(pts) < n:
-        cand = rng.uniform(-side / 2, side / 2, size=(4 * n, 2))
-        for x, y in cand.tolist():
-            if len(pts) == n:
-                break
-            if _far_from_kept(x, y, pts, cells, gap):
-                cells.setdefault((math.floor(x / gap), math.floor(y / gap)), []).append(len(pts))
-                pts.append((x, y))
-        tries += 1
-        if tries > 50:
-            side *= 1.2
-            tries = 0
-    return np.array(pts, dtype=float).reshape(-1, 2)
-
-
-def _far_from_kept(x: float, y: float, pts: list, cells: dict, gap: float) -> bool:
-    """No kept point closer than `gap`: dx*dx + dy*dy >= gap**2, the float64 arithmetic of the all-pairs NumPy check
-    this replaces (same points kept), over the cell block only."""
-    cx, cy = math.floor(x / gap), math.floor(y / gap)
-    limit = gap**2
-    for i in (cx - 1, cx, cx + 1):
-        for j in (cy - 1, cy, cy + 1):
-            for k in cells.get((i, j), ()):
-                dx, dy = pts[k][0] - x, pts[k][1] - y
-                if dx * dx + dy * dy < limit:
-                    return False
-    return True
 
 
 RANDOM_AREA_PER_ROBOT = 4.0  # m^2: the constant density of the `random` scenario (side grows as sqrt(N))
@@ -222,8 +190,12 @@ def assign_goals(starts: np.ndarray, goals: np.ndarray, method: str = "optimal")
         raise UserError(f"unknown assignment {method!r}: choose 'optimal' or 'index'")
     if len(starts) > ASSIGN_EXACT_MAX:
         return goals[blocked_assignment(starts, goals)]
-    cost = np.linalg.norm(starts[:, None, :] - goals[None, :, :], axis=-1)
-    _, cols = linear_sum_assignment(cost)
+    return linear_sum_assignment_goals(starts, goals)
+
+
+def linear_sum_assignment_goals(starts: np.ndarray, goals: np.ndarray) -> np.ndarray:
+    """Goals reordered by the exact linear assignment of least summed distance (O(N^3))."""
+    _, cols = linear_sum_assignment(np.linalg.norm(starts[:, None, :] - goals[None, :, :], axis=-1))
     return goals[cols]
 
 
@@ -236,25 +208,33 @@ ASSIGN_BLOCK = 512
 
 def blocked_assignment(starts: np.ndarray, goals: np.ndarray, block: int = ASSIGN_BLOCK) -> np.ndarray:
     """cols with goals[cols[i]] robot i's goal: starts and goals are split alike, at the median of their wider axis,
-    into halves of equal count until at most `block` robots remain, and each block is assigned exactly.
+    into halves of equal count until at most `block` robots remain, and each block is assigned exactly (the blocks
+    side by side on every core: SciPy's solver releases the GIL).
 
     O(N log N + N block^2). Optimal within blocks only: on 2,000- and 4,000-robot grid flights its total path was 0.08%
     and 0.01% longer than the exact optimum (docs/scale.md); straight paths of different blocks may cross.
     """
-    cols = np.empty(len(starts), np.int64)
-    stack = [(np.arange(len(starts)), np.arange(len(goals)))]
+    leaves, stack = [], [(np.arange(len(starts)), np.arange(len(goals)))]
     while stack:
         rs, gs = stack.pop()
         if len(rs) <= block:
-            cost = np.linalg.norm(starts[rs][:, None, :] - goals[gs][None, :, :], axis=-1)
-            r, c = linear_sum_assignment(cost)
-            cols[rs[r]] = gs[c]
+            leaves.append((rs, gs))
             continue
         both = np.concatenate([starts[rs], goals[gs]])
         axis = int(np.argmax(both.max(axis=0) - both.min(axis=0)))
         half = len(rs) // 2
         rs, gs = rs[np.argsort(starts[rs, axis], kind="stable")], gs[np.argsort(goals[gs, axis], kind="stable")]
         stack += [(rs[:half], gs[:half]), (rs[half:], gs[half:])]
+
+    def solve(leaf: tuple[np.ndarray, np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
+        rs, gs = leaf
+        r, c = linear_sum_assignment(np.linalg.norm(starts[rs][:, None, :] - goals[gs][None, :, :], axis=-1))
+        return rs[r], gs[c]
+
+    cols = np.empty(len(starts), np.int64)
+    with ThreadPoolExecutor(max_workers=min(len(leaves), os.cpu_count() or 1)) as pool:
+        for rows, picked in pool.map(solve, leaves):
+            cols[rows] = picked
     return cols
 
 

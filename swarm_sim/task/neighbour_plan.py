@@ -62,7 +62,7 @@ def plan(starts: np.ndarray, goals: np.ndarray, swarm: SwarmConfig, base: ScaleC
     beyond = lambda r: MARGIN * max(np.sum(kth[:n] > r), np.sum(kth[n:] > r))  # noqa: E731  (robots, either layout)
     best = None
     for cell in cells:
-        fullest = max(int(np.unique(np.floor(p / cell), axis=0, return_counts=True)[1].max()) for p in (starts, goals))
+        fullest = max(fullest_cell(p, cell) for p in (starts, goals))
         capacity = max(base.cell_capacity, cell_slots((LISTED_CELL_MARGIN if listed else MARGIN) * fullest))
         stragglers = min(n, max(base.stragglers, pow2(beyond(cell))))
         loners = min(n, max(base.loners, pow2(beyond(2 * cell))))
@@ -75,6 +75,15 @@ def plan(starts: np.ndarray, goals: np.ndarray, swarm: SwarmConfig, base: ScaleC
             sizes = dict(cell=cell, cell_capacity=capacity, stragglers=stragglers, loners=loners, relisted=relisted)
             best = (work, dataclasses.replace(base, **sizes))
     return best[1]
+
+
+def fullest_cell(points: np.ndarray, cell: float) -> int:
+    """Most of `points` (N, dim) in one cell of side `cell` (cells numbered along each axis, then as one integer:
+    a 1-D sort, O(N log N), instead of a sort of rows)."""
+    index = np.floor(points / cell).astype(np.int64)
+    index -= index.min(axis=0)
+    flat = np.ravel_multi_index(tuple(index.T), tuple(index.max(axis=0) + 1))
+    return int(np.unique(flat, return_counts=True)[1].max())
 
 
 CAPACITY_FIELDS = {

@@ -154,3 +154,12 @@ def test_fly_reports_its_phases():
     assert all(s >= 0 for s in phases.values()) and sum(phases.values()) <= wall
     shown = in_process("fly", "--robots", "3", "--controller", "goto", "--duration", "1", "--verbose").stdout
     assert "phases:" in shown and "compile:" in shown and "flight:" in shown
+
+
+def test_a_flight_too_large_for_the_device_is_refused_before_it_compiles(monkeypatch):
+    import swarm_sim.apps.fly as fly_app
+
+    monkeypatch.setattr(fly_app, "device_bytes", lambda: 1_000_000)  # a 1 MB device
+    monkeypatch.setattr(fly_app, "precompiled", lambda *a, **k: pytest.fail("compiled"))
+    proc = in_process("fly", "--robots", "1024", "--formation", "random", "--controller", "goto")
+    assert_user_error(proc, "1,024 robots", "device memory", "lower --robots")

@@ -3,12 +3,14 @@
 from __future__ import annotations
 
 import json
+import math
 
 import numpy as np
 import pytest
 
 from swarm_sim.errors import UserError
 from swarm_sim.task import formations as F
+from swarm_sim.task.dart_throw import dart_throw
 
 SIZES = [1, 2, 3, 5, 11, 51, 101, 1001]
 DRAWS_FROM_RNG = {"random": True, "line": False, "circle": False}  # which start layouts use the generator
@@ -162,3 +164,45 @@ def test_unknown_names_are_user_errors():
         F.start_layout("spiral", 3, 2.0, np.random.default_rng(0))
     with pytest.raises(UserError, match="unknown assignment"):
         F.assign_goals(np.zeros((2, 2)), np.ones((2, 2)), "greedy")
+
+
+def sequential_dart_throw(n: int, side: float, gap: float, rng: np.random.Generator) -> np.ndarray:
+    """The rule task/dart_throw.py vectorises, as a plain loop: candidates in order, each kept if no kept point is
+    closer than `gap` (dx*dx + dy*dy < gap**2 in float64), the square growing by 20% after 50 batches."""
+    kept: list[tuple[float, float]] = []
+    tries = 0
+    while len(kept) < n:
+        for x, y in rng.uniform(-side / 2, side / 2, size=(4 * n, 2)).tolist():
+            if len(kept) == n:
+                break
+            if all((kx - x) * (kx - x) + (ky - y) * (ky - y) >= gap**2 for kx, ky in kept):
+                kept.append((x, y))
+        tries += 1
+        if tries > 50:
+            side *= 1.2
+            tries = 0
+    return np.array(kept, dtype=float).reshape(-1, 2)
+
+
+@pytest.mark.parametrize(
+    "n, side, gap",
+    [(1, 1.0, 1.0), (3, 5.0, 1.0), (300, math.sqrt(4 * 300), 1.0), (300, 2 * math.sqrt(300) * 1.6 + 2, 2.0), (60, 6.0, 1.0)],
+)  # the `random` scenario's density, random_rectangle's, and a square too small for its points (it must grow)
+def test_vectorised_dart_throw_keeps_the_points_of_the_sequential_rule(n, side, gap):
+    for seed in range(3):
+        fast, slow = (
+            dart_throw(n, side, gap, np.random.default_rng(seed)),
+            sequential_dart_throw(n, side, gap, np.random.default_rng(seed)),
+        )
+        np.testing.assert_array_equal(fast, slow)
+
+
+def test_blocked_assignment_is_a_permutation_exact_for_one_block_and_near_optimal_for_many():
+    rng = np.random.default_rng(7)
+    starts, goals = rng.uniform(-20, 20, size=(120, 2)), F.grid(120, 2.0) + [10.0, 0.0]
+    total = lambda cols: float(np.linalg.norm(starts - goals[cols], axis=1).sum())  # noqa: E731
+    exact = F.blocked_assignment(starts, goals, block=120)  # one block: the exact linear assignment
+    np.testing.assert_array_equal(goals[exact], F.linear_sum_assignment_goals(starts, goals))
+    blocked = F.blocked_assignment(starts, goals, block=16)  # 8 blocks, solved side by side
+    assert sorted(blocked) == list(range(120))
+    assert total(exact) <= total(blocked) < 1.05 * total(exact)

@@ -23,7 +23,7 @@ def test_layer_widths_keep_repeats_where_seed_lists_drop_them():
         layer_widths(",".join(["4"] * (limits.MAX_LAYERS + 1)))
 
 
-@pytest.mark.parametrize("text", ["0", "100001", "1e3", "abc", str(2**64)])
+@pytest.mark.parametrize("text", ["0", "1000001", "1e3", "abc", str(2**64)])
 def test_bounded_integers_refuse_outside_their_range(text):
     with pytest.raises(argparse.ArgumentTypeError):
         argtypes.int_at_least(1, limits.MAX_ROBOTS)(text)
@@ -115,3 +115,22 @@ def test_a_signal_during_a_deferred_block_waits_for_its_end():
             done.append("the block ran to its end")
     assert done == ["the block ran to its end"]
     signal.signal(signal.SIGTERM, signal.SIG_DFL)
+
+
+def test_a_robot_count_over_the_limit_is_told_the_memory_it_would_need():
+    parse = argtypes.int_at_least(1, limits.MAX_ROBOTS, limits.robots_memory)
+    assert parse(str(limits.MAX_ROBOTS)) == limits.MAX_ROBOTS
+    with pytest.raises(argparse.ArgumentTypeError) as refused:
+        parse(str(2 * limits.MAX_ROBOTS))
+    need = 2 * limits.MAX_ROBOTS * limits.DEVICE_BYTES_PER_ROBOT / 1e9
+    assert "MAX_ROBOTS" in str(refused.value) and f"{need:,.1f} GB" in str(refused.value)
+    with pytest.raises(argparse.ArgumentTypeError) as low:
+        parse("0")
+    assert "memory" not in str(low.value)  # only a count over the limit costs memory
+
+
+def test_device_memory_is_checked_at_its_size_not_before():
+    need = 1000 * 2 * limits.DEVICE_BYTES_PER_ROBOT
+    assert limits.device_memory_problem(1000, 2, need) is None
+    assert limits.device_memory_problem(1000, 2, None) is None  # a device that does not say
+    assert "2 world(s) of 1,000 robots" in limits.device_memory_problem(1000, 2, need - 1)
