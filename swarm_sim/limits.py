@@ -13,9 +13,9 @@ MAX_ROBOTS = 1_000_000
 memory (about DEVICE_BYTES_PER_ROBOT: a million-robot world needs about 4.2 GB on a GPU, docs/scale.md) and every
 host step before the flight is O(N log N); `fly`'s optimal goal assignment is exact up to ASSIGN_EXACT_MAX robots
 and blockwise beyond (task/formations.py)."""
-DEVICE_BYTES_PER_ROBOT = 8_000
+DEVICE_BYTES_PER_ROBOT = 10_000
 """Device memory one robot of a sparse flight takes, an upper estimate: XLA's own account of the compiled flight
-program is 4.2 kB a robot on an H100 and 7.7 kB on the CPU, at 10,000 and 100,000 robots alike (docs/scale.md)."""
+program is 4.2 kB a robot on an H100 and 7.7-8.1 kB on the CPU, at 10,000 and 100,000 robots alike (docs/scale.md)."""
 MAX_PERTURBED_ROBOTS = 4096
 """Robots of one flight on a perturbed airframe (`fly --latency ...`): its per-world physics need MJX and the dense path,
 whose N x N distances take 64 MB per world at this size."""

@@ -18,11 +18,13 @@ import resource
 import time
 
 import jax
+import jax.numpy as jnp
 
 from swarm_sim.learn import acting
 from swarm_sim.learn.controllers import PAPER_POLICY, load_controller
+from swarm_sim.phases import Phases
 from swarm_sim.scale import ScaleConfig
-from swarm_sim.task import neighbour_plan
+from swarm_sim.task import neighbour_plan, scenarios
 from swarm_sim.task.env import SwarmEnv
 from swarm_sim.task.formations import build_scenario
 from swarm_sim.task.scenarios import fixed_scenario_fn
@@ -42,16 +44,20 @@ def scale_for(mode: str) -> ScaleConfig:
 
 def measure(robots: int, mode: str, steps: int, repeats: int) -> dict:
     policy_of, params, swarm, _ = load_controller("learned", PAPER_POLICY, None, robots)  # the k = 2 GCN docs/scale.md measured
-    scn = build_scenario(robots, "random", seed=0)
-    scale = neighbour_plan.plan(scn.starts, scn.goals, swarm, scale_for(mode))
-    env = SwarmEnv(robots, fixed_scenario_fn(scn.starts, scn.goals, swarm.drone.dim, swarm.drone.altitude), swarm, scale=scale)
+    phases = Phases()
+    scn = phases.call("scenario", build_scenario, robots, "random", seed=0)
+    scale = phases.call("plan", neighbour_plan.plan, scn.starts, scn.goals, swarm, scale_for(mode))
+    d = swarm.drone
+    env = SwarmEnv(robots, fixed_scenario_fn(scn.starts, scn.goals, d.dim, d.altitude), swarm, scale=scale)
     policy = policy_of(params)
 
     def flight(state, key):
         final, _ = acting.unroll(env, policy, state, key, steps, lambda s, a, n: ())
         return final.pos, final.load
 
-    state = jax.jit(env.reset)(jax.random.PRNGKey(0))
+    # the layouts as arguments, not constants of the program (XLA would fold the cell sort of a constant layout)
+    layouts = [scenarios.lift(jnp.asarray(p, jnp.float32), d.dim, d.altitude) for p in (scn.starts, scn.goals)]
+    state = phases.call("reset", lambda: jax.block_until_ready(jax.jit(env.reset_to)(*layouts)))
     t0 = time.perf_counter()
     compiled = jax.jit(flight).lower(state, jax.random.PRNGKey(1)).compile()
     compile_s = time.perf_counter() - t0
@@ -74,7 +80,9 @@ def measure(robots: int, mode: str, steps: int, repeats: int) -> dict:
         "us_per_robot_step": round(1e6 * best / (steps * robots), 4),
         "real_time_factor": round(steps * dt / best, 1),
         "compile_s": round(compile_s, 1),
+        "host_s": phases.rounded(),
         "device_mb": None if device_bytes is None else round(device_bytes / 2**20, 2),
+        "device_kb_per_robot": None if device_bytes is None else round(device_bytes / robots / 1e3, 2),
         "temp_mb": None if mem is None else round(mem.temp_size_in_bytes / 2**20, 2),
         "peak_rss_mb": round(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024, 1),
         "device_peak_mb": round(stats["peak_bytes_in_use"] / 2**20, 1) if "peak_bytes_in_use" in stats else None,

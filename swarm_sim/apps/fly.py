@@ -17,11 +17,12 @@ from typing import Any
 import jax
 import jax.numpy as jnp
 import numpy as np
+from jax.sharding import Mesh
 
 from swarm_sim import config, registry
 from swarm_sim.config import AirframeConfig, SwarmConfig
 from swarm_sim.errors import UserError
-from swarm_sim.learn import flights
+from swarm_sim.learn import flights, parallel
 from swarm_sim.learn.controllers import DEFAULT_POLICY, load_controller
 from swarm_sim.limits import MAX_RECORDED_ROBOT_STEPS, device_memory_problem, perturbed_flight_problem
 from swarm_sim.phases import Phases
@@ -66,6 +67,9 @@ class FlightRequest:
     """Return the first scenario's per-step trajectory (recordings, videos, plots)."""
     progress: bool = False
     """A progress bar over a sparse flight's segments (large swarms)."""
+    shard_robots: int | None = None
+    """Devices one world's robots are split over (learn/parallel.py robot_mesh; the sparse path only, from
+    ScaleConfig.sparse_from robots); None: one device."""
     obstacles: Obstacles | None = None
     """Static obstacles every scenario flies among (task/obstacle_layouts.py lays them out); None: none. The learned
     controller does not sense them yet and refuses them."""
@@ -174,7 +178,10 @@ def fly_scenarios(
             robots, scenario_fn, swarm, scale=scale, airframe=request.airframe, shield=request.shield, obstacles=request.obstacles
         )
     if env.sparse:
-        return fly_in_segments(env, policy_of, params, scns, steps, keep_trajectory, progress, phases)
+        mesh = None if request.shard_robots is None else parallel.robot_mesh(robots, request.shard_robots)
+        return fly_in_segments(env, policy_of, params, scns, steps, keep_trajectory, progress, phases, mesh)
+    if request.shard_robots is not None:
+        raise UserError(f"--shard-robots splits a sparse world, from {scale.sparse_from:,} robots: fly more or drop it")
     run = precompiled(flights.flights_fn(env, policy_of, keep_trajectory), phases, static=(5,))
     with phases("flight"):
         numbers, traj = flights.fly_batch(
@@ -209,12 +216,13 @@ def precompiled(jitted, phases: Phases, static: tuple[int, ...] = ()):
 
 def fly_in_segments(
     env: SwarmEnv, policy_of: PolicyOf, params, scns: list[Scenario], steps: int, keep: bool, progress: bool,
-    phases: Phases | None = None,
+    phases: Phases | None = None, mesh: Mesh | None = None,
 ):  # fmt: skip
     """A sparse flight (scenarios as parallel worlds) in segments of SEGMENT_STEPS: after each, the host checks the
     cell list's loads; a segment over capacity is flown again from its start with room for what it needed
     (`neighbour_plan.grow`), at most MAX_CAPACITY_RERUNS times. Step t of flight f draws split(PRNGKey(seed_f),
-    steps)[t], as in one program. One compiled program serves every segment of one cell-list size."""
+    steps)[t], as in one program. One compiled program serves every segment of one cell-list size. With a `mesh`
+    (learn/parallel.py robot_mesh) every world's robots are split over its devices."""
     from tqdm import tqdm
 
     swarm, robots, phases = env.cfg, env.robots, phases or Phases()
@@ -222,7 +230,7 @@ def fly_in_segments(
     seg = min(SEGMENT_STEPS, steps)
     keys = jnp.stack([jax.random.split(jax.random.PRNGKey(s.seed), steps) for s in scns])
     keys = jnp.concatenate([keys, jnp.repeat(keys[:, -1:], -steps % seg, axis=1)], axis=1)  # past the limit: unused
-    parts = segment_program(env, policy_of, keep, phases)
+    parts = segment_program(env, policy_of, keep, phases, mesh)
     d = swarm.drone
     starts, goals = (scenarios.lift_layouts([getattr(s, f) for s in scns], d.dim, d.altitude) for f in ("starts", "goals"))
     with phases("flight"):
@@ -244,7 +252,7 @@ def fly_in_segments(
                         env = SwarmEnv(
                             robots, env.scenario_fn, swarm, env.dynamics, scale=scale, shield=env.shield, obstacles=env.obstacles
                         )
-                        parts = segment_program(env, policy_of, keep, phases)
+                        parts = segment_program(env, policy_of, keep, phases, mesh)
                         carry = carry.replace(state=sparse_step.resized(carry.state, scale))
             else:
                 raise UserError(
@@ -266,16 +274,23 @@ def fly_in_segments(
         return numbers, flights.plain_trajectory((per_step, starts[0], goals[0]), steps, swarm)
 
 
-def segment_program(env: SwarmEnv, policy_of: PolicyOf, keep: bool, phases: Phases) -> flights.FlightProgram:
+def segment_program(
+    env: SwarmEnv, policy_of: PolicyOf, keep: bool, phases: Phases, mesh: Mesh | None = None
+) -> flights.FlightProgram:
     """The flight program's parts vmapped over flights, each compiled on its first call (one compilation per cell-list
-    size, timed as phase "compile")."""
+    size, timed as phase "compile"); with a `mesh`, the carry between segments is split by robots over it."""
     parts = flights.flight_program(env, policy_of, keep)
+    shard = parallel.shard_robots_fn(env.robots, mesh)
+
+    def start(starts, goals):
+        return shard(jax.vmap(parts.start)(starts, goals))
 
     def advance(params, carry, keys, limits):
-        return jax.vmap(lambda c, k, limit: parts.advance(params, c, k, limit), axis_name=WORLDS)(carry, keys, limits)
+        nxt, record = jax.vmap(lambda c, k, limit: parts.advance(params, c, k, limit), axis_name=WORLDS)(carry, keys, limits)
+        return shard(nxt), record
 
-    start, finish = jax.jit(jax.vmap(parts.start)), jax.jit(jax.vmap(parts.finish))
-    return flights.FlightProgram(*(precompiled(f, phases) for f in (start, jax.jit(advance), finish)))
+    programs = (jax.jit(start), jax.jit(advance), jax.jit(jax.vmap(parts.finish)))
+    return flights.FlightProgram(*(precompiled(f, phases) for f in programs))
 
 
 def fly_numbers(numbers: dict[str, Any]) -> dict[str, Any]:

@@ -54,6 +54,9 @@ TRAIL_S = 5.0
 """A drone's trail shows this many seconds of its past path, fading with age."""
 TRAIL_STRIDE_S = 0.5
 """Trail vertices sit every this many simulated seconds: ten fading segments per drone keep 1001 drones fast."""
+VIDEO_TRAILS = 1_000
+"""Drones whose trail and graph edges a frame draws: of larger swarms every k-th drone (every drone's disc is drawn),
+so a frame of 100,000 drones costs what one of 1,000 does in trails and edges, as in recordings (apps/record.py)."""
 DPI = 100
 AXES_BOX = (0.07, 0.085, 0.9, 0.79)
 """Where the map sits in the frame (left, bottom, width, height as fractions): title and clock above it, the legend
@@ -142,6 +145,7 @@ class FlightScene:
         self.goals = np.asarray(traj["goals"])[:, :2]
         self.traj, self.summary, self.cfg, self.task = traj, summary, cfg, task
         self.stride = max(1, round(TRAIL_STRIDE_S / traj["control_dt"]))
+        self.traced = np.arange(0, self.pos.shape[1], -(-self.pos.shape[1] // VIDEO_TRAILS))  # drones with trails, edges
         self.ages = max(1, round(TRAIL_S / TRAIL_STRIDE_S))
         self.fig = Figure(figsize=(cfg.size_px / DPI, cfg.size_px / DPI), dpi=DPI)
         self.canvas = FigureCanvasAgg(self.fig)
@@ -192,8 +196,10 @@ class FlightScene:
 
     def frame(self, h: int) -> np.ndarray:
         step = max(h - 1, 0)  # traj rows are the state after each step; take-off shows step 0's status and metrics
-        self.trails.set_paths(trail_paths(self.pos, h, self.stride, self.ages))
-        self.edges.set_paths([edge_path(self.pos[h], self.traj["edges"][step], self.traj["edge_valid"][step])])
+        traced = self.traced
+        self.trails.set_paths(trail_paths(self.pos[:, traced], h, self.stride, self.ages))
+        edges, valid = self.traj["edges"][step][traced], self.traj["edge_valid"][step][traced]
+        self.edges.set_paths([edge_path(self.pos[h], edges, valid, traced)])
         self.discs.set_offsets(self.pos[h])
         self.discs.set_facecolors(self.status_rgb[np.asarray(self.traj["status"][step], np.int64)])
         self.clock.set_text(clock_text(self.traj, step, h * self.traj["control_dt"], self.pos.shape[1]))
@@ -212,11 +218,13 @@ def trail_paths(pos: np.ndarray, h: int, stride: int, ages: int) -> list[MplPath
     return [segments_path(pos[index[k]], pos[index[k + 1]]) for k in range(ages)]
 
 
-def edge_path(pos: np.ndarray, edges: np.ndarray, valid: np.ndarray) -> MplPath:
-    """Every undirected graph edge once, as one compound path."""
+def edge_path(pos: np.ndarray, edges: np.ndarray, valid: np.ndarray, rows: np.ndarray | None = None) -> MplPath:
+    """Every undirected graph edge once, as one compound path (`edges[i]` lists the neighbours of drone rows[i], if
+    given, else of drone i)."""
     robots = len(pos)
     i, m = np.nonzero(valid)
     j = edges[i, m].astype(np.int64)
+    i = i if rows is None else np.asarray(rows, np.int64)[i]
     keys = np.unique(np.minimum(i, j) * robots + np.maximum(i, j))
     return segments_path(pos[keys // robots], pos[keys % robots])
 

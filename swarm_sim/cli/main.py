@@ -107,6 +107,10 @@ def add_fly(sub) -> None:
     add_physics_rate_flag(f)
     add_airframe_flags(f)
     add_obstacle_flags(f)
+    f.add_argument(
+        "--shard-robots", type=argtypes.int_at_least(1, 4096), default=None, metavar="DEVICES",
+        help="split the world's robots over this many local devices (sparse flights, from 1,024 robots; default one)",
+    )  # fmt: skip
     f.add_argument("--json", action="store_true", help="print one JSON object on stdout instead of the summary")
     f.add_argument("--verbose", action="store_true", help="also print where the time went, phase by phase (--json: phases_s)")
     f.add_argument(
@@ -255,6 +259,7 @@ def cmd_fly(args) -> int:
         controller=args.controller, policy=args.policy, dynamics=args.dynamics, airframe=airframe,
         shield=ShieldConfig() if args.shield else None, physics_hz=physics_hz, duration=args.duration,
         keep_trajectory=record is not None or bool(pictures), progress=not args.json, obstacles=obstacles,
+        shard_robots=args.shard_robots,
     )  # fmt: skip
     summary, traj = fly(scn, request, phases)
     if record is not None:

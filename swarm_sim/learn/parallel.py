@@ -8,6 +8,9 @@ constraint is the identity. Several processes (learn/distributed.py starts them
 before any device is touched): jax.devices() lists every process's devices, so
 the mesh and the all-reduce span them all; what leaves jit comes back through
 `to_host`, which also gathers arrays whose pieces live in other processes.
+
+One world can be split too: `robot_mesh` and `shard_robots_fn` split its robots (axis 1 of a batch of worlds) over
+the devices, for a swarm too large for one; the partitioner gathers what a robot reads across shard borders.
 """
 
 from __future__ import annotations
@@ -68,3 +71,30 @@ def to_host(tree):
         return multihost_utils.process_allgather(x, tiled=True)  # every process gets the whole array
 
     return jax.tree_util.tree_map(fetch, tree)
+
+
+ROBOTS = "robots"
+"""The axis of the device mesh one world's robots are split over (`robot_mesh`)."""
+
+
+def robot_mesh(robots: int, devices: int | None = None) -> Mesh:
+    """A mesh over the first `devices` devices (all visible ones by default) that one world's `robots` are split over:
+    a UserError unless the robots divide evenly."""
+    mesh = Mesh(world_mesh(devices).devices, (ROBOTS,))
+    check_divisible(robots, mesh, "--robots")
+    return mesh
+
+
+def robot_shardings(tree, robots: int, mesh: Mesh):
+    """The sharding of each array of `tree` (a batch of worlds: axis 0 worlds, axis 1 robots where an array has one
+    per robot) that splits its robot axis over `mesh`; arrays without one are replicated. A sharding is where data
+    lives, never what is computed: XLA's SPMD partitioner adds the gathers of neighbours across shard borders."""
+    split, whole = NamedSharding(mesh, P(None, ROBOTS)), NamedSharding(mesh, P())
+    return jax.tree_util.tree_map(lambda x: split if np.ndim(x) >= 2 and np.shape(x)[1] == robots else whole, tree)
+
+
+def shard_robots_fn(robots: int, mesh: Mesh | None) -> Callable:
+    """tree -> tree constrained to `robot_shardings` inside jit (the identity without a mesh or on one device)."""
+    if mesh is None or mesh.size == 1:
+        return lambda tree: tree
+    return lambda tree: jax.lax.with_sharding_constraint(tree, robot_shardings(tree, robots, mesh))

@@ -55,6 +55,21 @@ def test_edge_path_draws_each_undirected_edge_once():
     segments = {tuple(sorted(map(tuple, path.vertices[k : k + 2].tolist()))) for k in range(0, len(path.vertices), 2)}
     assert len(path.vertices) == 6 and segments == {((0, 0), (1, 0)), ((0, 0), (2, 0)), ((1, 0), (2, 0))}
     assert path.codes.tolist() == [MplPath.MOVETO, MplPath.LINETO] * 3
+    traced = video.edge_path(pos, edges[[2]], valid[[2]], rows=np.array([2]))  # only drone 2's list: its two edges
+    kept = {tuple(sorted(map(tuple, traced.vertices[k : k + 2].tolist()))) for k in range(0, len(traced.vertices), 2)}
+    assert kept == {((0, 0), (2, 0)), ((1, 0), (2, 0))}
+
+
+def test_a_large_swarm_draws_trails_and_edges_of_a_bounded_number_of_drones():
+    robots = 3 * video.VIDEO_TRAILS + 1
+    traj = {**tiny_trajectory(), "pos0": np.zeros((robots, 2), np.float32)}
+    traj["pos"] = np.zeros((10, robots, 2), np.float32)
+    traj["goals"] = np.zeros((robots, 2))
+    traj["status"] = np.zeros((10, robots), np.int8)
+    traj["edges"], traj["edge_valid"] = np.zeros((10, robots, 2), np.int32), np.ones((10, robots, 2), bool)
+    scene = video.FlightScene(traj, {"robots": robots}, video.VideoConfig(size_px=64), TaskConfig())
+    assert len(scene.traced) <= video.VIDEO_TRAILS and scene.traced[1] == 4  # every 4th drone of 3,001
+    assert scene.frame(3).shape == (64, 64, 3)
 
 
 def tiny_trajectory() -> dict:

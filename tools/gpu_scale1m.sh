@@ -1,0 +1,47 @@
+#!/usr/bin/env bash
+# Issue 27 on one GPU, in one device call: a million robots in one world (tools/scale_bench.py: ms per control step,
+# real-time factor, device memory per robot), then whole `swarm-sim fly` processes phase by phase (phases_s): the
+# 100,000-robot random crossing for its full default duration and a 1,000,000-robot grid formation for 5 s.
+# Writes $OUT/scale1m.jsonl (bench rows), $OUT/fly*.json (summaries), $OUT/fly*.err (stderr, process wall and peak
+# RSS) and prints one report. Needs the Python 3.12 wheels of tools/gpu_bench.sh in .whl/ (carry: [".whl"]).
+# Sizes and time limits can be lowered (the CPU check of this script): BENCH_ROBOTS, BENCH_STEPS, FLY_RANDOM,
+# FLY_GRID, GRID_DURATION, BENCH_S, FLY_RANDOM_S, FLY_GRID_S (seconds; together under the device's 600 s per call).
+source "$(dirname "$0")/gpu_env.sh"  # OUT, the wheels, PYTHONPATH, versions.txt
+BENCH_ROBOTS=${BENCH_ROBOTS:-1000000} BENCH_STEPS=${BENCH_STEPS:-200}
+FLY_RANDOM=${FLY_RANDOM:-100000} FLY_GRID=${FLY_GRID:-1000000} GRID_DURATION=${GRID_DURATION:-5}
+timeout "${BENCH_S:-170}" python3 tools/scale_bench.py --robots "$BENCH_ROBOTS" --modes sparse-linear \
+  --steps "$BENCH_STEPS" --repeats 2 > "$OUT/scale1m.jsonl" 2> "$OUT/bench.err"
+echo "== scale_bench --robots $BENCH_ROBOTS (exit $?)"
+fly() {  # name, limit in s, then fly flags: $OUT/NAME.json and $OUT/NAME.err (with the process's wall and peak RSS)
+  local name=$1 limit=$2; shift 2
+  /usr/bin/time -f "process wall_s=%e peak_rss_kb=%M" timeout "$limit" python3 -m swarm_sim.cli fly --json --verbose "$@" \
+    > "$OUT/$name.json" 2> "$OUT/$name.err"
+  echo "== fly $* (exit $?)"
+}
+fly fly_random "${FLY_RANDOM_S:-190}" --robots "$FLY_RANDOM" --formation random
+fly fly_grid "${FLY_GRID_S:-220}" --robots "$FLY_GRID" --formation grid --duration "$GRID_DURATION"
+python3 - "$OUT" <<'PY'
+import json, re, sys
+from pathlib import Path
+out = Path(sys.argv[1])
+for line in (out / "scale1m.jsonl").read_text().splitlines():
+    r = json.loads(line)
+    print(f"bench {r['robots']:,} robots on {r['device']}: {r['ms_per_step']} ms/step, {r['real_time_factor']}x real time, "
+          f"{r['device_kb_per_robot']} kB/robot ({r['device_mb']} MB program, device peak {r['device_peak_mb']} MB), "
+          f"compile {r['compile_s']} s, host {r['host_s']}")
+for name in ("fly_random", "fly_grid"):
+    err = (out / f"{name}.err").read_text() if (out / f"{name}.err").exists() else ""
+    wall = re.search(r"process wall_s=([\d.]+) peak_rss_kb=(\d+)", err)
+    text = (out / f"{name}.json").read_text().strip() if (out / f"{name}.json").exists() else ""
+    if not text:
+        print(f"{name}: no summary; stderr tail: {err[-600:]}")
+        continue
+    s = json.loads(text)
+    process = float(wall.group(1)) if wall else None
+    rate = f"{s['sim_time_s'] / process:.2f}x real time end to end" if process else "no process wall"
+    rss = f", peak RSS {int(wall.group(2)) / 1e6:.2f} GB" if wall else ""
+    print(f"{name}: {s['robots']:,} robots, {s['sim_time_s']} s simulated in {process} s process wall ({rate}{rss}); "
+          f"flight {s['wall_s']} s ({s['sim_time_s'] / max(s['phases_s'].get('flight', 0), 1e-9):.1f}x real time); "
+          f"{s['robots_at_goal']:,} at goal, {s['collisions']} pairs; cell list {s.get('cell_list')}")
+    print(f"  phases_s {s['phases_s']}")
+PY
