@@ -39,9 +39,10 @@ for name in ("fly_random", "fly_grid"):
     s = json.loads(text)
     process = float(wall.group(1)) if wall else None
     rate = f"{s['sim_time_s'] / process:.2f}x real time end to end" if process else "no process wall"
+    flight = s["phases_s"].get("flight", 0.0)
     rss = f", peak RSS {int(wall.group(2)) / 1e6:.2f} GB" if wall else ""
     print(f"{name}: {s['robots']:,} robots, {s['sim_time_s']} s simulated in {process} s process wall ({rate}{rss}); "
-          f"flight {s['wall_s']} s ({s['sim_time_s'] / max(s['phases_s'].get('flight', 0), 1e-9):.1f}x real time); "
+          f"flight phase {flight} s ({s['sim_time_s'] / max(flight, 1e-9):.1f}x real time); "
           f"{s['robots_at_goal']:,} at goal, {s['collisions']} pairs; cell list {s.get('cell_list')}")
     print(f"  phases_s {s['phases_s']}")
 PY
