@@ -36,6 +36,9 @@ MAX_BENCH_ROBOT_STEPS = 1 << 30
 MAX_RECORDED_ROBOT_STEPS = 100_000_000
 """Robots x steps of a flight that `fly --record` keeps and writes: the trails alone take about 130 bytes per
 robot-step in memory (13 GB at this size)."""
+MAX_TRACED_DRONES = 1_000
+"""Drones whose trails and graph edges a kept trajectory, a recording and a video hold and draw: of a larger swarm
+every k-th drone (`traced_drones`), so a kept step costs about 17 bytes a robot (position, velocity, status), not 77."""
 MAX_UPDATES = 10_000_000
 """Training updates of one run (months at a few updates per second)."""
 MAX_HOPS = 64
@@ -78,6 +81,11 @@ def device_memory_problem(robots: int, worlds: int, available: int | None) -> st
         f"{worlds:,} world(s) of {robots:,} robots need about {gigabytes(need)} of device memory "
         f"({DEVICE_BYTES_PER_ROBOT / 1e3:g} kB a robot), more than the {gigabytes(available)} this device has"
     )
+
+
+def traced_drones(robots: int) -> list[int] | range:
+    """The drones of a swarm whose trails and edges are kept and drawn: all up to MAX_TRACED_DRONES, else every k-th."""
+    return range(0, robots, -(-robots // MAX_TRACED_DRONES))
 
 
 def training_size_problem(robots: int, worlds: int, horizon: int, eval_episodes: int) -> str | None:

@@ -57,12 +57,13 @@ from swarm_sim.apps.record_shapes import (  # noqa: F401  (TRAIL_*: re-exported)
 from swarm_sim.apps.viewer import RRD_MAGIC, check_recording, rerun_executable, view  # noqa: F401  (re-exported)
 from swarm_sim.config import TaskConfig
 from swarm_sim.io_utils import atomic_output
+from swarm_sim.limits import MAX_TRACED_DRONES
 
 APPLICATION_ID = "swarm-sim"
 
 RECORD_ROBOT_ROWS = 10_000_000
 """Robot-steps a recording holds per drone entity: a longer or larger flight is recorded every k-th step."""
-RECORD_TRAILS = 1_000
+RECORD_TRAILS = MAX_TRACED_DRONES
 """Drones with a trail and graph edges drawn: of larger swarms every k-th drone (the recording's summary says so)."""
 STATUS_LIGHT_HEIGHT = 0.02
 """Status points float this far (m) above the drone's centre so the hull does not hide them when zoomed in."""
@@ -207,13 +208,15 @@ def _log_flight(rec: rr.RecordingStream, traj: dict[str, Any], summary: dict[str
     _log_spheres(rec, indexes, pos, class_ids, task.delta / 2)
 
     rec.log("world/trails", rr.LineStrips3D.from_fields(radii=rr.Radius.ui_points(1.0), colors=palette.TRAIL), static=True)
-    traced = np.arange(0, robots, drones)  # drones with a trail and their graph edges drawn
+    traced = traj.get("edge_rows", np.arange(0, robots, drones))  # drones with a trail and their graph edges drawn
     trails = trail_strips(np.concatenate([start[None, traced], full[:, traced]]))[kept]  # (T, n, P, 3)
     trail_columns = rr.LineStrips3D.columns(strips=line_strips(trails.reshape(-1, *trails.shape[2:])))
     rec.send_columns("world/trails", indexes, trail_columns.partition(np.full(steps, len(traced))))
 
     rec.log("world/graph", rr.LineStrips3D.from_fields(radii=rr.Radius.ui_points(1.0), colors=palette.GRAPH), static=True)
-    edges, valid = traj["edges"][kept][:, traced], traj["edge_valid"][kept][:, traced]
+    edges, valid = traj["edges"][kept], traj["edge_valid"][kept]
+    if "edge_rows" not in traj:  # a trajectory that holds every drone's edges
+        edges, valid = edges[:, traced], valid[:, traced]
     segments, edges_per_step = graph_segments(pos, edges, valid, traced)  # (E, 2, 3), (T,)
     rec.send_columns("world/graph", indexes, rr.LineStrips3D.columns(strips=line_strips(segments)).partition(edges_per_step))
 

@@ -29,6 +29,7 @@ from swarm_sim.apps.paths_plot import add_obstacles
 from swarm_sim.config import TaskConfig
 from swarm_sim.errors import UserError
 from swarm_sim.io_utils import atomic_output
+from swarm_sim.limits import traced_drones
 
 
 @dataclass(frozen=True)
@@ -54,9 +55,6 @@ TRAIL_S = 5.0
 """A drone's trail shows this many seconds of its past path, fading with age."""
 TRAIL_STRIDE_S = 0.5
 """Trail vertices sit every this many simulated seconds: ten fading segments per drone keep 1001 drones fast."""
-VIDEO_TRAILS = 1_000
-"""Drones whose trail and graph edges a frame draws: of larger swarms every k-th drone (every drone's disc is drawn),
-so a frame of 100,000 drones costs what one of 1,000 does in trails and edges, as in recordings (apps/record.py)."""
 DPI = 100
 AXES_BOX = (0.07, 0.085, 0.9, 0.79)
 """Where the map sits in the frame (left, bottom, width, height as fractions): title and clock above it, the legend
@@ -145,7 +143,11 @@ class FlightScene:
         self.goals = np.asarray(traj["goals"])[:, :2]
         self.traj, self.summary, self.cfg, self.task = traj, summary, cfg, task
         self.stride = max(1, round(TRAIL_STRIDE_S / traj["control_dt"]))
-        self.traced = np.arange(0, self.pos.shape[1], -(-self.pos.shape[1] // VIDEO_TRAILS))  # drones with trails, edges
+        robots = self.pos.shape[1]
+        # trails and edges of limits.traced_drones only (every disc is drawn): a frame of 100,000 drones draws as
+        # many lines as one of 1,000
+        self.traced = np.asarray(traj.get("edge_rows", traced_drones(robots)))
+        self.rows_kept = "edge_rows" in traj  # the trajectory holds the edges of the traced drones only
         self.ages = max(1, round(TRAIL_S / TRAIL_STRIDE_S))
         self.fig = Figure(figsize=(cfg.size_px / DPI, cfg.size_px / DPI), dpi=DPI)
         self.canvas = FigureCanvasAgg(self.fig)
@@ -198,7 +200,9 @@ class FlightScene:
         step = max(h - 1, 0)  # traj rows are the state after each step; take-off shows step 0's status and metrics
         traced = self.traced
         self.trails.set_paths(trail_paths(self.pos[:, traced], h, self.stride, self.ages))
-        edges, valid = self.traj["edges"][step][traced], self.traj["edge_valid"][step][traced]
+        edges, valid = self.traj["edges"][step], self.traj["edge_valid"][step]
+        if not self.rows_kept:
+            edges, valid = edges[traced], valid[traced]
         self.edges.set_paths([edge_path(self.pos[h], edges, valid, traced)])
         self.discs.set_offsets(self.pos[h])
         self.discs.set_facecolors(self.status_rgb[np.asarray(self.traj["status"][step], np.int64)])

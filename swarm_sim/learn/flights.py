@@ -22,6 +22,7 @@ from flax import struct
 
 from swarm_sim.config import GraphConfig, SwarmConfig
 from swarm_sim.learn.acting import Observe, episode_summary, unroll_keys
+from swarm_sim.limits import MAX_TRACED_DRONES, traced_drones
 from swarm_sim.task import graph, metrics, obstacle_geometry, scenarios
 from swarm_sim.task.env import EnvState, SwarmEnv
 from swarm_sim.task.neighbours import CapacityOverflow
@@ -29,10 +30,12 @@ from swarm_sim.task.worlds import WORLDS
 from swarm_sim.types import Array, PolicyOf
 
 
-def flight_observer(cfg: SwarmConfig, max_degree: int, sparse_view=None) -> Observe:
+def flight_observer(cfg: SwarmConfig, max_degree: int, sparse_view=None, robots: int = 0) -> Observe:
     """Per-step record for recordings: positions, velocities, metrics, reward, graph edges, per-drone status.
 
-    With the env's `sparse_view` (sparse path), edges are each robot's listed neighbours, which cover every edge."""
+    With the env's `sparse_view` (sparse path), edges are each robot's listed neighbours, which cover every edge.
+    Of more than limits.MAX_TRACED_DRONES `robots`, only the traced drones' edge rows are kept (`traced_drones`)."""
+    rows = np.asarray(traced_drones(robots)) if robots > MAX_TRACED_DRONES else None
 
     def observe(state: EnvState, action: Array, nxt: EnvState) -> dict[str, Any]:
         if sparse_view is not None:
@@ -49,8 +52,8 @@ def flight_observer(cfg: SwarmConfig, max_degree: int, sparse_view=None) -> Obse
             "vel": nxt.vel,
             "reward": nxt.reward,
             "metrics": nxt.metrics,
-            "edges": idx,
-            "edge_valid": valid,
+            "edges": idx if rows is None else idx[rows],
+            "edge_valid": valid if rows is None else valid[rows],
             "status": status,
         }
 
@@ -89,7 +92,8 @@ class FlightProgram:
 def flight_program(env: SwarmEnv, policy_of: PolicyOf, keep_trajectory: bool = False, training_delta: float | None = None):
     """The parts of `flights_fn`'s program (see there); a per-step record is kept with `keep_trajectory`."""
     sparse_view = getattr(env, "sparse_view", None)
-    observer = flight_observer(env.cfg, recorded_degree(env.cfg.graph, env.robots), sparse_view) if keep_trajectory else None
+    degree = recorded_degree(env.cfg.graph, env.robots)
+    observer = flight_observer(env.cfg, degree, sparse_view, env.robots) if keep_trajectory else None
     if sparse_view is not None and training_delta is not None:
         raise ValueError("training_delta rewards need the dense path: fly fewer robots than ScaleConfig.sparse_from")
     task = env.cfg.task
@@ -241,6 +245,8 @@ def plain_trajectory(traj, steps: int, swarm: SwarmConfig) -> dict[str, Any]:
     """A kept trajectory as NumPy arrays cut to its flight's own `steps`, with what a recording needs besides."""
     per_step, pos0, goals = jax.tree_util.tree_map(np.asarray, traj)
     out = jax.tree_util.tree_map(lambda x: x[:steps], per_step)
+    if len(pos0) > MAX_TRACED_DRONES:  # edges[t, i] are the neighbours of drone edge_rows[i]
+        out["edge_rows"] = np.asarray(traced_drones(len(pos0)))
     return {**out, "pos0": pos0, "goals": goals, "control_dt": swarm.drone.control_dt, "altitude": swarm.drone.altitude}
 
 

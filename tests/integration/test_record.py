@@ -294,3 +294,9 @@ def test_large_flights_are_recorded_decimated_and_say_so(flight, tmp_path, monke
     doc = [c for c in RrdReader(path).store().stream() if c.entity_path == "/summary"]
     text = str(pa.Table.from_batches([doc[0].to_record_batch()]).to_pylist())
     assert "every 3th control step" in text and "every 3th drone (2 of 5)" in text
+    # a trajectory that kept only the traced drones' edges (a large flight's, learn/flights.py) records the same
+    cut = {**traj, "edges": traj["edges"][:, [0, 3]], "edge_valid": traj["edge_valid"][:, [0, 3]], "edge_rows": np.array([0, 3])}
+    again = record.write_flight(tmp_path / "cut.rrd", cut, summary)
+    for entity in ("/world/graph", "/world/trails"):
+        column = "LineStrips3D:strips"
+        assert temporal_table(again, entity).column(column).to_pylist() == temporal_table(path, entity).column(column).to_pylist()

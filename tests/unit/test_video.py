@@ -12,6 +12,7 @@ from swarm_sim.apps.paths_plot import check_plot_path, collision_points
 from swarm_sim.apps.video import VideoConfig
 from swarm_sim.config import TaskConfig
 from swarm_sim.errors import UserError
+from swarm_sim.limits import MAX_TRACED_DRONES
 from swarm_sim.task import metrics
 
 
@@ -61,15 +62,18 @@ def test_edge_path_draws_each_undirected_edge_once():
 
 
 def test_a_large_swarm_draws_trails_and_edges_of_a_bounded_number_of_drones():
-    robots = 3 * video.VIDEO_TRAILS + 1
+    robots = 3 * MAX_TRACED_DRONES + 1
     traj = {**tiny_trajectory(), "pos0": np.zeros((robots, 2), np.float32)}
     traj["pos"] = np.zeros((10, robots, 2), np.float32)
     traj["goals"] = np.zeros((robots, 2))
     traj["status"] = np.zeros((10, robots), np.int8)
     traj["edges"], traj["edge_valid"] = np.zeros((10, robots, 2), np.int32), np.ones((10, robots, 2), bool)
     scene = video.FlightScene(traj, {"robots": robots}, video.VideoConfig(size_px=64), TaskConfig())
-    assert len(scene.traced) <= video.VIDEO_TRAILS and scene.traced[1] == 4  # every 4th drone of 3,001
+    assert len(scene.traced) <= MAX_TRACED_DRONES and scene.traced[1] == 4  # every 4th drone of 3,001
     assert scene.frame(3).shape == (64, 64, 3)
+    kept = {**traj, "edges": traj["edges"][:, scene.traced], "edge_valid": traj["edge_valid"][:, scene.traced]}
+    cut = video.FlightScene({**kept, "edge_rows": scene.traced}, {"robots": robots}, video.VideoConfig(size_px=64), TaskConfig())
+    np.testing.assert_array_equal(cut.frame(3), scene.frame(3))  # the traced drones' edges alone draw the same frame
 
 
 def tiny_trajectory() -> dict:
