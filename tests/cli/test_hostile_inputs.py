@@ -71,7 +71,7 @@ CASES: dict[str, tuple[list[str], tuple[str, ...]]] = {
     "view grpc port 0": (["view", "x.rrd", "--grpc-port", "0"], ("--grpc-port",)),
     "view port without web": (["view", "flight.rrd", "--port", "9123"], ("--web",)),
     "eval worlds 1e9": (["eval", "--worlds", "1000000000", *NO_CACHE], ("--worlds",)),
-    "eval transfer robots 1e6": (["eval", "--transfer-robots", "1000000", *NO_CACHE], ("--transfer-robots",)),
+    "eval transfer robots 1e7": (["eval", "--transfer-robots", "10000000", *NO_CACHE], ("--transfer-robots",)),
     "eval batch too big": (["eval", "--worlds", "1000000", "--robots-train", "100", *NO_CACHE], ("too large",)),
     "eval ppo lr inf": (["eval", "--ppo-lr", "inf", *NO_CACHE], ("--ppo-lr",)),
     # numbers that parse but make a scenario no float32 flight can hold, or a certain collision
@@ -274,7 +274,7 @@ def write_bad_files(folder: Path) -> None:
         "huge.csv": "0," + "1" * 200_000 + "\n2,0\n4,0\n",
         "empty.csv": "",
         "far.csv": "1e6,0\n2,0\n4,0\n",
-        "big.csv": "# padding\n" * 2_000_000,
+        "big.csv": "# padding\n" * 7_000_000,  # 70 MB, over the 64 MiB a formation file may have
         "afile": "not a folder\n",
         "flight.rrd": "",
     }
