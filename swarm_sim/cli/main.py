@@ -107,12 +107,8 @@ def add_fly(sub) -> None:
     add_physics_rate_flag(f)
     add_airframe_flags(f)
     add_obstacle_flags(f)
-    f.add_argument(
-        "--shard-robots", type=argtypes.int_at_least(1, 4096), default=None, metavar="DEVICES",
-        help="split the world's robots over this many local devices (sparse flights, from 1,024 robots; default one)",
-    )  # fmt: skip
+    add_scale_flags(f)
     f.add_argument("--json", action="store_true", help="print one JSON object on stdout instead of the summary")
-    f.add_argument("--verbose", action="store_true", help="also print where the time went, phase by phase (--json: phases_s)")
     f.add_argument(
         "--record",
         nargs="?",
@@ -129,6 +125,15 @@ def add_fly(sub) -> None:
         help="simulated seconds per second of --video (default 2)",
     )
     f.add_argument("--plot", default=None, metavar="PNG", help="write one figure of every path (.png, .svg or .pdf)")
+
+
+def add_scale_flags(f) -> None:
+    """fly's flags for large swarms: where the time goes, and one world over several devices."""
+    f.add_argument("--verbose", action="store_true", help="also print where the time went, phase by phase (--json: phases_s)")
+    f.add_argument(
+        "--shard-robots", type=argtypes.int_at_least(1, 4096), default=None, metavar="DEVICES",
+        help="split the world's robots over this many local devices (sparse flights, from 1,024 robots; default one)",
+    )  # fmt: skip
 
 
 def add_bench(sub) -> None:
