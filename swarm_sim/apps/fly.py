@@ -38,6 +38,8 @@ from swarm_sim.task.shield import ShieldConfig
 from swarm_sim.task.worlds import WORLDS
 from swarm_sim.types import PolicyOf
 
+PRINTED_DIGITS = 4
+"""`fly` rounds its distances, times and path ratio to this many decimals."""
 MAX_CAPACITY_RERUNS = 3
 """A sparse flight's segment runs again at most this many times with a larger cell list after an overflow (each time
 sized from what the overflowing run needed, so one rerun is the usual case)."""
@@ -115,26 +117,18 @@ def fly_many(
     among = {"obstacles": r.obstacles.describe()} if r.obstacles is not None else {}
     if r.obstacles is not None and traj is not None:
         traj.update(obstacles=r.obstacles.outlines(), obstacle_height=r.obstacles.height)
+    about = {"policy": label, "controller": registry.check_controller(r.controller), "dynamics": swarm.dynamics}
+    about |= perturbed | rate | shielded | among
     summaries = [
         {
-            "robots": robots,
-            **numbers[i],
-            "seed": s.seed,
-            "policy": label,
-            "controller": registry.check_controller(r.controller),
-            "dynamics": swarm.dynamics,
-            **perturbed,
-            **rate,
-            **shielded,
-            **among,
-            "formation": s.formation,
-            "start": s.start,
-            "steps": steps,
-            "sim_time_s": round(steps * swarm.drone.control_dt, 3),
+            **flights.flight_summary(
+                numbers[i], robots=robots, seed=s.seed, steps=steps, control_dt=swarm.drone.control_dt, **about,
+                formation=s.formation, start=s.start,
+            ),
             "wall_s": round(wall, 3),
         }
         for i, s in enumerate(scns)
-    ]
+    ]  # fmt: skip
     return summaries, traj
 
 
@@ -155,9 +149,9 @@ def fly_scenarios(
     request: FlightRequest = FlightRequest(),
     phases: Phases | None = None,
 ):
-    """(numbers per scenario as `fly` prints them, first scenario's trajectory or None): every scenario flies `steps`,
-    on request.airframe with request.shield (the rest of the request is already in the arguments); `phases` takes
-    the time of planning, building the env, compiling and flying.
+    """(numbers per scenario as `fly` prints them, rounded to PRINTED_DIGITS; first scenario's trajectory or None):
+    every scenario flies `steps`, on request.airframe with request.shield (the rest of the request is already in the
+    arguments); `phases` takes the time of planning, building the env, compiling and flying.
 
     On the sparse path the cell list is sized from the layouts (`scale` gives the modes and the least capacities)
     and the flight runs in segments (`fly_in_segments`); `progress` shows a bar over them. A perturbed airframe flies
@@ -186,9 +180,9 @@ def fly_scenarios(
     with phases("flight"):
         numbers, traj = flights.fly_batch(
             run, params, [s.starts for s in scns], [s.goals for s in scns], [steps] * len(scns),
-            [s.seed for s in scns], swarm, cap=len(scns), step_bucket=1,
+            [s.seed for s in scns], swarm, cap=len(scns), step_bucket=1, ndigits=PRINTED_DIGITS,
         )  # fmt: skip
-    return [fly_numbers(n) for n in numbers], traj
+    return numbers, traj
 
 
 def device_bytes() -> int | None:
@@ -266,7 +260,7 @@ def fly_in_segments(
             bar.update(min(seg, steps - lo))
     with phases("summary"):
         summ = jax.tree_util.tree_map(np.asarray, parts.finish(carry, limits))
-        numbers = [fly_numbers(flights.flight_numbers(summ, j)) for j in range(len(scns))]
+        numbers = [flights.flight_numbers(summ, j, PRINTED_DIGITS) for j in range(len(scns))]
     if not keep:
         return numbers, None
     with phases("recording"):
@@ -291,14 +285,6 @@ def segment_program(
 
     programs = (jax.jit(start), jax.jit(advance), jax.jit(jax.vmap(parts.finish)))
     return flights.FlightProgram(*(precompiled(f, phases) for f in programs))
-
-
-def fly_numbers(numbers: dict[str, Any]) -> dict[str, Any]:
-    """A flight's numbers as `fly` prints them: distances and times rounded to 4 decimals."""
-    out = dict(numbers)
-    for key in ("min_separation_m", "time_to_formation_s", "mean_dist_m", "path_ratio"):
-        out[key] = None if out[key] is None else round(out[key], 4)
-    return out
 
 
 __all__ = [
