@@ -237,14 +237,14 @@ def fly_in_segments(
                     nxt, record = parts.advance(params, carry, keys[:, lo : lo + seg], limits)
                     load = jax.tree_util.tree_map(np.asarray, nxt.state.load)  # waits for the segment
                 try:  # outside jit: the segment again with room for what it needed
-                    flights.check_capacity({"load": load, "capacity": env.sparse_view.capacity()})
+                    flights.check_capacity({"load": load, "capacity": env.topology.capacity()})
                     break
                 except CapacityOverflow as exc:
                     last = exc
                     with phases("env"):
                         scale = neighbour_plan.grow(env.scale, exc.load, robots)
                         env = SwarmEnv(
-                            robots, env.scenario_fn, swarm, env.dynamics, scale=scale, shield=env.shield, obstacles=env.obstacles
+                            robots, env.scenario_fn, swarm, env.physics, scale=scale, shield=env.shield, obstacles=env.obstacles
                         )
                         parts = segment_program(env, policy_of, keep, phases, mesh)
                         carry = carry.replace(state=sparse_step.resized(carry.state, scale))
