@@ -23,7 +23,7 @@ from swarm_sim import config, registry
 from swarm_sim.config import AirframeConfig, SwarmConfig
 from swarm_sim.errors import UserError
 from swarm_sim.learn import flights, parallel
-from swarm_sim.learn.controllers import DEFAULT_POLICY, load_controller
+from swarm_sim.learn.controllers import DEFAULT_POLICY, flight_shield, load_controller
 from swarm_sim.limits import MAX_RECORDED_ROBOT_STEPS, device_memory_problem, perturbed_flight_problem
 from swarm_sim.phases import Phases
 from swarm_sim.registry import refuse_unsensed
@@ -73,8 +73,8 @@ class FlightRequest:
     """Devices one world's robots are split over (learn/parallel.py robot_mesh; the sparse path only, from
     ScaleConfig.sparse_from robots); None: one device."""
     obstacles: Obstacles | None = None
-    """Static obstacles every scenario flies among (task/obstacle_layouts.py lays them out); None: none. The learned
-    controller does not sense them yet and refuses them."""
+    """Static obstacles every scenario flies among (task/obstacle_layouts.py lays them out); None: none. A learned
+    policy flies among them only if its checkpoint senses them (SwarmConfig.sensing)."""
 
 
 def fly(
@@ -93,11 +93,11 @@ def fly_many(
     With request.keep_trajectory, the first scenario's per-step trajectory comes back as NumPy arrays. `phases`
     takes the time of each phase (controller, plan, env, compile, flight, summary, recording).
     """
-    r, phases = request, phases or Phases()
-    robots = len(scns[0].starts)
-    refuse_unsensed(r.controller, r.obstacles)
+    robots, phases = len(scns[0].starts), phases or Phases()
     with phases("controller"):
+        r = dataclasses.replace(request, shield=flight_shield(request.controller, request.policy, request.shield))
         policy_of, params, swarm, label = load_controller(r.controller, r.policy, r.swarm, robots, r.dynamics)
+    refuse_unsensed(r.controller, r.obstacles, swarm)
     if r.physics_hz is not None:
         swarm = dataclasses.replace(swarm, drone=swarm.drone.at_rate(r.physics_hz))
     steps = max(episode_steps(s, swarm, r.duration) for s in scns)

@@ -147,7 +147,7 @@ def add_eval(sub) -> None:
     )
     add_flags(e, DENSITY_FLAGS)
     add_process_flags(e)  # its training runs over several processes; process 0 does the rest
-    add_obstacle_flags(e, supported=False)
+    add_obstacle_flags(e, "--suite density only: forest or walls")
 
 
 def eval_request(args) -> EvalRequest:
@@ -157,7 +157,9 @@ def eval_request(args) -> EvalRequest:
     return EvalRequest(
         suite=args.suite,
         quick=args.quick,
-        overrides=under(given(args, DENSITY_FLAGS), "density") if suites else under(given(args, MATRIX_FLAGS), "matrix"),
+        overrides={**under(given(args, DENSITY_FLAGS), "density"), **suite_obstacles(args)}
+        if suites
+        else under(given(args, MATRIX_FLAGS), "matrix"),
         flags={path.split(".", 1)[1]: f.name for path, f in by_path(MATRIX_FLAGS).items()},
         out=args.out,
         compile_cache=args.compile_cache,
@@ -166,6 +168,13 @@ def eval_request(args) -> EvalRequest:
         progress=not args.no_progress,
         processes=None if suites else process_request(args),
     )
+
+
+def suite_obstacles(args) -> dict:
+    """The density suite's obstacle fields that --obstacles and --obstacle-density give (experiments/density.py
+    checks what goes with them)."""
+    out = {"obstacles": args.obstacles} if args.obstacles != "none" else {}
+    return {**out, "obstacle_density": args.obstacle_density} if args.obstacle_density is not None else out
 
 
 def check_suite_flags(args) -> None:

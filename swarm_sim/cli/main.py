@@ -225,8 +225,6 @@ def cmd_fly(args) -> int:
         from swarm_sim.task.formations import build_scenario  # NumPy only: input mistakes are reported before JAX loads
 
     args.controller = registry.check_controller(args.controller)
-    if args.obstacles != "none":
-        registry.refuse_unsensed(args.controller, args.obstacles)
     if args.policy is not None and args.controller != registry.LEARNED:
         raise UserError(
             f"--policy is what --controller {registry.LEARNED} flies; {args.controller} has none: drop --policy, "
@@ -381,7 +379,8 @@ def cmd_view(args) -> int:
 
 
 def cmd_eval(args) -> int:
-    refuse_obstacles(args, "eval")
+    if args.suite != "density":  # the density suite flies among obstacles (experiments/density.py)
+        refuse_obstacles(args, f"eval --suite {args.suite}")
     request = eval_request(args)
     from swarm_sim.experiments.command import run_eval
 
