@@ -29,6 +29,7 @@ from swarm_sim.apps.paths_plot import add_obstacles
 from swarm_sim.config import TaskConfig
 from swarm_sim.errors import UserError
 from swarm_sim.io_utils import atomic_output
+from swarm_sim.limits import traced_drones
 
 
 @dataclass(frozen=True)
@@ -142,6 +143,11 @@ class FlightScene:
         self.goals = np.asarray(traj["goals"])[:, :2]
         self.traj, self.summary, self.cfg, self.task = traj, summary, cfg, task
         self.stride = max(1, round(TRAIL_STRIDE_S / traj["control_dt"]))
+        robots = self.pos.shape[1]
+        # trails and edges of limits.traced_drones only (every disc is drawn): a frame of 100,000 drones draws as
+        # many lines as one of 1,000
+        self.traced = np.asarray(traj.get("edge_rows", traced_drones(robots)))
+        self.rows_kept = "edge_rows" in traj  # the trajectory holds the edges of the traced drones only
         self.ages = max(1, round(TRAIL_S / TRAIL_STRIDE_S))
         self.fig = Figure(figsize=(cfg.size_px / DPI, cfg.size_px / DPI), dpi=DPI)
         self.canvas = FigureCanvasAgg(self.fig)
@@ -192,8 +198,12 @@ class FlightScene:
 
     def frame(self, h: int) -> np.ndarray:
         step = max(h - 1, 0)  # traj rows are the state after each step; take-off shows step 0's status and metrics
-        self.trails.set_paths(trail_paths(self.pos, h, self.stride, self.ages))
-        self.edges.set_paths([edge_path(self.pos[h], self.traj["edges"][step], self.traj["edge_valid"][step])])
+        traced = self.traced
+        self.trails.set_paths(trail_paths(self.pos[:, traced], h, self.stride, self.ages))
+        edges, valid = self.traj["edges"][step], self.traj["edge_valid"][step]
+        if not self.rows_kept:
+            edges, valid = edges[traced], valid[traced]
+        self.edges.set_paths([edge_path(self.pos[h], edges, valid, traced)])
         self.discs.set_offsets(self.pos[h])
         self.discs.set_facecolors(self.status_rgb[np.asarray(self.traj["status"][step], np.int64)])
         self.clock.set_text(clock_text(self.traj, step, h * self.traj["control_dt"], self.pos.shape[1]))
@@ -212,11 +222,13 @@ def trail_paths(pos: np.ndarray, h: int, stride: int, ages: int) -> list[MplPath
     return [segments_path(pos[index[k]], pos[index[k + 1]]) for k in range(ages)]
 
 
-def edge_path(pos: np.ndarray, edges: np.ndarray, valid: np.ndarray) -> MplPath:
-    """Every undirected graph edge once, as one compound path."""
+def edge_path(pos: np.ndarray, edges: np.ndarray, valid: np.ndarray, rows: np.ndarray | None = None) -> MplPath:
+    """Every undirected graph edge once, as one compound path (`edges[i]` lists the neighbours of drone rows[i], if
+    given, else of drone i)."""
     robots = len(pos)
     i, m = np.nonzero(valid)
     j = edges[i, m].astype(np.int64)
+    i = i if rows is None else np.asarray(rows, np.int64)[i]
     keys = np.unique(np.minimum(i, j) * robots + np.maximum(i, j))
     return segments_path(pos[keys // robots], pos[keys % robots])
 

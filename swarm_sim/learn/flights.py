@@ -22,6 +22,7 @@ from flax import struct
 
 from swarm_sim.config import SwarmConfig
 from swarm_sim.learn.acting import Observe, episode_summary, unroll_keys
+from swarm_sim.limits import MAX_TRACED_DRONES, traced_drones
 from swarm_sim.task import metrics, scenarios
 from swarm_sim.task.env import EnvState, SwarmEnv
 from swarm_sim.task.neighbours import CapacityOverflow
@@ -31,7 +32,9 @@ from swarm_sim.types import Array, PolicyOf
 
 def flight_observer(env: SwarmEnv) -> Observe:
     """Per-step record for recordings: positions, velocities, metrics, reward, graph edges, per-drone status
-    (`env.flight_view`: on the sparse path the edges are each robot's listed neighbours, which cover every edge)."""
+    (`env.flight_view`: on the sparse path the edges are each robot's listed neighbours, which cover every edge).
+    Of more than limits.MAX_TRACED_DRONES robots, only the traced drones' edge rows are kept (`traced_drones`)."""
+    rows = np.asarray(traced_drones(env.robots)) if env.robots > MAX_TRACED_DRONES else None
 
     def observe(state: EnvState, action: Array, nxt: EnvState) -> dict[str, Any]:
         idx, valid, status = env.flight_view(nxt)
@@ -40,8 +43,8 @@ def flight_observer(env: SwarmEnv) -> Observe:
             "vel": nxt.vel,
             "reward": nxt.reward,
             "metrics": nxt.metrics,
-            "edges": idx,
-            "edge_valid": valid,
+            "edges": idx if rows is None else idx[rows],
+            "edge_valid": valid if rows is None else valid[rows],
             "status": status,
         }
 
@@ -234,6 +237,8 @@ def plain_trajectory(traj, steps: int, swarm: SwarmConfig) -> dict[str, Any]:
     """A kept trajectory as NumPy arrays cut to its flight's own `steps`, with what a recording needs besides."""
     per_step, pos0, goals = jax.tree_util.tree_map(np.asarray, traj)
     out = jax.tree_util.tree_map(lambda x: x[:steps], per_step)
+    if len(pos0) > MAX_TRACED_DRONES:  # edges[t, i] are the neighbours of drone edge_rows[i]
+        out["edge_rows"] = np.asarray(traced_drones(len(pos0)))
     return {**out, "pos0": pos0, "goals": goals, "control_dt": swarm.drone.control_dt, "altitude": swarm.drone.altitude}
 
 

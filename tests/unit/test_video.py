@@ -12,6 +12,7 @@ from swarm_sim.apps.paths_plot import check_plot_path, collision_points
 from swarm_sim.apps.video import VideoConfig
 from swarm_sim.config import TaskConfig
 from swarm_sim.errors import UserError
+from swarm_sim.limits import MAX_TRACED_DRONES
 from swarm_sim.task import metrics
 
 
@@ -55,6 +56,24 @@ def test_edge_path_draws_each_undirected_edge_once():
     segments = {tuple(sorted(map(tuple, path.vertices[k : k + 2].tolist()))) for k in range(0, len(path.vertices), 2)}
     assert len(path.vertices) == 6 and segments == {((0, 0), (1, 0)), ((0, 0), (2, 0)), ((1, 0), (2, 0))}
     assert path.codes.tolist() == [MplPath.MOVETO, MplPath.LINETO] * 3
+    traced = video.edge_path(pos, edges[[2]], valid[[2]], rows=np.array([2]))  # only drone 2's list: its two edges
+    kept = {tuple(sorted(map(tuple, traced.vertices[k : k + 2].tolist()))) for k in range(0, len(traced.vertices), 2)}
+    assert kept == {((0, 0), (2, 0)), ((1, 0), (2, 0))}
+
+
+def test_a_large_swarm_draws_trails_and_edges_of_a_bounded_number_of_drones():
+    robots = 3 * MAX_TRACED_DRONES + 1
+    traj = {**tiny_trajectory(), "pos0": np.zeros((robots, 2), np.float32)}
+    traj["pos"] = np.zeros((10, robots, 2), np.float32)
+    traj["goals"] = np.zeros((robots, 2))
+    traj["status"] = np.zeros((10, robots), np.int8)
+    traj["edges"], traj["edge_valid"] = np.zeros((10, robots, 2), np.int32), np.ones((10, robots, 2), bool)
+    scene = video.FlightScene(traj, {"robots": robots}, video.VideoConfig(size_px=64), TaskConfig())
+    assert len(scene.traced) <= MAX_TRACED_DRONES and scene.traced[1] == 4  # every 4th drone of 3,001
+    assert scene.frame(3).shape == (64, 64, 3)
+    kept = {**traj, "edges": traj["edges"][:, scene.traced], "edge_valid": traj["edge_valid"][:, scene.traced]}
+    cut = video.FlightScene({**kept, "edge_rows": scene.traced}, {"robots": robots}, video.VideoConfig(size_px=64), TaskConfig())
+    np.testing.assert_array_equal(cut.frame(3), scene.frame(3))  # the traced drones' edges alone draw the same frame
 
 
 def tiny_trajectory() -> dict:
