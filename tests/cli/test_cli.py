@@ -128,8 +128,8 @@ def test_gcn_is_another_name_for_the_learned_controller():
     flags = ["--robots", "3", "--policy", "policies/gcn_3robots.msgpack", "--duration", "1", "--json"]
     flown = {name: run_cli("fly", *flags, "--controller", name, cwd=ROOT) for name in ("gcn", "learned")}
     assert all(proc.returncode == 0 for proc in flown.values()), flown["gcn"].stderr
-    old, new = (json.loads(flown[name].stdout) for name in ("gcn", "learned"))
-    assert old["controller"] == new["controller"] == "learned" and old == new | {"wall_s": old["wall_s"]}
+    old, new = (json.loads(flown[name].stdout) for name in ("gcn", "learned"))  # equal but for timings
+    assert old["controller"] == new["controller"] == "learned" and old == new | {k: old[k] for k in ("wall_s", "phases_s")}
 
 
 def test_bench_json_rows():

@@ -170,7 +170,7 @@ def test_short_graph_ppo_run_with_the_teacher_beats_goto_on_safety():
     tc = TrainConfig(robots=4, worlds=32, updates=25, eval_episodes=64, reward="per_robot", scenario="density")
     swarm = SwarmConfig(graph=GraphConfig(k=3, proximity="inverse"))
     agent = gppo.build(tc, PolicyConfig(), swarm, GPPOConfig(teacher="reactive"))
-    ts, step = agent.init(0), jit_for(agent.update, tc.updates)
+    ts, step = agent.init(0), jax.jit(agent.update)  # its larger program compiles longer than it runs
     for _ in range(tc.updates):
         ts, _ = step(ts)
     keys = agent.eval_keys()
