@@ -23,7 +23,7 @@ from swarm_sim import config, registry
 from swarm_sim.config import AirframeConfig, SwarmConfig
 from swarm_sim.errors import UserError
 from swarm_sim.learn import flights, parallel
-from swarm_sim.learn.controllers import DEFAULT_POLICY, flight_shield, load_controller
+from swarm_sim.learn.controllers import DEFAULT_POLICY, flight_shield, load_controller, policy_key
 from swarm_sim.limits import MAX_RECORDED_ROBOT_STEPS, device_memory_problem, perturbed_flight_problem
 from swarm_sim.phases import Phases
 from swarm_sim.registry import refuse_unsensed
@@ -97,6 +97,7 @@ def fly_many(
     with phases("controller"):
         r = dataclasses.replace(request, shield=flight_shield(request.controller, request.policy, request.shield))
         policy_of, params, swarm, label = load_controller(r.controller, r.policy, r.swarm, robots, r.dynamics)
+        policy_of = flights.shared(policy_key(r.controller, r.policy, r.swarm, robots, r.dynamics), lambda: policy_of)
     refuse_unsensed(r.controller, r.obstacles, swarm)
     if r.physics_hz is not None:
         swarm = dataclasses.replace(swarm, drone=swarm.drone.at_rate(r.physics_hz))
@@ -176,11 +177,14 @@ def fly_scenarios(
         return fly_in_segments(env, policy_of, params, scns, steps, keep_trajectory, progress, phases, mesh)
     if request.shard_robots is not None:
         raise UserError(f"--shard-robots splits a sparse world, from {scale.sparse_from:,} robots: fly more or drop it")
-    run = precompiled(flights.flights_fn(env, policy_of, keep_trajectory), phases, static=(5,))
+    # the program of an earlier flight with the same key serves (the env's layouts are arguments, not part of it)
+    key = ("fly", robots, swarm, scale, request.airframe, request.shield, request.obstacles, keep_trajectory, policy_of)
+    jitted, programs = flights.shared(key, lambda: (flights.flights_fn(env, policy_of, keep_trajectory), {}))
+    run = precompiled(jitted, phases, static=(5,), programs=programs)
     with phases("flight"):
         numbers, traj = flights.fly_batch(
             run, params, [s.starts for s in scns], [s.goals for s in scns], [steps] * len(scns),
-            [s.seed for s in scns], swarm, cap=len(scns), step_bucket=1, ndigits=PRINTED_DIGITS,
+            [s.seed for s in scns], swarm, cap=len(scns), ndigits=PRINTED_DIGITS,
         )  # fmt: skip
     return numbers, traj
 
@@ -193,10 +197,11 @@ def device_bytes() -> int | None:
     return (device.memory_stats() or {}).get("bytes_limit")
 
 
-def precompiled(jitted, phases: Phases, static: tuple[int, ...] = ()):
+def precompiled(jitted, phases: Phases, static: tuple[int, ...] = (), programs: dict | None = None):
     """`jitted` (a jax.jit function), compiled ahead of its first call for each value of its static arguments (their
-    positions: `static`) and timed as phase "compile", so that a flight's phase is its run alone."""
-    programs = {}
+    positions: `static`) and timed as phase "compile", so that a flight's phase is its run alone. `programs` keeps
+    the compiled ones (static values -> program) for later calls; default: for this function's calls only."""
+    programs = {} if programs is None else programs
 
     def call(*args):
         key = tuple(args[i] for i in static)

@@ -48,6 +48,18 @@ def load_controller(
     return policy_of, params, blob["swarm"].at_test_time().with_dynamics(dynamics), str(path)
 
 
+def policy_key(controller: str, policy_path: str | Path | None, cfg: SwarmConfig, robots: int, dynamics: str | None) -> tuple:
+    """What the policy builder `load_controller` gives for these arguments depends on, its parameters aside: two
+    calls with equal keys give builders of the same program (learn/flights.shared reuses it). A checkpoint counts by
+    its settings, not its path: a file trained again in place is another policy."""
+    controller = registry.check_controller(controller)
+    if controller != registry.LEARNED:
+        return controller, cfg, dynamics
+    blob = checkpoint.load(policy_file(policy_path))
+    settings = ("format", "version", "algorithm", "swarm", "policy", "agent", "train")
+    return controller, robots, dynamics, *(blob[k] for k in settings)
+
+
 def flight_shield(controller: str, policy_path: str | Path | None, requested: ShieldConfig | None) -> ShieldConfig | None:
     """The safety layer a flight flies under: the one asked for, else a learned policy's own (a checkpoint trained with
     `train --shield` flies with its filter wherever it flies), else none."""

@@ -3,6 +3,8 @@
   flights_fn    given scenarios and per-world lengths, one compiled program: summaries, optionally a trajectory
   flight_program  its three parts (start, advance a segment, finish), which `fly` also runs segment by segment
   fly_batch     the host batcher: NumPy scenarios in, Python numbers out, in memory-bounded chunks
+  shared        a process's store of built programs by what they depend on: a flight like an earlier one reuses its
+                program instead of tracing it again
 
 Per-world lengths are a mask: a world whose `limit` is reached keeps its state unchanged for the remaining steps,
 so flights of different lengths share one compiled program.
@@ -11,7 +13,8 @@ so flights of different lengths share one compiled program.
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
+from collections import OrderedDict
+from collections.abc import Callable, Hashable
 from dataclasses import dataclass
 from typing import Any
 
@@ -161,7 +164,30 @@ def running_sum(values: Array, total: Array | None = None) -> Array:
 
 FLIGHT_MEMORY_ENTRIES = 1 << 24  # worlds x N^2 per flight batch: bounds the dense distance matrices' memory
 MAX_FLIGHT_WORLDS = 64
-STEP_BUCKET = 256  # a chunk's program runs its longest flight rounded up to this many steps: few distinct programs
+STEP_BUCKET = 256
+"""A chunk's program runs its longest flight rounded up to a multiple of this many steps, so that flights of other
+lengths share one program (eval, `fly`). The steps past a flight's limit leave its state as it was, and step t draws
+split(key, steps)[t], the same key whatever `steps` (JAX's partitionable threefry): the numbers do not change."""
+SHARED_PROGRAMS = 16
+"""Programs a process keeps in `shared` (the least recently used one goes first)."""
+_shared: OrderedDict = OrderedDict()
+
+
+def shared(key: Hashable, build: Callable[[], Any]) -> Any:
+    """build(), made once per `key` in this process and kept for the SHARED_PROGRAMS latest keys: a flight of the same
+    swarm, controller and options as an earlier one reuses its program, traced and compiled, instead of tracing it
+    again (seconds for each). `key` holds everything the program depends on (objects compared by identity stay
+    alive in it, so their ids are not reused); with an unhashable key it is built anew."""
+    try:
+        hash(key)
+    except TypeError:
+        return build()
+    if key not in _shared:
+        _shared[key] = build()
+        while len(_shared) > SHARED_PROGRAMS:
+            _shared.popitem(last=False)
+    _shared.move_to_end(key)
+    return _shared[key]
 
 
 def fly_batch(

@@ -1,16 +1,20 @@
 """Flights through the flight program (flights.flights_fn + fly_batch): the reactive controller against go-to-goal,
-several controllers in one program, per-flight lengths."""
+several controllers in one program, per-flight lengths, and `fly` reusing a program of the process."""
 
 from __future__ import annotations
+
+from collections import OrderedDict
 
 import numpy as np
 import pytest
 
+from swarm_sim.apps import fly
 from swarm_sim.config import SwarmConfig
 from swarm_sim.control.reactive import GOTO_AS_REACTIVE, REACTIVE, reactive_policy_of
 from swarm_sim.learn import flights
+from swarm_sim.phases import Phases
 from swarm_sim.task.env import SwarmEnv
-from swarm_sim.task.formations import Scenario, episode_steps
+from swarm_sim.task.formations import Scenario, build_scenario, episode_steps
 from swarm_sim.task.scenarios import fixed_scenario_fn
 
 CFG = SwarmConfig()
@@ -51,3 +55,26 @@ def test_flights_of_different_lengths_share_a_program_and_stop_at_their_limit():
     assert long["robots_at_goal"] == 2 and long["time_to_formation_s"] is not None
     alone, _ = flights.fly_batch(run, REACTIVE, [starts], [goals], [10], [0], CFG, step_bucket=1)
     assert alone[0] == pytest.approx(short)  # the padding steps changed nothing
+
+
+def test_a_flight_like_an_earlier_one_reuses_its_program(monkeypatch):
+    """`fly` keeps its programs by what they depend on (flights.shared): a flight of another length (in the same
+    step bucket) compiles nothing and reports what a program traced afresh reports; another controller compiles."""
+    monkeypatch.setattr(flights, "_shared", OrderedDict())  # this test's own store
+    scn = build_scenario(3, "line", seed=0)
+    requests = {
+        "first": fly.FlightRequest("goto", duration=3.0),
+        "shorter": fly.FlightRequest("goto", duration=1.0),
+        "reactive": fly.FlightRequest("reactive", duration=1.0),
+    }
+    flown = {}
+    for name, request in requests.items():
+        phases = Phases()
+        flown[name] = fly.fly(scn, request, phases)[0], phases.seconds
+    assert "compile" in flown["first"][1] and "compile" not in flown["shorter"][1]
+    assert "compile" in flown["reactive"][1]
+    assert flown["shorter"][0]["steps"] == 10 and flown["first"][0]["steps"] == 30
+    monkeypatch.setattr(flights, "_shared", OrderedDict())
+    alone, _ = fly.fly(scn, requests["shorter"])
+    drop = lambda summary: {k: v for k, v in summary.items() if k != "wall_s"}  # noqa: E731
+    assert drop(alone) == drop(flown["shorter"][0])

@@ -13,6 +13,7 @@ from swarm_sim.config import SwarmConfig
 from swarm_sim.control.goto import goto_policy_fn
 from swarm_sim.control.reactive import GOTO_AS_REACTIVE, REACTIVE, avoidance_velocity, reactive_policy_fn, reactive_policy_of
 from swarm_sim.errors import UserError
+from swarm_sim.learn.controllers import DEFAULT_POLICY, PAPER_POLICY, policy_key
 from swarm_sim.task.env import SwarmEnv
 from swarm_sim.task.scenarios import fixed_scenario_fn
 
@@ -68,3 +69,17 @@ def test_registry_names():
     with pytest.raises(UserError, match=f"unknown controller 'nope': choose one of {', '.join(registry.CONTROLLERS)}$"):
         registry.check_controller("nope")
     assert registry.check_controller("gcn") == registry.check_controller("learned") == "learned"  # the older name
+
+
+def test_a_policy_key_names_what_its_program_depends_on(tmp_path):
+    """learn/flights.shared reuses a flight program by this key: a checkpoint counts by its settings (a copy of a file
+    is the same policy, another file another one), a classical controller by its swarm and physics."""
+    copy = tmp_path / "copy.msgpack"
+    copy.write_bytes(DEFAULT_POLICY.read_bytes())
+    key = lambda *args: policy_key(*args, CFG, 11, None)  # noqa: E731
+    assert key("learned", copy) == key("gcn", DEFAULT_POLICY) == key("learned", None)
+    assert key("learned", PAPER_POLICY) != key("learned", DEFAULT_POLICY)
+    assert policy_key("learned", None, CFG, 11, None) != policy_key("learned", None, CFG, 5, None)
+    assert policy_key("goto", None, CFG, 3, None) == policy_key("goto", None, CFG, 11, None)
+    assert policy_key("goto", None, CFG, 3, None) != policy_key("goto", None, CFG, 3, "quadrotor")
+    assert isinstance(hash(key("learned", None)), int)  # a key shared() can keep
