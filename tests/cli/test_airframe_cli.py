@@ -23,6 +23,7 @@ def test_fly_reports_the_airframe_and_the_shield():
     assert out["mean_dist_m"] > plain["mean_dist_m"]  # late and short of its command, goto is further from its goals
 
 
+@pytest.mark.slow
 def test_fly_at_a_faster_physics_rate_reports_it():
     flags = [*TINY, "--controller", "goto", "--dynamics", "quadrotor", "--robots", "2"]
     proc = run_cli(*flags, "--physics-hz", "500")

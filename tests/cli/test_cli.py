@@ -143,7 +143,12 @@ def test_bench_json_rows():
     assert_user_error(run_cli("bench", "--engines", "warp"), "unknown engine")
 
 
-def test_fly_reports_its_phases():
+def test_fly_reports_its_phases(monkeypatch):
+    from collections import OrderedDict
+
+    from swarm_sim.learn import flights
+
+    monkeypatch.setattr(flights, "_shared", OrderedDict())  # no program of an earlier test: this flight compiles
     t0 = time.perf_counter()
     proc = in_process("fly", "--robots", "3", "--controller", "goto", "--duration", "1", "--json")
     wall = time.perf_counter() - t0
@@ -153,7 +158,8 @@ def test_fly_reports_its_phases():
         assert name in phases, name
     assert all(s >= 0 for s in phases.values()) and sum(phases.values()) <= wall
     shown = in_process("fly", "--robots", "3", "--controller", "goto", "--duration", "1", "--verbose").stdout
-    assert "phases:" in shown and "compile:" in shown and "flight:" in shown
+    assert "phases:" in shown and "controller:" in shown and "flight:" in shown
+    assert "compile:" not in shown  # the same flight again: the first one's program serves (learn/flights.shared)
 
 
 def test_a_flight_too_large_for_the_device_is_refused_before_it_compiles(monkeypatch):

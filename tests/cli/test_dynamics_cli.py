@@ -20,6 +20,7 @@ def test_scene_writes_a_loadable_quadrotor_scene(tmp_path):
     assert (m.nu, m.na, m.nq) == (20, 20, 35)
 
 
+@pytest.mark.slow
 def test_fly_on_the_quadrotor(tmp_path):
     proc = run_cli("fly", "--robots", "3", "--formation", "line", "--dynamics", "quadrotor", "--duration", "3", "--json")
     assert proc.returncode == 0, proc.stderr

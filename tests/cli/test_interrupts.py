@@ -38,8 +38,10 @@ def spawned(*argv: str, cwd: Path):
     proc = subprocess.Popen(
         [sys.executable, "-m", "swarm_sim.cli", *argv],
         cwd=cwd,
-        # the second process of a test reuses the first one's compiled update (the cache changes times, never numbers)
-        env=dict(os.environ, PYTHONPATH=str(ROOT), PYTHONUNBUFFERED="1", JAX_COMPILATION_CACHE_DIR=str(cwd / ".jax-cache")),
+        # with the worker's compilation cache (tests/conftest.py): a process reuses the update that an earlier one of
+        # this module compiled (the cache changes times, never numbers). SIGKILL comes only once the updates a test waits
+        # for ran, so after their programs were written; SIGTERM raises between Python bytecodes, never mid-write
+        env=dict(os.environ, PYTHONPATH=str(ROOT), PYTHONUNBUFFERED="1"),
         stdout=subprocess.DEVNULL,
         stderr=err,
         text=True,
@@ -84,6 +86,7 @@ def checkpoint_update(run: Path) -> int:
     return checkpoint.load(run / "checkpoint.msgpack")["update"]
 
 
+@pytest.mark.slow
 def test_sigterm_saves_a_checkpoint_and_resume_after_sigkill_logs_every_update_once(tmp_path):
     """SIGKILL leaves rows logged past the last checkpoint (update 0 here); --resume cuts them and trains them again,
     and SIGTERM then stops it like Ctrl-C: one line, exit 143, a checkpoint that matches the log."""
@@ -94,7 +97,7 @@ def test_sigterm_saves_a_checkpoint_and_resume_after_sigkill_logs_every_update_o
         proc.wait(timeout=EXIT_S)
     killed_at = len(logged_updates(run))
     assert checkpoint_update(run) == 0 and killed_at >= 3
-    assert sorted(p.name for p in tmp_path.iterdir()) == [".jax-cache", "run"]  # nothing hidden beside the run
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["run"]  # nothing hidden beside the run
 
     with spawned("train", "--resume", str(run), cwd=tmp_path) as proc:
         # past the killed run's rows (and so past its truncation), and a few more

@@ -110,6 +110,7 @@ def test_eval_stats():
     }  # fmt: skip
 
 
+@pytest.mark.slow
 def test_collect_labels_every_visited_state_with_the_teachers_clipped_action(env):
     from swarm_sim.control.reactive import reactive_policy_fn
 

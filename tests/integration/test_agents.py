@@ -84,6 +84,7 @@ def test_vpg_update_is_gpgs_estimator_with_a_per_robot_mlp():
     assert any(not np.array_equal(a, b) for a, b in zip(old, new, strict=True))  # the Adam step moved the parameters
 
 
+@pytest.mark.slow
 def test_static_graph_is_kept_during_training():
     tc = dataclasses.replace(TrainConfig(), robots=4, worlds=2, horizon=5, static_graph=True)
     pc = PolicyConfig()

@@ -158,6 +158,7 @@ def random_graphs(n: int = 300, seed: int = 0):
     return pos, (knn, graph.knn_adjacency(dist, 2)), (radius, graph.radius_adjacency(dist, 1.5 - 1e-6))
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("shift,proximity", [("laplacian", "linear"), ("adjacency", "inverse"), ("random_walk", "linear")])
 def test_shift_operators_and_neighbour_offsets_equal_the_dense_ones(shift, proximity):
     pos, *pairs = random_graphs()
