@@ -110,7 +110,6 @@ def test_eval_stats():
     }  # fmt: skip
 
 
-@pytest.mark.slow
 def test_collect_labels_every_visited_state_with_the_teachers_clipped_action(env):
     from swarm_sim.control.reactive import reactive_policy_fn
 
@@ -120,5 +119,5 @@ def test_collect_labels_every_visited_state_with_the_teachers_clipped_action(env
     assert batch.labels.shape == batch.actions.shape == (6, 2, 3, 2)
     np.testing.assert_allclose(np.asarray(batch.labels), np.clip(np.asarray(batch.actions), -1.0, 1.0), atol=1e-6)
     assert np.abs(np.asarray(batch.actions)).max() > 1.0  # the clip was exercised
-    plain = acting.collect(env, reactive, jax.random.PRNGKey(3), 2, 6)
+    plain = jax.eval_shape(lambda k: acting.collect(env, reactive, k, 2, 6), jax.random.PRNGKey(3))  # its fields, not run
     assert plain.labels is None and plain.robot_rewards is None
