@@ -106,7 +106,7 @@ def test_sigterm_during_the_flights_leaves_no_results_folder(tmp_path):
         assert proc.wait(timeout=EXIT_S * 3) == 143, stderr_of(proc)[-2000:]  # the next group may be compiling
         assert stderr_of(proc).strip().splitlines()[-1] == "swarm-sim: interrupted"
     assert not out.exists()
-    assert [p.name for p in tmp_path.iterdir() if p.name != ".jax-cache"] == []
+    assert list(tmp_path.iterdir()) == []
 
 
 @pytest.mark.fast

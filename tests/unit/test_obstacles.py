@@ -6,6 +6,7 @@ from __future__ import annotations
 import json
 import math
 
+import jax
 import numpy as np
 import pytest
 
@@ -18,6 +19,7 @@ from swarm_sim.task.obstacle_files import load_obstacles
 from swarm_sim.task.obstacle_layouts import layout_obstacles
 
 KEEP = 0.08 + ObstacleConfig().clearance  # collision radius plus clearance
+nearest_surface = jax.jit(obstacle_geometry.nearest_surface)  # compiled whole: op by op it takes seconds a call
 
 
 def mixed() -> Obstacles:
@@ -77,7 +79,7 @@ def test_the_grid_sees_every_obstacle_within_reach(cell):
     obstacles = Obstacles(forest.circles, boxes=mixed().boxes, polygons=mixed().polygons)
     cfg = ObstacleConfig(grid_cell=cell)
     pts = np.random.default_rng(2).uniform(-12.0, 22.0, size=(3000, 2))  # beyond the grid too
-    near = np.asarray(obstacle_geometry.nearest_surface(pts.astype(np.float32), obstacles.arrays(cfg)))
+    near = np.asarray(nearest_surface(pts.astype(np.float32), obstacles.arrays(cfg)))
     want = brute_force(pts, obstacles).min(axis=1)
     close = want <= cfg.reach
     assert close.sum() > 500 and (~close).sum() > 500
@@ -97,7 +99,7 @@ def test_three_d_distance_is_to_the_prism_top_above_it():
     tree = Obstacles(circles=np.array([[0.0, 0.0, 1.0]]), height=3.0)
     pts = np.array([[0.0, 0.0, 3.5], [1.5, 0.0, 3.5], [0.0, 0.0, 1.0]], np.float32)
     want = [0.5, np.sqrt(0.5), -1.0]
-    np.testing.assert_allclose(np.asarray(obstacle_geometry.nearest_surface(pts, tree.arrays())), want, atol=1e-6)
+    np.testing.assert_allclose(np.asarray(nearest_surface(pts, tree.arrays())), want, atol=1e-6)
 
 
 def signed_area(poly: np.ndarray) -> float:
@@ -122,9 +124,9 @@ def test_forest_covers_its_density_and_keeps_starts_and_goals_clear(density):
     points = np.concatenate([scn.starts, scn.goals])
     lo, hi = points.min(0) - cfg.margin, points.max(0) + cfg.margin
     samples = np.random.default_rng(1).uniform(lo, hi, size=(40_000, 2)).astype(np.float32)
-    covered = np.mean(np.asarray(obstacle_geometry.nearest_surface(samples, forest.arrays())) < 0)
+    covered = np.mean(np.asarray(nearest_surface(samples, forest.arrays())) < 0)
     assert covered == pytest.approx(density, abs=0.01 + 0.1 * density)  # Monte Carlo: 40k samples
-    gap = np.asarray(obstacle_geometry.nearest_surface(points.astype(np.float32), forest.arrays()))
+    gap = np.asarray(nearest_surface(points.astype(np.float32), forest.arrays()))
     assert gap.min() >= KEEP - 1e-5
     r = forest.circles[:, 2]
     assert r.min() >= cfg.tree_radius[0] - 1e-9 and r.max() <= cfg.tree_radius[1] + 1e-9
@@ -147,7 +149,7 @@ def test_walls_stand_between_the_regions_with_doors():
     walls = layout_obstacles("walls", scn.starts, scn.goals, 0, KEEP)
     assert len(walls.boxes) >= 2  # a wall in at least two pieces: a door between them
     points = np.concatenate([scn.starts, scn.goals]).astype(np.float32)
-    assert np.asarray(obstacle_geometry.nearest_surface(points, walls.arrays())).min() >= KEEP - 1e-5
+    assert np.asarray(nearest_surface(points, walls.arrays())).min() >= KEEP - 1e-5
     u = scn.goals.mean(0) - scn.starts.mean(0)
     u /= np.linalg.norm(u)
     along = walls.boxes[:, :2] @ u
