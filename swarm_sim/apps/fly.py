@@ -178,7 +178,8 @@ def fly_scenarios(
     if request.shard_robots is not None:
         raise UserError(f"--shard-robots splits a sparse world, from {scale.sparse_from:,} robots: fly more or drop it")
     # the program of an earlier flight with the same key serves (the env's layouts are arguments, not part of it)
-    key = ("fly", robots, swarm, scale, request.airframe, request.shield, request.obstacles, keep_trajectory, policy_of)
+    key = ("fly", robots, len(scns), swarm, scale, request.airframe, request.shield, request.obstacles, keep_trajectory)
+    key += (policy_of,)
     jitted, programs = flights.shared(key, lambda: (flights.flights_fn(env, policy_of, keep_trajectory), {}))
     run = precompiled(jitted, phases, static=(5,), programs=programs)
     with phases("flight"):

@@ -74,6 +74,9 @@ def test_a_flight_like_an_earlier_one_reuses_its_program(monkeypatch):
     assert "compile" in flown["first"][1] and "compile" not in flown["shorter"][1]
     assert "compile" in flown["reactive"][1]
     assert flown["shorter"][0]["steps"] == 10 and flown["first"][0]["steps"] == 30
+    phases = Phases()
+    pair, _ = fly.fly_many([scn, build_scenario(3, "line", seed=1)], requests["shorter"], phases)
+    assert "compile" in phases.seconds and [s["seed"] for s in pair] == [0, 1]  # two worlds: a program of its own
     monkeypatch.setattr(flights, "_shared", OrderedDict())
     alone, _ = fly.fly(scn, requests["shorter"])
     drop = lambda summary: {k: v for k, v in summary.items() if k != "wall_s"}  # noqa: E731
