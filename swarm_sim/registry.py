@@ -53,6 +53,8 @@ DEFAULT_ALGORITHM = "gpg"
 
 LEARNED = "learned"
 """The controller that flies a checkpoint, whatever algorithm trained it."""
+DEFAULT_POLICY_FILE = "gppo_airframe3_16robots.msgpack"
+"""The checkpoint in policies/ that `learned` flies when no --policy is given (learn/controllers.py DEFAULT_POLICY)."""
 CONTROLLERS = {
     LEARNED: "the learned policy of --policy (a checkpoint or run folder of any algorithm; default: the shipped one)",
     "goto": "go-to-goal: straight at the goal, no communication",

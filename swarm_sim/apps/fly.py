@@ -60,7 +60,10 @@ class FlightRequest:
     airframe: AirframeConfig = AirframeConfig()
     """Perturbations of the airframe: latency, lag, second-order stage, gain, sensor noise (nominal by default)."""
     shield: ShieldConfig | None = None
-    """The safety filter under the controller (task/shield.py); None: none."""
+    """The safety filter under the controller (task/shield.py); None: none, or a learned policy's own (policy_shield)."""
+    policy_shield: bool = True
+    """A learned policy trained with the shield (`train --shield`) flies under it unless `shield` says otherwise;
+    False flies it bare."""
     physics_hz: int | None = None
     """Physics rate (DroneConfig.at_rate; the quadrotor's onboard loops run at it); None: the swarm's own (50 Hz)."""
     duration: float | None = None
@@ -95,7 +98,10 @@ def fly_many(
     """
     robots, phases = len(scns[0].starts), phases or Phases()
     with phases("controller"):
-        r = dataclasses.replace(request, shield=flight_shield(request.controller, request.policy, request.shield))
+        shield = request.shield
+        if request.policy_shield:
+            shield = flight_shield(request.controller, request.policy, shield)
+        r = dataclasses.replace(request, shield=shield)
         policy_of, params, swarm, label = load_controller(r.controller, r.policy, r.swarm, robots, r.dynamics)
     refuse_unsensed(r.controller, r.obstacles, swarm)
     if r.physics_hz is not None:

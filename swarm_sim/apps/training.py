@@ -27,15 +27,16 @@ def train_run(
     record: bool = True,
     writer: bool = True,
     hooks: trainer.Hooks = trainer.Hooks(),
-) -> dict[str, Any]:
+    stop_after: int | None = None,
+) -> dict[str, Any] | None:
     """Train `agent` into `run` with the trainer and `hooks`; with `record`, then Rerun recordings of its evaluations
-    and scalars.
+    and scalars. `stop_after`: the trainer's (None back when it stopped there).
 
     `writer` False (a process other than 0 of several): the same training, no files and no recordings.
     """
     if record:
         hooks = trainer.combine(hooks, recording_hooks(Path(run), agent))
-    return trainer.train(run, agent, resume=resume, progress=progress, hooks=hooks, writer=writer)
+    return trainer.train(run, agent, resume=resume, progress=progress, hooks=hooks, writer=writer, stop_after=stop_after)
 
 
 def run_settings(agent: Agent, run: Path, resume: bool) -> dict[str, Any]:

@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import dataclasses
 
+from swarm_sim import registry
 from swarm_sim.cli import argtypes
 from swarm_sim.cli.flag_table import Flag, add_flags, given, under
 from swarm_sim.config import MAX_LATENCY, AirframeConfig
@@ -93,6 +94,25 @@ def add_airframe_flags(f) -> None:
         action="store_true",
         help="filter every command through the safety layer (a control barrier function over the nearest neighbours)",
     )
+    groups[_AIRFRAME].add_argument(
+        "--no-shield",
+        action="store_true",
+        help="fly a policy trained with the safety layer (train --shield; the default policy is) without it: the bare policy",
+    )
+
+
+def controller_of(args) -> str:
+    """The registry name of fly's --controller; a UserError for --policy or --no-shield without a learned one."""
+    controller = registry.check_controller(args.controller)
+    if args.policy is not None and controller != registry.LEARNED:
+        raise UserError(
+            f"--policy is what --controller {registry.LEARNED} flies; {controller} has none: drop --policy, "
+            f"or fly {registry.LEARNED}"
+        )
+    if args.no_shield and (args.shield or controller != registry.LEARNED):
+        other = "--shield" if args.shield else f"--controller {controller}"
+        raise UserError(f"--no-shield flies a shield-trained learned policy bare; {other} contradicts it: drop one of them")
+    return controller
 
 
 def airframe_of(args, dynamics: str | None) -> AirframeConfig:

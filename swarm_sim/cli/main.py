@@ -22,6 +22,7 @@ from swarm_sim.cli.flags import (
     add_obstacle_flags,
     add_physics_rate_flag,
     airframe_of,
+    controller_of,
     obstacles_of,
     physics_rate_of,
     refuse_obstacles,
@@ -84,7 +85,7 @@ def add_fly(sub) -> None:
     f.add_argument(
         "--policy",
         default=None,
-        help="policy checkpoint or run folder (default policies/gppo_airframe2_16robots.msgpack, for both --dynamics; "
+        help=f"policy checkpoint or run folder (default policies/{registry.DEFAULT_POLICY_FILE}, for both --dynamics; "
         "the paper's GPG policy is policies/gcn_3robots.msgpack)",
     )
     f.add_argument("--seed", type=argtypes.seed, default=0, help="seed of the start layout (default 0)")
@@ -224,12 +225,7 @@ def cmd_fly(args) -> int:
         from swarm_sim.io_utils import check_distinct, ensure_writable
         from swarm_sim.task.formations import build_scenario  # NumPy only: input mistakes are reported before JAX loads
 
-    args.controller = registry.check_controller(args.controller)
-    if args.policy is not None and args.controller != registry.LEARNED:
-        raise UserError(
-            f"--policy is what --controller {registry.LEARNED} flies; {args.controller} has none: drop --policy, "
-            f"or fly {registry.LEARNED}"
-        )
+    args.controller = controller_of(args)
     airframe, physics_hz = airframe_of(args, args.dynamics), physics_rate_of(args)
     if not airframe.nominal and (problem := limits.perturbed_flight_problem(args.robots)):
         raise UserError(f"{problem}: lower --robots or drop the airframe flags")
@@ -255,7 +251,8 @@ def cmd_fly(args) -> int:
 
     request = FlightRequest(
         controller=args.controller, policy=args.policy, dynamics=args.dynamics, airframe=airframe,
-        shield=ShieldConfig() if args.shield else None, physics_hz=physics_hz, duration=args.duration,
+        shield=ShieldConfig() if args.shield else None, policy_shield=not args.no_shield, physics_hz=physics_hz,
+        duration=args.duration,
         keep_trajectory=record is not None or bool(pictures), progress=not args.json, obstacles=obstacles,
         shard_robots=args.shard_robots,
     )  # fmt: skip

@@ -19,7 +19,7 @@ from swarm_sim.cli.train_flags import TRAIN_FLAGS, defaults
 from swarm_sim.errors import UserError
 from swarm_sim.learn import distributed
 
-RUN_OPTIONS_ON_RESUME = ("--devices", "--no-record")  # run options (not settings) a resumed run may change too
+RUN_OPTIONS_ON_RESUME = ("--devices", "--no-record", "--stop-after")  # run options (not settings) a resumed run may change too
 
 RUN_FILES = {  # what a finished run folder holds, as the end of `train` lists it
     "config.json": "the settings",
@@ -55,7 +55,7 @@ def cmd_train(args) -> int:
     try:
         result = train_run(
             run, agent, resume=bool(args.resume), record=not args.no_record, writer=processes.writer,
-            hooks=curve_hooks(algo),
+            hooks=curve_hooks(algo), stop_after=args.stop_after,
         )  # fmt: skip
         interrupts.check()  # a SIGTERM dropped during the held-out evaluation still ends in 143
     except KeyboardInterrupt as exc:
@@ -64,6 +64,10 @@ def cmd_train(args) -> int:
         return interrupts.exit_code(exc)
     if not processes.writer:
         return 0  # process 0 reports
+    if result is None:
+        print(f"stopped after update {args.stop_after} of {tc.updates}; checkpoint in {run}; continue with: "
+              f"swarm-sim train --resume {run}")  # fmt: skip
+        return 0
     best = result["best"] or {}
     print(f"trained {result['updates']} updates in {result['wall_s']} s; run folder {run}")
     print(
@@ -121,6 +125,7 @@ def train_settings(args, writer: bool = True):
         raise UserError("--min-latency L needs --latency L or more: raise --latency, or lower --min-latency")
     tc = with_values(base["train"], under(flags, "train"))
     check_sizes(tc)
+    check_stop_after(args.stop_after, tc.updates, 0)
     pc = with_values(base["policy"], under(flags, "policy"))
     swarm = with_values(base["swarm"], under(flags, "swarm"))
     check_no_idle_flags(algo, flags, tc, pc)
@@ -179,6 +184,15 @@ def check_sizes(tc) -> None:
         )
 
 
+def check_stop_after(stop_after: int | None, updates: int, done: int) -> None:
+    """A UserError unless --stop-after (when given) falls after the updates done and before the schedule's end."""
+    if stop_after is not None and not done < stop_after < updates:
+        raise UserError(
+            f"--stop-after {stop_after} must lie after the {done} updates done and before --updates {updates}: pass a "
+            f"number in {done + 1}..{updates - 1}, or drop --stop-after to train to the end"
+        )
+
+
 def default_run_folder(algo: str, tc, pc) -> str:
     if algo == "gpg":
         return f"runs/gcn-{tc.robots}robots-k{pc.hops}-seed{tc.seed}"
@@ -213,6 +227,7 @@ def resumed_settings(args, flags: dict):
     if tc.updates < blob["update"]:
         raise UserError(f"--updates {tc.updates} is below the {blob['update']} updates {run} has done: pass more")
     check_sizes(tc)
+    check_stop_after(args.stop_after, tc.updates, blob["update"])
     return held["algorithm"], tc, held["policy"], held["swarm"], held["agent"], run
 
 

@@ -215,4 +215,11 @@ def add_train(sub) -> None:
     t.add_argument("--resume", metavar="RUN", help="continue the run in this folder up to --updates, with its own settings")
     t.add_argument("--no-record", action="store_true", help="do not write Rerun recordings of evaluation rollouts")
     t.add_argument("--devices", type=argtypes.int_at_least(1), help="devices to split the worlds over (default: all visible)")
+    t.add_argument(
+        "--stop-after",
+        type=updates_type,
+        metavar="U",
+        help="stop after update U of the --updates schedule, with a checkpoint that --resume continues (default: train to "
+        "the end)",
+    )
     add_process_flags(t)

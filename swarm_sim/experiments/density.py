@@ -42,8 +42,9 @@ POLICIES = Path(__file__).resolve().parents[2] / "policies"  # the shipped ones,
 DEFAULT_POLICIES = tuple(
     str(POLICIES / name) for name in ("gppo_closing_16robots.msgpack", "gppo_16robots.msgpack", "gcn_3robots.msgpack")
 )
-ROBUST_POLICIES = tuple(str(POLICIES / name) for name in ("gppo_airframe2_16robots.msgpack", "gppo_airframe_16robots.msgpack"))
-"""The learned policies the robustness suite flies by default: the default of `fly` and the airframe policy before it."""
+ROBUST_POLICIES = tuple(str(POLICIES / name) for name in ("gppo_airframe3_16robots.msgpack", "gppo_airframe2_16robots.msgpack"))
+"""The learned policies the robustness suite flies by default: the default of `fly` (with its shield, which it was
+trained with) and the airframe policy before it."""
 
 SHIELD_SUFFIX = "+shield"
 
@@ -99,7 +100,7 @@ ROBUSTNESS = DensitySuite(
     scenarios=("swap", "random", "circle"),
     policies=ROBUST_POLICIES,
     airframes=tuple(AIRFRAMES),
-    shielded=(Path(ROBUST_POLICIES[0]).stem,),
+    shielded=(Path(ROBUST_POLICIES[1]).stem,),  # the default flies with its own shield: the one before it gets one here
 )
 ROBUSTNESS_QUICK = DensitySuite(
     robots=(8,),
@@ -107,7 +108,6 @@ ROBUSTNESS_QUICK = DensitySuite(
     scenarios=("swap", "random"),
     policies=ROBUST_POLICIES[:1],
     airframes=("nominal", "latency-1", "overshoot-0.5", "quadrotor"),
-    shielded=(Path(ROBUST_POLICIES[0]).stem,),
 )
 PRESETS = {"density": (DensitySuite(), QUICK), "robustness": (ROBUSTNESS, ROBUSTNESS_QUICK)}
 """Each suite's full and --quick preset."""

@@ -17,10 +17,11 @@ from swarm_sim.learn.trainer import BEST
 from swarm_sim.task.shield import ShieldConfig
 
 POLICY_DIR = Path(__file__).resolve().parents[2] / "policies"
-DEFAULT_POLICY = POLICY_DIR / "gppo_airframe2_16robots.msgpack"
-"""Graph PPO trained on randomised airframes in dense crowds, quadrotor worlds among them (docs/robustness.md): one
-default for both physics modes. The first airframe policy, gppo_airframe_16robots, is shipped beside it."""
-PREVIOUS_POLICY = POLICY_DIR / "gppo_closing_16robots.msgpack"  # the default before: velocity physics only
+DEFAULT_POLICY = POLICY_DIR / registry.DEFAULT_POLICY_FILE
+"""Graph PPO trained on randomised airframes in dense crowds, quadrotor worlds among them, with the safety shield in
+its training loop, so it flies with that shield (flight_shield) (docs/robustness.md): one default for both physics
+modes. The airframe policies before it, gppo_airframe2_16robots and gppo_airframe_16robots, are shipped beside it."""
+PREVIOUS_POLICY = POLICY_DIR / "gppo_closing_16robots.msgpack"  # the default before the airframe policies: velocity only
 PAPER_POLICY = POLICY_DIR / "gcn_3robots.msgpack"  # the paper's GPG reproduction: fly it with --policy
 
 

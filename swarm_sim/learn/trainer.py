@@ -170,7 +170,8 @@ def start(folder: RunFolder, agent: Agent, resume: bool) -> LoopState:
         update=jnp.array(blob["update"]),
     )
     folder.truncate_metrics(blob["update"])
-    return LoopState(ts, best=blob["meta"].get("best_eval"), best_params=best_params)
+    best = blob["meta"].get("best_eval") if best_params is not None else None  # a best without its file is none
+    return LoopState(ts, best=best, best_params=best_params)
 
 
 def best_of(run: Path, agent: Agent):
@@ -218,8 +219,12 @@ def train(
     hooks: Hooks = Hooks(),
     update_fn: Callable | None = None,
     writer: bool = True,
-) -> dict[str, Any]:
+    stop_after: int | None = None,
+) -> dict[str, Any] | None:
     """Train (or resume) `agent` in `run_dir` up to train_cfg.updates; returns the summary (summary.json).
+
+    `stop_after` U (below train_cfg.updates): stop once update U is done, with a checkpoint `resume` continues on the
+    same schedule, and return None (no summary yet): a run of the full length interrupted exactly there.
 
     `update_fn` is jit_for(agent.update, ...) when the caller already compiled it (eval reuses one per setting).
     `writer` False: one of several processes that is not process 0; it computes the same numbers (and returns the
@@ -232,18 +237,11 @@ def train(
     update_fn = update_fn or jit_for(agent.update, tc.updates)  # the run's length, resumed or not: one program
     eval_keys = agent.eval_keys()
     t0 = time.perf_counter()
-    bar = tqdm(
-        total=tc.updates,
-        initial=int(state.ts.update),
-        disable=not (progress and writer),
-        desc=f"train {agent.algorithm}",
-        unit="upd",
-        dynamic_ncols=True,
-    )
+    bar = progress_bar(agent, int(state.ts.update), progress and writer)
 
     try:
         with folder.metrics_log() as log:
-            for u in range(int(state.ts.update), tc.updates):
+            for u in range(int(state.ts.update), min(tc.updates, stop_after or tc.updates)):
                 row, updated = one_update(agent, update_fn, state, eval_keys, u, t0)
                 log.write(json.dumps(row) + "\n")
                 log.flush()
@@ -265,10 +263,18 @@ def train(
     finally:
         bar.close()
     folder.save(CHECKPOINT, state)
+    if int(state.ts.update) < tc.updates:
+        return None  # stopped by stop_after
     summary = finish(folder, agent, state, time.perf_counter() - t0)
     if hooks.on_finish is not None:
         hooks.on_finish(folder.path)
     return summary
+
+
+def progress_bar(agent: Agent, done: int, shown: bool) -> tqdm:
+    """The run's bar over every update of its schedule, starting at the `done` ones."""
+    total, desc = agent.train_cfg.updates, f"train {agent.algorithm}"
+    return tqdm(total=total, initial=done, disable=not shown, desc=desc, unit="upd", dynamic_ncols=True)
 
 
 def stopped_by_signal(exc: BaseException) -> bool:

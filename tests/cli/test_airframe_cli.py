@@ -7,6 +7,7 @@ import json
 
 import pytest
 
+from swarm_sim.learn import checkpoint
 from tests.conftest import assert_user_error, run_cli
 
 TINY = ["fly", "--robots", "3", "--formation", "line", "--duration", "3", "--json"]
@@ -21,6 +22,16 @@ def test_fly_reports_the_airframe_and_the_shield():
     plain = json.loads(run_cli(*TINY, "--controller", "goto").stdout)
     assert "airframe" not in plain and "shield" not in plain
     assert out["mean_dist_m"] > plain["mean_dist_m"]  # late and short of its command, goto is further from its goals
+
+
+def test_a_shield_trained_policy_flies_with_its_shield_unless_told_to_fly_bare():
+    from swarm_sim.learn.controllers import POLICY_DIR
+
+    trained = POLICY_DIR / "gppo_airframe3_16robots.msgpack"  # trained with `train --shield`
+    assert checkpoint.load(trained)["train"].shield
+    own = json.loads(run_cli(*TINY, "--policy", str(trained)).stdout)
+    bare = json.loads(run_cli(*TINY, "--policy", str(trained), "--no-shield").stdout)
+    assert own["shield"]["margin"] > 0 and "shield" not in bare
 
 
 def test_fly_at_a_faster_physics_rate_reports_it():
@@ -50,6 +61,8 @@ def test_fly_at_a_faster_physics_rate_reports_it():
         (["--physics-hz", "55"], ("--physics-hz", "multiple of the 10 Hz control rate")),
         (["--physics-hz", "0"], ("--physics-hz", "10 to 2000")),
         (["--physics-hz", "1e9"], ("--physics-hz",)),
+        (["--no-shield"], ("--no-shield flies a shield-trained learned policy bare", "--controller goto")),
+        (["--no-shield", "--shield"], ("--no-shield", "--shield contradicts it")),
     ],
 )
 def test_bad_airframe_flags_are_one_line_errors(tmp_path, flags, words):

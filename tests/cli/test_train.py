@@ -4,6 +4,7 @@ Ctrl-C; and `fly --policy` refusing what is not a checkpoint."""
 from __future__ import annotations
 
 import json
+import shutil
 
 import msgpack
 import pytest
@@ -134,6 +135,38 @@ def test_baseline_train_resume_and_fly(algo, cli, tmp_path):
         proc = cli("train", "--resume", str(run), "--algo", "gpg", "--updates", "4", "--no-record")
         assert_user_error(proc, "--algo gpg does not match the run's vpg", "drop those flags")
         assert (run / "checkpoint.msgpack").read_bytes() == before and len(metrics_rows(run)) == 3
+
+
+@pytest.mark.slow
+def test_stop_after_then_resume_is_the_run_trained_straight(cli, tmp_path):
+    straight, stopped = tmp_path / "straight", tmp_path / "stopped"
+    args = ["--algo", "vpg", *TINY, "--updates", "3", "--no-record"]
+    assert cli("train", *args, "--out", str(straight)).returncode == 0
+    proc = cli("train", *args, "--out", str(stopped), "--stop-after", "1")
+    assert proc.returncode == 0, proc.stderr
+    assert f"stopped after update 1 of 3; checkpoint in {stopped}; continue with: swarm-sim train --resume" in proc.stdout
+    assert checkpoint.load(stopped / "checkpoint.msgpack")["update"] == 1 and not (stopped / "summary.json").exists()
+    assert_user_error(cli("train", "--resume", str(stopped), "--stop-after", "1"), "--stop-after 1 must lie after the 1")
+    lost = tmp_path / "lost-best"  # a checkpoint whose best.msgpack is gone: the resumed run keeps a best of its own
+    shutil.copytree(stopped, lost)
+    (lost / "best.msgpack").unlink()
+    assert cli("train", "--resume", str(lost)).returncode == 0
+    assert (lost / "best.msgpack").is_file() and json.loads((lost / "summary.json").read_text())["best"]["update"] > 1
+    assert cli("train", "--resume", str(stopped), "--stop-after", "2").returncode == 0
+    assert cli("train", "--resume", str(stopped)).returncode == 0
+    drop_time = lambda rows: [{k: v for k, v in r.items() if k != "time_s"} for r in rows]  # noqa: E731
+    assert drop_time(metrics_rows(stopped)) == drop_time(metrics_rows(straight))  # the same schedule, the same numbers
+    assert json.loads((stopped / "summary.json").read_text())["held_out_reward"] == pytest.approx(
+        json.loads((straight / "summary.json").read_text())["held_out_reward"]
+    )
+
+
+@pytest.mark.fast
+def test_stop_after_must_fall_inside_the_schedule(tmp_path):
+    run = tmp_path / "run"
+    proc = run_cli("train", *TINY, "--updates", "3", "--stop-after", "3", "--out", str(run))
+    assert_user_error(proc, "--stop-after 3 must lie after the 0 updates done and before --updates 3", "1..2")
+    assert not run.exists()
 
 
 @pytest.mark.fast

@@ -12,16 +12,16 @@ import pytest
 
 from swarm_sim.config import PolicyConfig, SwarmConfig, TaskConfig, TrainConfig
 from swarm_sim.learn import checkpoint
-from swarm_sim.learn.controllers import DEFAULT_POLICY, flight_shield
+from swarm_sim.learn.controllers import flight_shield
 from swarm_sim.learn.networks import init_params, make_policy
 from swarm_sim.task import rewards
 from swarm_sim.task.shield import ShieldConfig
 
 
-def saved(tmp_path, train: TrainConfig):
+def saved(tmp_path, train: TrainConfig, name: str = "p.msgpack"):
     pc = PolicyConfig(hidden=(4,))
     params = init_params(make_policy(pc, 2), jax.random.PRNGKey(0), 6)
-    return checkpoint.save(tmp_path / "p.msgpack", params=params, policy=pc, swarm=SwarmConfig(), train=train)
+    return checkpoint.save(tmp_path / name, params=params, policy=pc, swarm=SwarmConfig(), train=train)
 
 
 def test_a_shield_trained_policy_flies_with_its_shield(tmp_path):
@@ -30,7 +30,7 @@ def test_a_shield_trained_policy_flies_with_its_shield(tmp_path):
     assert flight_shield("learned", trained, None) == ShieldConfig()
     asked = ShieldConfig(margin=0.3)
     assert flight_shield("learned", trained, asked) is asked  # what the flight asks for wins
-    assert flight_shield("learned", DEFAULT_POLICY, None) is None  # trained without one: none
+    assert flight_shield("learned", saved(tmp_path, TrainConfig(), "bare.msgpack"), None) is None  # trained without one: none
     assert flight_shield("orca", None, None) is None and flight_shield("goto", None, asked) is asked
 
 

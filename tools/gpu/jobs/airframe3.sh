@@ -14,7 +14,7 @@
 # folders, runs/last and the validation folders); MODE=grid: grid.md (both tables), grid.tgz, suite.log.
 #   LIMIT (training, s; a run cut by it keeps its checkpoint), TOTAL (the call's deadline, s), EXTRA (flags added to
 #   every new run: a local smoke test shrinks the runs), VAL_ROBOTS, VAL_SEEDS, VAL_CELLS (;-separated parts).
-DEFAULT=policies/gppo_airframe2_16robots.msgpack
+DEFAULT=${DEFAULT:-policies/gppo_airframe2_16robots.msgpack}  # the recipe this round started from
 CELLS5=nominal,latency-1,latency-2,quadrotor,quadrotor-latency-1-gain-0.9
 mkdir -p runs/last  # MODE=grid flies the checkpoints of the training call (its runs.tgz, carried, unpacked by run.sh)
 
@@ -64,7 +64,7 @@ run.mkdir(parents=True)
 task = dataclasses.replace(blob["swarm"].task, goal_precision=1.0)
 checkpoint.save(run / "checkpoint.msgpack", params=blob["params"], policy=blob["policy"],
                 swarm=dataclasses.replace(blob["swarm"], task=task), train=dataclasses.replace(blob["train"], shield=True),
-                opt_state=blob["opt_state"], update=blob["update"], key=blob["key"], meta=blob["meta"],
+                opt_state=blob["opt_state"], update=blob["update"], key=blob["key"], meta={},  # its own best from here
                 algorithm=blob["algorithm"], agent=blob["agent"])
 EOF
   /usr/bin/time -f "process wall_s=%e peak_rss_kb=%M" timeout "$LIMIT" python3 -m swarm_sim.cli train --no-record \
