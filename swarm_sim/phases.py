@@ -23,11 +23,13 @@ T = TypeVar("T")
 
 
 class Phases:
-    """Wall seconds per phase, accumulated over every time a phase is entered."""
+    """Wall seconds per phase, accumulated over every time a phase is entered; `note` passes a line about the
+    run's progress (a flight segment's time, a capacity rerun) to `log` as it happens (`fly --verbose`: stderr)."""
 
-    def __init__(self, clock: Callable[[], float] = time.perf_counter):
+    def __init__(self, clock: Callable[[], float] = time.perf_counter, log: Callable[[str], None] | None = None):
         self.seconds: dict[str, float] = {}
         self._clock = clock
+        self._log = log
         self._open: list[list] = []  # [name, when it last resumed] of the phases entered and not yet left
 
     @contextmanager
@@ -48,6 +50,11 @@ class Phases:
         """fn(*args, **kwargs), timed as phase `name`."""
         with self(name):
             return fn(*args, **kwargs)
+
+    def note(self, line: str) -> None:
+        """Hand `line` to the log, if there is one."""
+        if self._log is not None:
+            self._log(line)
 
     def _charge(self, entry: list, now: float) -> None:
         self.seconds[entry[0]] = self.seconds.get(entry[0], 0.0) + now - entry[1]

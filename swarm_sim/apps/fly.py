@@ -7,8 +7,10 @@ numbers ready for JSON.
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import os
+import threading
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -193,30 +195,41 @@ def device_bytes() -> int | None:
     return (device.memory_stats() or {}).get("bytes_limit")
 
 
-def precompiled(jitted, phases: Phases, static: tuple[int, ...] = ()):
+def precompiled(jitted, phases: Phases, static: tuple[int, ...] = ()) -> Precompiled:
     """`jitted` (a jax.jit function), compiled ahead of its first call for each value of its static arguments (their
     positions: `static`) and timed as phase "compile", so that a flight's phase is its run alone."""
-    programs = {}
+    return Precompiled(jitted, phases, static)
 
-    def call(*args):
-        key = tuple(args[i] for i in static)
-        if key not in programs:
-            with phases("compile"):
-                programs[key] = jitted.lower(*args).compile()
-        return programs[key](*(a for i, a in enumerate(args) if i not in static))
 
-    return call
+class Precompiled:
+    """A jax.jit function compiled once per value of its static arguments, before its first call (`precompiled`)."""
+
+    def __init__(self, jitted, phases: Phases, static: tuple[int, ...] = ()):
+        self._jitted, self._phases, self._static, self._programs = jitted, phases, static, {}
+
+    def __call__(self, *args):
+        return self.prepare(*args)(*(a for i, a in enumerate(args) if i not in self._static))
+
+    def prepare(self, *args, timed: bool = True):
+        """The program for arguments like `args` (arrays or jax.ShapeDtypeStruct), compiled now if it is not yet;
+        `timed=False` leaves the phases alone (a compilation in another thread overlaps them)."""
+        key = tuple(args[i] for i in self._static)
+        if key not in self._programs:
+            with self._phases("compile") if timed else contextlib.nullcontext():
+                self._programs[key] = self._jitted.lower(*args).compile()
+        return self._programs[key]
 
 
 def fly_in_segments(
     env: SwarmEnv, policy_of: PolicyOf, params, scns: list[Scenario], steps: int, keep: bool, progress: bool,
-    phases: Phases | None = None, mesh: Mesh | None = None,
+    phases: Phases | None = None, mesh: Mesh | None = None, ahead: bool | None = None,
 ):  # fmt: skip
     """A sparse flight (scenarios as parallel worlds) in segments of SEGMENT_STEPS: after each, the host checks the
     cell list's loads; a segment over capacity is flown again from its start with room for what it needed
     (`neighbour_plan.grow`), at most MAX_CAPACITY_RERUNS times. Step t of flight f draws split(PRNGKey(seed_f),
-    steps)[t], as in one program. One compiled program serves every segment of one cell-list size. With a `mesh`
-    (learn/parallel.py robot_mesh) every world's robots are split over its devices."""
+    steps)[t], as in one program. One compiled program serves every segment of one cell-list size; `ahead` (None:
+    on an accelerator) compiles likely grown ones in the background (`CellLists`). With a `mesh` (learn/parallel.py
+    robot_mesh) every world's robots are split over its devices."""
     from tqdm import tqdm
 
     swarm, robots, phases = env.cfg, env.robots, phases or Phases()
@@ -224,30 +237,32 @@ def fly_in_segments(
     seg = min(SEGMENT_STEPS, steps)
     keys = jnp.stack([jax.random.split(jax.random.PRNGKey(s.seed), steps) for s in scns])
     keys = jnp.concatenate([keys, jnp.repeat(keys[:, -1:], -steps % seg, axis=1)], axis=1)  # past the limit: unused
-    parts = segment_program(env, policy_of, keep, phases, mesh)
+    ahead = compiles_ahead() if ahead is None else ahead
+    lists = CellLists(env, lambda e: segment_program(e, policy_of, keep, phases, mesh), ahead and mesh is None, phases)
     d = swarm.drone
     starts, goals = (scenarios.lift_layouts([getattr(s, f) for s in scns], d.dim, d.altitude) for f in ("starts", "goals"))
     with phases("flight"):
-        carry = parts.start(starts, goals)
+        carry = lists.parts.start(starts, goals)
     records = []
-    with tqdm(total=steps, disable=not progress, desc=f"flying {robots:,} robots", unit="step", dynamic_ncols=True) as bar:
+    bar = tqdm(total=steps, disable=not progress, desc=f"flying {robots:,} robots", unit="step", dynamic_ncols=True)
+    with bar, contextlib.closing(lists):
         for lo in range(0, steps, seg):
             for _ in range(MAX_CAPACITY_RERUNS + 1):
+                began, compiled = time.perf_counter(), phases.seconds.get("compile", 0.0)
+                args = (params, carry, keys[:, lo : lo + seg], limits)
                 with phases("flight"):
-                    nxt, record = parts.advance(params, carry, keys[:, lo : lo + seg], limits)
+                    nxt, record = lists.parts.advance(*args)
                     load = jax.tree_util.tree_map(np.asarray, nxt.state.load)  # waits for the segment
+                compiled, seconds = phases.seconds.get("compile", 0.0) - compiled, time.perf_counter() - began
+                capacity, hi = lists.env.topology.capacity(), min(lo + seg, steps)
+                phases.note(segment_line(lo, hi, steps, seconds, compiled, load, capacity))
                 try:  # outside jit: the segment again with room for what it needed
-                    flights.check_capacity({"load": load, "capacity": env.topology.capacity()})
+                    flights.check_capacity({"load": load, "capacity": capacity})
+                    lists.look_ahead(load, args, compiled, (seconds - compiled) * (steps - hi) / (hi - lo))
                     break
                 except CapacityOverflow as exc:
                     last = exc
-                    with phases("env"):
-                        scale = neighbour_plan.grow(env.scale, exc.load, robots)
-                        env = SwarmEnv(
-                            robots, env.scenario_fn, swarm, env.physics, scale=scale, shield=env.shield, obstacles=env.obstacles
-                        )
-                        parts = segment_program(env, policy_of, keep, phases, mesh)
-                        carry = carry.replace(state=sparse_step.resized(carry.state, scale))
+                    carry = lists.overflowed(exc.load, carry)
             else:
                 raise UserError(
                     f"the neighbour search overflowed {MAX_CAPACITY_RERUNS + 1} times ({last}): the robots bunch up more "
@@ -259,13 +274,103 @@ def fly_in_segments(
                     records.append(jax.tree_util.tree_map(lambda x: np.asarray(x[0]), record))
             bar.update(min(seg, steps - lo))
     with phases("summary"):
-        summ = jax.tree_util.tree_map(np.asarray, parts.finish(carry, limits))
+        summ = jax.tree_util.tree_map(np.asarray, lists.parts.finish(carry, limits))
         numbers = [flights.flight_numbers(summ, j, PRINTED_DIGITS) for j in range(len(scns))]
     if not keep:
         return numbers, None
     with phases("recording"):
         per_step = jax.tree_util.tree_map(lambda *x: np.concatenate(x), *records)
         return numbers, flights.plain_trajectory((per_step, starts[0], goals[0]), steps, swarm)
+
+
+def compiles_ahead() -> bool:
+    """Whether a sparse flight compiles grown programs ahead (`CellLists`): on an accelerator, whose host's cores idle
+    while it flies; not on the CPU, where a background compilation takes cores from the flight itself."""
+    return jax.devices()[0].platform != "cpu"
+
+
+AHEAD_AT = 0.75
+"""After a segment within capacity, every load at this share of its capacity or more starts compiling, in the
+background, the program that an overflow of those capacities would grow to (`CellLists.look_ahead`)."""
+
+
+class CellLists:
+    """A sparse flight's env and segment program at its current cell-list sizes, and the programs of grown sizes.
+
+    After an overflow the sizes are `neighbour_plan.grow`'s, as always, so every flight flies the same sizes and
+    numbers; with `ahead`, the grown program an overflow is likely to ask for next is compiled in a background
+    thread while segments fly (XLA compiles without the GIL; on an accelerator the host's cores idle meanwhile), and
+    an overflow that asks for exactly those sizes finds it ready or under way."""
+
+    def __init__(self, env: SwarmEnv, program, ahead: bool, phases: Phases):
+        self.env, self.parts, self._program, self._ahead, self._phases = env, program(env), program, ahead, phases
+        self._compiling: dict[ScaleConfig, tuple[threading.Thread, list]] = {}  # scale -> (thread, [(env, parts)])
+        self._compile_s = 0.0  # the longest compilation a segment waited on
+
+    def close(self) -> None:
+        """Wait for the compilations still under way (a thread compiling as the process exits aborts it)."""
+        for thread, _ in self._compiling.values():
+            thread.join()
+
+    def grown(self, scale: ScaleConfig) -> SwarmEnv:
+        e = self.env
+        return SwarmEnv(e.robots, e.scenario_fn, e.cfg, e.physics, scale=scale, shield=e.shield, obstacles=e.obstacles)
+
+    def overflowed(self, load: dict[str, int], carry: flights.FlightCarry) -> flights.FlightCarry:
+        """Switch to the sizes `grow` gives for `load` (the program compiled ahead for them, if any); the carry
+        resized for them."""
+        scale = neighbour_plan.grow(self.env.scale, load, self.env.robots)
+        thread, built = self._compiling.pop(scale, (None, []))
+        if thread is not None:
+            with self._phases("compile"):  # what is left of it
+                thread.join()
+        if built:
+            self.env, self.parts = built[0]
+            self._phases.note("  over capacity ('!'): the segment again, with the program compiled ahead for it")
+        else:  # not compiled ahead (or that failed: compiled here, where an error shows)
+            with self._phases("env"):
+                self.env = self.grown(scale)
+                self.parts = self._program(self.env)
+            self._phases.note("  over capacity ('!'): the segment again, with room for what it needed")
+        return carry.replace(state=sparse_step.resized(carry.state, scale))
+
+    def look_ahead(self, load: dict, args: tuple, compiled: float, left: float) -> None:
+        """With `ahead`: for each load near its capacity (AHEAD_AT), compile in the background the program of the
+        sizes an overflow of that capacity alone would grow to; `args` are a segment's (params, carry, keys, limits),
+        `compiled` the seconds it waited on a compilation and `left` those the flight will take still (estimated):
+        a compilation longer than what is left of the flight would only delay its end."""
+        self._compile_s = max(self._compile_s, compiled)
+        if not self._ahead or left < self._compile_s:
+            return
+        for key, c in self.env.topology.capacity().items():
+            scale = neighbour_plan.grow(self.env.scale, {key: c + 1}, self.env.robots)
+            if np.max(load[key]) >= AHEAD_AT * c and scale != self.env.scale and scale not in self._compiling:
+                self._compile_ahead(scale, args)
+                self._phases.note(f"  compiling ahead, in the background, the sizes an overflow of {key} {c} would grow to")
+
+    def _compile_ahead(self, scale: ScaleConfig, args: tuple) -> None:
+        params, carry, keys, limits = args
+        shapes = jax.eval_shape(lambda c: c.replace(state=sparse_step.resized(c.state, scale)), carry)
+        built: list = []
+
+        def build() -> None:
+            env = self.grown(scale)
+            parts = self._program(env)
+            parts.advance.prepare(params, shapes, keys, limits, timed=False)
+            built.append((env, parts))
+
+        thread = threading.Thread(target=build, name="compile-ahead")
+        self._compiling[scale] = (thread, built)
+        thread.start()
+
+
+def segment_line(lo: int, hi: int, steps: int, seconds: float, compiled: float, load: dict, capacity: dict[str, int]) -> str:
+    """One line about a flown segment (`fly --verbose`): its steps, wall seconds (its compilation apart) and the
+    cell list's loads against their capacities, '!' where one is over."""
+    flown = seconds - compiled
+    compile = f", compile {compiled:.2f} s" if compiled else ""
+    loads = ", ".join(f"{k} {int(np.max(load[k]))}/{c}{'!' * bool(np.max(load[k]) > c)}" for k, c in capacity.items())
+    return f"segment {lo:,}-{hi:,} of {steps:,} steps: {flown:.2f} s ({1e3 * flown / (hi - lo):.2f} ms a step){compile}; {loads}"
 
 
 def segment_program(

@@ -219,7 +219,25 @@ def cmd_scene(args) -> int:
 def cmd_fly(args) -> int:
     from swarm_sim.phases import Phases, phase_lines
 
-    phases = Phases()
+    phases = Phases(log=verbose_log if args.verbose else None)
+    try:
+        return fly_command(args, phases)
+    except KeyboardInterrupt:  # Ctrl-C, SIGTERM, `timeout`: a cut run still says where its time went
+        if args.verbose:
+            print("\n".join(["swarm-sim: phases until interrupted:", *phase_lines(phases.rounded())]), file=sys.stderr)
+        raise
+
+
+def verbose_log(line: str) -> None:
+    """A line of `fly --verbose` on stderr as it happens, above the progress bar if one is drawn."""
+    from tqdm import tqdm
+
+    tqdm.write(line, file=sys.stderr)
+
+
+def fly_command(args, phases) -> int:
+    from swarm_sim.phases import phase_lines
+
     with phases("imports"):
         from swarm_sim.io_utils import check_distinct, ensure_writable
         from swarm_sim.task.formations import build_scenario  # NumPy only: input mistakes are reported before JAX loads

@@ -156,6 +156,21 @@ def test_fly_reports_its_phases():
     assert "phases:" in shown and "compile:" in shown and "flight:" in shown
 
 
+def test_an_interrupted_verbose_flight_still_prints_its_phases(monkeypatch):
+    import swarm_sim.apps.fly as fly_app
+
+    def cut(scn, request, phases):  # Ctrl-C, SIGTERM or `timeout` while the flight plans
+        with phases("plan"):
+            raise KeyboardInterrupt
+
+    monkeypatch.setattr(fly_app, "fly", cut)
+    proc = in_process("fly", "--robots", "3", "--controller", "goto", "--verbose")
+    assert proc.returncode == 130
+    shown = proc.stderr.splitlines()
+    assert shown[-1] == "swarm-sim: interrupted" and "swarm-sim: phases until interrupted:" in shown
+    assert any(line.split()[0] == "scenario:" for line in shown) and any(line.split()[0] == "plan:" for line in shown)
+
+
 def test_a_flight_too_large_for_the_device_is_refused_before_it_compiles(monkeypatch):
     import swarm_sim.apps.fly as fly_app
 

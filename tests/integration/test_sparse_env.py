@@ -128,3 +128,29 @@ def test_an_overflowing_flight_is_detected_and_flown_again(monkeypatch):
     assert again[0]["robots_at_goal"] == dense[0]["robots_at_goal"]
     assert again[0]["min_separation_m"] == pytest.approx(dense[0]["min_separation_m"], abs=1e-3)
     assert dataclasses.replace(tight).cell_capacity == 1  # the caller's config is left as it was
+
+
+@pytest.mark.slow
+def test_programs_compiled_ahead_fly_the_same_sizes_and_numbers(monkeypatch):
+    # the overflowing swap above, flown with and without compiling grown programs ahead in the background (always
+    # worth it here: the time the flight has left is taken as endless); an overflow finds its program compiled ahead
+    import math
+
+    from swarm_sim.phases import Phases
+
+    monkeypatch.setattr(fly_module, "SEGMENT_STEPS", 40)
+    look_ahead = fly_module.CellLists.look_ahead
+    monkeypatch.setattr(
+        fly_module.CellLists, "look_ahead", lambda self, load, args, c, left: look_ahead(self, load, args, c, math.inf)
+    )
+    policy_of, params, swarm, _ = load_controller("goto", None, __import__("swarm_sim").config.SwarmConfig(), 40)
+    scn = build_scenario(40, "swap", seed=0)
+    tight = ScaleConfig(sparse_from=1, linear_from=10**9, cell=0.5, cell_capacity=1, stragglers=40, loners=40, partners=1)
+    flown, notes = {}, {}
+    for ahead in (False, True):
+        monkeypatch.setattr(fly_module, "compiles_ahead", lambda ahead=ahead: ahead)
+        notes[ahead] = []
+        flown[ahead], _ = fly_scenarios(policy_of, params, [scn], swarm, 300, scale=tight, phases=Phases(log=notes[ahead].append))
+    assert flown[True] == flown[False]  # every number, and the cell list's loads and capacities
+    assert any("compiled ahead for it" in line for line in notes[True])
+    assert not any("ahead" in line for line in notes[False])

@@ -35,3 +35,20 @@ def test_a_phase_left_by_an_exception_is_still_charged():
         pass
     assert phases.seconds == {"plan": 2.0}
     assert phase_lines({"plan": 2.0, "flight": 6.0})[1].split()[:2] == ["flight:", "6.00"]
+
+
+def test_notes_go_to_the_log_as_they_happen_and_nowhere_without_one():
+    lines: list[str] = []
+    phases = Phases(log=lines.append)
+    phases.note("segment 0-300")
+    assert lines == ["segment 0-300"]
+    Phases().note("dropped")  # no log: nothing to hand it to, and no error
+
+
+def test_a_segment_line_names_its_steps_time_and_the_loads_over_capacity():
+    from swarm_sim.apps.fly import segment_line
+
+    load, capacity = {"cell": 50, "loners": 3}, {"cell": 48, "loners": 16}
+    line = segment_line(300, 600, 1000, seconds=4.5, compiled=1.5, load=load, capacity=capacity)
+    assert line.startswith("segment 300-600 of 1,000 steps: 3.00 s (10.00 ms a step), compile 1.50 s;")
+    assert "cell 50/48!" in line and "loners 3/16" in line and "16!" not in line
