@@ -202,22 +202,51 @@ def precompiled(jitted, phases: Phases, static: tuple[int, ...] = ()) -> Precomp
 
 
 class Precompiled:
-    """A jax.jit function compiled once per value of its static arguments, before its first call (`precompiled`)."""
+    """A jax.jit function compiled once per value of its static arguments, before its first call (`precompiled`), or
+    in a background thread (`prepare_aside`): XLA compiles without the GIL, so programs compile side by side."""
 
     def __init__(self, jitted, phases: Phases, static: tuple[int, ...] = ()):
         self._jitted, self._phases, self._static, self._programs = jitted, phases, static, {}
+        self._aside: dict[tuple, threading.Thread] = {}
 
     def __call__(self, *args):
         return self.prepare(*args)(*(a for i, a in enumerate(args) if i not in self._static))
 
-    def prepare(self, *args, timed: bool = True):
-        """The program for arguments like `args` (arrays or jax.ShapeDtypeStruct), compiled now if it is not yet;
-        `timed=False` leaves the phases alone (a compilation in another thread overlaps them)."""
+    def prepare(self, *args):
+        """The program for arguments like `args` (arrays or jax.ShapeDtypeStruct), compiled now if it is not yet
+        (waiting for a compilation aside is time compiling too; one that failed is done again here, where its error
+        shows)."""
         key = tuple(args[i] for i in self._static)
         if key not in self._programs:
-            with self._phases("compile") if timed else contextlib.nullcontext():
-                self._programs[key] = self._jitted.lower(*args).compile()
+            with self._phases("compile"):
+                if (thread := self._aside.pop(key, None)) is not None:
+                    thread.join()
+                if key not in self._programs:
+                    self._programs[key] = self._jitted.lower(*args).compile()
         return self._programs[key]
+
+    def shapes(self, *args):
+        """What the function returns for `args`, as jax.ShapeDtypeStruct (traced, not compiled)."""
+        return jax.eval_shape(self._jitted, *args)
+
+    def prepare_aside(self, *args) -> None:
+        """Start compiling the program for arguments like `args` in a background thread, if it is not compiled or
+        under way."""
+        key = tuple(args[i] for i in self._static)
+        if key in self._programs or key in self._aside:
+            return
+
+        def compile_it() -> None:
+            with contextlib.suppress(Exception):  # `prepare` compiles it again and raises
+                self._programs[key] = self._jitted.lower(*args).compile()
+
+        self._aside[key] = threading.Thread(target=compile_it, name="compile-aside")
+        self._aside[key].start()
+
+    def wait(self) -> None:
+        """Wait for the compilations under way (a thread still compiling as the process exits aborts it)."""
+        for thread in list(self._aside.values()):
+            thread.join()
 
 
 def fly_in_segments(
@@ -241,6 +270,10 @@ def fly_in_segments(
     lists = CellLists(env, lambda e: segment_program(e, policy_of, keep, phases, mesh), ahead and mesh is None, phases)
     d = swarm.drone
     starts, goals = (scenarios.lift_layouts([getattr(s, f) for s in scns], d.dim, d.altitude) for f in ("starts", "goals"))
+    if mesh is None:  # the segment and the summary compile beside the start, each in its own thread
+        first = lists.parts.start.shapes(starts, goals)
+        lists.parts.advance.prepare_aside(params, first, keys[:, :seg], limits)
+        lists.parts.finish.prepare_aside(first, limits)
     with phases("flight"):
         carry = lists.parts.start(starts, goals)
     records = []
@@ -299,35 +332,32 @@ class CellLists:
 
     After an overflow the sizes are `neighbour_plan.grow`'s, as always, so every flight flies the same sizes and
     numbers; with `ahead`, the grown program an overflow is likely to ask for next is compiled in a background
-    thread while segments fly (XLA compiles without the GIL; on an accelerator the host's cores idle meanwhile), and
-    an overflow that asks for exactly those sizes finds it ready or under way."""
+    thread while segments fly (on an accelerator the host's cores idle meanwhile), and an overflow that asks for
+    exactly those sizes finds it ready or under way."""
 
     def __init__(self, env: SwarmEnv, program, ahead: bool, phases: Phases):
         self.env, self.parts, self._program, self._ahead, self._phases = env, program(env), program, ahead, phases
-        self._compiling: dict[ScaleConfig, tuple[threading.Thread, list]] = {}  # scale -> (thread, [(env, parts)])
+        self._grown: dict[ScaleConfig, tuple[SwarmEnv, flights.FlightProgram]] = {}  # compiled ahead, or under way
         self._compile_s = 0.0  # the longest compilation a segment waited on
-
-    def close(self) -> None:
-        """Wait for the compilations still under way (a thread compiling as the process exits aborts it)."""
-        for thread, _ in self._compiling.values():
-            thread.join()
 
     def grown(self, scale: ScaleConfig) -> SwarmEnv:
         e = self.env
         return SwarmEnv(e.robots, e.scenario_fn, e.cfg, e.physics, scale=scale, shield=e.shield, obstacles=e.obstacles)
 
+    def close(self) -> None:
+        """Wait for the compilations under way."""
+        for parts in [self.parts, *(p for _, p in self._grown.values())]:
+            for program in (parts.start, parts.advance, parts.finish):
+                program.wait()
+
     def overflowed(self, load: dict[str, int], carry: flights.FlightCarry) -> flights.FlightCarry:
         """Switch to the sizes `grow` gives for `load` (the program compiled ahead for them, if any); the carry
         resized for them."""
         scale = neighbour_plan.grow(self.env.scale, load, self.env.robots)
-        thread, built = self._compiling.pop(scale, (None, []))
-        if thread is not None:
-            with self._phases("compile"):  # what is left of it
-                thread.join()
-        if built:
-            self.env, self.parts = built[0]
+        if scale in self._grown:
+            self.env, self.parts = self._grown.pop(scale)
             self._phases.note("  over capacity ('!'): the segment again, with the program compiled ahead for it")
-        else:  # not compiled ahead (or that failed: compiled here, where an error shows)
+        else:
             with self._phases("env"):
                 self.env = self.grown(scale)
                 self.parts = self._program(self.env)
@@ -342,26 +372,16 @@ class CellLists:
         self._compile_s = max(self._compile_s, compiled)
         if not self._ahead or left < self._compile_s:
             return
+        params, carry, keys, limits = args
         for key, c in self.env.topology.capacity().items():
             scale = neighbour_plan.grow(self.env.scale, {key: c + 1}, self.env.robots)
-            if np.max(load[key]) >= AHEAD_AT * c and scale != self.env.scale and scale not in self._compiling:
-                self._compile_ahead(scale, args)
+            if np.max(load[key]) >= AHEAD_AT * c and scale != self.env.scale and scale not in self._grown:
+                env = self.grown(scale)
+                parts = self._program(env)
+                shapes = jax.eval_shape(lambda c, scale=scale: c.replace(state=sparse_step.resized(c.state, scale)), carry)
+                parts.advance.prepare_aside(params, shapes, keys, limits)
+                self._grown[scale] = (env, parts)
                 self._phases.note(f"  compiling ahead, in the background, the sizes an overflow of {key} {c} would grow to")
-
-    def _compile_ahead(self, scale: ScaleConfig, args: tuple) -> None:
-        params, carry, keys, limits = args
-        shapes = jax.eval_shape(lambda c: c.replace(state=sparse_step.resized(c.state, scale)), carry)
-        built: list = []
-
-        def build() -> None:
-            env = self.grown(scale)
-            parts = self._program(env)
-            parts.advance.prepare(params, shapes, keys, limits, timed=False)
-            built.append((env, parts))
-
-        thread = threading.Thread(target=build, name="compile-ahead")
-        self._compiling[scale] = (thread, built)
-        thread.start()
 
 
 def segment_line(lo: int, hi: int, steps: int, seconds: float, compiled: float, load: dict, capacity: dict[str, int]) -> str:

@@ -15,6 +15,9 @@ from scipy.spatial import cKDTree
 SLACK = 1e-9
 """Pairs are gathered from the k-d tree within gap x (1 + SLACK), then decided by the rule's own float64 test, so a
 pair at the gap to the last bit is judged exactly as the sequential rule judges it."""
+TREE = dict(balanced_tree=False, compact_nodes=False)
+"""k-d trees built by sliding midpoint, not median: 2-3x faster to build over millions of candidates, and a tree's
+shape changes only the order in which pairs are found, never which (the rounds below read them as a set)."""
 GROW_AFTER = 50
 """Batches tried at one side before the square grows by GROWTH: a square too dense to fill grows instead of looping."""
 GROWTH = 1.2
@@ -36,10 +39,14 @@ def dart_throw(n: int, side: float, gap: float, rng: np.random.Generator) -> np.
     return kept
 
 
-def _too_close(a: np.ndarray, b: np.ndarray, gap: float) -> np.ndarray:
-    """The rule's test for the pairs (a[k], b[k]): closer than `gap`."""
-    d = a - b
-    return d[:, 0] * d[:, 0] + d[:, 1] * d[:, 1] < gap**2
+def _too_close(a: np.ndarray, ia: np.ndarray, b: np.ndarray, ib: np.ndarray, gap: float) -> np.ndarray:
+    """The rule's test for the pairs (a[ia[k]], b[ib[k]]): closer than `gap`. Gathered column by column and computed
+    in place (5x faster than gathering rows over millions of pairs; the same float64 operations in the same order)."""
+    dx, dy = (np.take(np.ascontiguousarray(a[:, c]), ia) - np.take(np.ascontiguousarray(b[:, c]), ib) for c in (0, 1))
+    dx *= dx
+    dy *= dy
+    dx += dy
+    return dx < gap**2
 
 
 def _clear_of(cand: np.ndarray, kept: np.ndarray, gap: float) -> np.ndarray:
@@ -47,16 +54,16 @@ def _clear_of(cand: np.ndarray, kept: np.ndarray, gap: float) -> np.ndarray:
     clear = np.ones(len(cand), bool)
     if len(kept) == 0:
         return clear
-    pairs = cKDTree(cand).sparse_distance_matrix(cKDTree(kept), gap * (1 + SLACK), output_type="ndarray")
+    pairs = cKDTree(cand, **TREE).sparse_distance_matrix(cKDTree(kept, **TREE), gap * (1 + SLACK), output_type="ndarray")
     i, j = pairs["i"], pairs["j"]
-    clear[i[_too_close(kept[j], cand[i], gap)]] = False
+    clear[i[_too_close(kept, j, cand, i, gap)]] = False
     return clear
 
 
 def _first_independent(points: np.ndarray, gap: float) -> np.ndarray:
     """Indices, ascending, of the points the sequential rule keeps from `points` alone (no point kept before them)."""
-    pairs = cKDTree(points).query_pairs(gap * (1 + SLACK), output_type="ndarray")
-    pairs = pairs[_too_close(points[pairs[:, 0]], points[pairs[:, 1]], gap)]
+    pairs = cKDTree(points, **TREE).query_pairs(gap * (1 + SLACK), output_type="ndarray")
+    pairs = pairs[_too_close(points, pairs[:, 0], points, pairs[:, 1], gap)]
     early, late = pairs.min(axis=1), pairs.max(axis=1)  # `late` conflicts with the earlier `early`
     UNDECIDED, KEPT, REJECTED = 0, 1, 2  # noqa: N806
     state = np.zeros(len(points), np.int8)

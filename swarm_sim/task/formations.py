@@ -331,7 +331,7 @@ def closest_pair(points: np.ndarray) -> tuple[int, int, float] | None:
         return None
     from scipy.spatial import cKDTree
 
-    dist, idx = cKDTree(points).query(points, k=2)
+    dist, idx = cKDTree(points).query(points, k=2, workers=-1)  # every core: each query alone, the same answers
     own = idx[:, 0] == np.arange(len(points))  # with duplicates, the first hit may be the other copy, not the point
     other, gap = np.where(own, idx[:, 1], idx[:, 0]), np.where(own, dist[:, 1], dist[:, 0])
     i = int(np.argmin(gap))

@@ -56,10 +56,11 @@ def plan(starts: np.ndarray, goals: np.ndarray, swarm: SwarmConfig, base: ScaleC
     k, listed = sparse_step.nearest_count(g, n, base), sparse_step.lists_neighbours(g, base)
     # a listed robot's neighbours stay exact while it and every other robot moved less than half this in all
     skin = 2 * sparse_step.list_skin(swarm, base) if listed else 0.0
-    kth = np.concatenate([cKDTree(p).query(p, k=k + 1)[0][:, -1] for p in (starts, goals)])
+    kth = np.concatenate([cKDTree(p).query(p, k=k + 1, workers=-1)[0][:, -1] for p in (starts, goals)])  # every core
     floor = max(delta, g.radius if g.kind == "radius" else 0.0)
     cells = [base.cell] if base.cell else sorted({max(floor, float(np.quantile(kth, q)) + skin) for q in CELL_QUANTILES})
-    beyond = lambda r: MARGIN * max(np.sum(kth[:n] > r), np.sum(kth[n:] > r))  # noqa: E731  (robots, either layout)
+    ranked = [np.sort(kth[:n]), np.sort(kth[n:])]  # each layout's, sorted once: a count beyond r is one search
+    beyond = lambda r: MARGIN * max(n - np.searchsorted(x, r, side="right") for x in ranked)  # noqa: E731  (robots, either layout)
     best = None
     for cell in cells:
         fullest = max(fullest_cell(p, cell) for p in (starts, goals))
@@ -79,10 +80,13 @@ def plan(starts: np.ndarray, goals: np.ndarray, swarm: SwarmConfig, base: ScaleC
 
 def fullest_cell(points: np.ndarray, cell: float) -> int:
     """Most of `points` (N, dim) in one cell of side `cell` (cells numbered along each axis, then as one integer:
-    a 1-D sort, O(N log N), instead of a sort of rows)."""
+    counted in O(N) where there are not many more cells than points, else by a 1-D sort, O(N log N))."""
     index = np.floor(points / cell).astype(np.int64)
     index -= index.min(axis=0)
-    flat = np.ravel_multi_index(tuple(index.T), tuple(index.max(axis=0) + 1))
+    shape = tuple(index.max(axis=0) + 1)
+    flat = np.ravel_multi_index(tuple(index.T), shape)
+    if math.prod(shape) <= 4 * len(points):
+        return int(np.bincount(flat).max())
     return int(np.unique(flat, return_counts=True)[1].max())
 
 
