@@ -10,7 +10,6 @@ from __future__ import annotations
 import contextlib
 import dataclasses
 import os
-import threading
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -22,6 +21,7 @@ import numpy as np
 from jax.sharding import Mesh
 
 from swarm_sim import config, registry
+from swarm_sim.apps.programs import CellLists, Precompiled, compiles_ahead
 from swarm_sim.config import AirframeConfig, SwarmConfig
 from swarm_sim.errors import UserError
 from swarm_sim.learn import flights, parallel
@@ -31,7 +31,7 @@ from swarm_sim.phases import Phases
 from swarm_sim.registry import refuse_unsensed
 from swarm_sim.scale import ScaleConfig
 from swarm_sim.sim.obstacles import Obstacles
-from swarm_sim.task import neighbour_plan, scenarios, sparse_step
+from swarm_sim.task import neighbour_plan, scenarios
 from swarm_sim.task.env import SwarmEnv
 from swarm_sim.task.formations import Scenario, build_scenario, episode_steps
 from swarm_sim.task.neighbours import CapacityOverflow
@@ -201,54 +201,6 @@ def precompiled(jitted, phases: Phases, static: tuple[int, ...] = ()) -> Precomp
     return Precompiled(jitted, phases, static)
 
 
-class Precompiled:
-    """A jax.jit function compiled once per value of its static arguments, before its first call (`precompiled`), or
-    in a background thread (`prepare_aside`): XLA compiles without the GIL, so programs compile side by side."""
-
-    def __init__(self, jitted, phases: Phases, static: tuple[int, ...] = ()):
-        self._jitted, self._phases, self._static, self._programs = jitted, phases, static, {}
-        self._aside: dict[tuple, threading.Thread] = {}
-
-    def __call__(self, *args):
-        return self.prepare(*args)(*(a for i, a in enumerate(args) if i not in self._static))
-
-    def prepare(self, *args):
-        """The program for arguments like `args` (arrays or jax.ShapeDtypeStruct), compiled now if it is not yet
-        (waiting for a compilation aside is time compiling too; one that failed is done again here, where its error
-        shows)."""
-        key = tuple(args[i] for i in self._static)
-        if key not in self._programs:
-            with self._phases("compile"):
-                if (thread := self._aside.pop(key, None)) is not None:
-                    thread.join()
-                if key not in self._programs:
-                    self._programs[key] = self._jitted.lower(*args).compile()
-        return self._programs[key]
-
-    def shapes(self, *args):
-        """What the function returns for `args`, as jax.ShapeDtypeStruct (traced, not compiled)."""
-        return jax.eval_shape(self._jitted, *args)
-
-    def prepare_aside(self, *args) -> None:
-        """Start compiling the program for arguments like `args` in a background thread, if it is not compiled or
-        under way."""
-        key = tuple(args[i] for i in self._static)
-        if key in self._programs or key in self._aside:
-            return
-
-        def compile_it() -> None:
-            with contextlib.suppress(Exception):  # `prepare` compiles it again and raises
-                self._programs[key] = self._jitted.lower(*args).compile()
-
-        self._aside[key] = threading.Thread(target=compile_it, name="compile-aside")
-        self._aside[key].start()
-
-    def wait(self) -> None:
-        """Wait for the compilations under way (a thread still compiling as the process exits aborts it)."""
-        for thread in list(self._aside.values()):
-            thread.join()
-
-
 def fly_in_segments(
     env: SwarmEnv, policy_of: PolicyOf, params, scns: list[Scenario], steps: int, keep: bool, progress: bool,
     phases: Phases | None = None, mesh: Mesh | None = None, ahead: bool | None = None,
@@ -270,45 +222,24 @@ def fly_in_segments(
     lists = CellLists(env, lambda e: segment_program(e, policy_of, keep, phases, mesh), ahead and mesh is None, phases)
     d = swarm.drone
     starts, goals = (scenarios.lift_layouts([getattr(s, f) for s in scns], d.dim, d.altitude) for f in ("starts", "goals"))
-    if mesh is None:  # the segment and the summary compile beside the start, each in its own thread
-        first = lists.parts.start.shapes(starts, goals)
-        lists.parts.advance.prepare_aside(params, first, keys[:, :seg], limits)
-        lists.parts.finish.prepare_aside(first, limits)
-    with phases("flight"):
-        carry = lists.parts.start(starts, goals)
     records = []
     bar = tqdm(total=steps, disable=not progress, desc=f"flying {robots:,} robots", unit="step", dynamic_ncols=True)
     with bar, contextlib.closing(lists):
+        if mesh is None:  # the segment and the summary compile beside the start, each in its own thread
+            first = lists.parts.start.shapes(starts, goals)
+            lists.parts.advance.prepare_aside(params, first, keys[:, :seg], limits)
+            lists.parts.finish.prepare_aside(first, limits)
+        with phases("flight"):
+            carry = lists.parts.start(starts, goals)
         for lo in range(0, steps, seg):
-            for _ in range(MAX_CAPACITY_RERUNS + 1):
-                began, compiled = time.perf_counter(), phases.seconds.get("compile", 0.0)
-                args = (params, carry, keys[:, lo : lo + seg], limits)
-                with phases("flight"):
-                    nxt, record = lists.parts.advance(*args)
-                    load = jax.tree_util.tree_map(np.asarray, nxt.state.load)  # waits for the segment
-                compiled, seconds = phases.seconds.get("compile", 0.0) - compiled, time.perf_counter() - began
-                capacity, hi = lists.env.topology.capacity(), min(lo + seg, steps)
-                phases.note(segment_line(lo, hi, steps, seconds, compiled, load, capacity))
-                try:  # outside jit: the segment again with room for what it needed
-                    flights.check_capacity({"load": load, "capacity": capacity})
-                    lists.look_ahead(load, args, compiled, (seconds - compiled) * (steps - hi) / (hi - lo))
-                    break
-                except CapacityOverflow as exc:
-                    last = exc
-                    carry = lists.overflowed(exc.load, carry)
-            else:
-                raise UserError(
-                    f"the neighbour search overflowed {MAX_CAPACITY_RERUNS + 1} times ({last}): the robots bunch up more "
-                    "than a cell list holds; lower --robots or raise --spacing"
-                )
-            carry = nxt
+            carry, record = fly_segment(lists, (params, carry, keys[:, lo : lo + seg], limits), lo, steps, phases)
             if keep:
                 with phases("recording"):
                     records.append(jax.tree_util.tree_map(lambda x: np.asarray(x[0]), record))
             bar.update(min(seg, steps - lo))
-    with phases("summary"):
-        summ = jax.tree_util.tree_map(np.asarray, lists.parts.finish(carry, limits))
-        numbers = [flights.flight_numbers(summ, j, PRINTED_DIGITS) for j in range(len(scns))]
+        with phases("summary"):
+            summ = jax.tree_util.tree_map(np.asarray, lists.parts.finish(carry, limits))
+            numbers = [flights.flight_numbers(summ, j, PRINTED_DIGITS) for j in range(len(scns))]
     if not keep:
         return numbers, None
     with phases("recording"):
@@ -316,72 +247,31 @@ def fly_in_segments(
         return numbers, flights.plain_trajectory((per_step, starts[0], goals[0]), steps, swarm)
 
 
-def compiles_ahead() -> bool:
-    """Whether a sparse flight compiles grown programs ahead (`CellLists`): on an accelerator, whose host's cores idle
-    while it flies; not on the CPU, where a background compilation takes cores from the flight itself."""
-    return jax.devices()[0].platform != "cpu"
-
-
-AHEAD_AT = 0.75
-"""After a segment within capacity, every load at this share of its capacity or more starts compiling, in the
-background, the program that an overflow of those capacities would grow to (`CellLists.look_ahead`)."""
-
-
-class CellLists:
-    """A sparse flight's env and segment program at its current cell-list sizes, and the programs of grown sizes.
-
-    After an overflow the sizes are `neighbour_plan.grow`'s, as always, so every flight flies the same sizes and
-    numbers; with `ahead`, the grown program an overflow is likely to ask for next is compiled in a background
-    thread while segments fly (on an accelerator the host's cores idle meanwhile), and an overflow that asks for
-    exactly those sizes finds it ready or under way."""
-
-    def __init__(self, env: SwarmEnv, program, ahead: bool, phases: Phases):
-        self.env, self.parts, self._program, self._ahead, self._phases = env, program(env), program, ahead, phases
-        self._grown: dict[ScaleConfig, tuple[SwarmEnv, flights.FlightProgram]] = {}  # compiled ahead, or under way
-        self._compile_s = 0.0  # the longest compilation a segment waited on
-
-    def grown(self, scale: ScaleConfig) -> SwarmEnv:
-        e = self.env
-        return SwarmEnv(e.robots, e.scenario_fn, e.cfg, e.physics, scale=scale, shield=e.shield, obstacles=e.obstacles)
-
-    def close(self) -> None:
-        """Wait for the compilations under way."""
-        for parts in [self.parts, *(p for _, p in self._grown.values())]:
-            for program in (parts.start, parts.advance, parts.finish):
-                program.wait()
-
-    def overflowed(self, load: dict[str, int], carry: flights.FlightCarry) -> flights.FlightCarry:
-        """Switch to the sizes `grow` gives for `load` (the program compiled ahead for them, if any); the carry
-        resized for them."""
-        scale = neighbour_plan.grow(self.env.scale, load, self.env.robots)
-        if scale in self._grown:
-            self.env, self.parts = self._grown.pop(scale)
-            self._phases.note("  over capacity ('!'): the segment again, with the program compiled ahead for it")
-        else:
-            with self._phases("env"):
-                self.env = self.grown(scale)
-                self.parts = self._program(self.env)
-            self._phases.note("  over capacity ('!'): the segment again, with room for what it needed")
-        return carry.replace(state=sparse_step.resized(carry.state, scale))
-
-    def look_ahead(self, load: dict, args: tuple, compiled: float, left: float) -> None:
-        """With `ahead`: for each load near its capacity (AHEAD_AT), compile in the background the program of the
-        sizes an overflow of that capacity alone would grow to; `args` are a segment's (params, carry, keys, limits),
-        `compiled` the seconds it waited on a compilation and `left` those the flight will take still (estimated):
-        a compilation longer than what is left of the flight would only delay its end."""
-        self._compile_s = max(self._compile_s, compiled)
-        if not self._ahead or left < self._compile_s:
-            return
-        params, carry, keys, limits = args
-        for key, c in self.env.topology.capacity().items():
-            scale = neighbour_plan.grow(self.env.scale, {key: c + 1}, self.env.robots)
-            if np.max(load[key]) >= AHEAD_AT * c and scale != self.env.scale and scale not in self._grown:
-                env = self.grown(scale)
-                parts = self._program(env)
-                shapes = jax.eval_shape(lambda c, scale=scale: c.replace(state=sparse_step.resized(c.state, scale)), carry)
-                parts.advance.prepare_aside(params, shapes, keys, limits)
-                self._grown[scale] = (env, parts)
-                self._phases.note(f"  compiling ahead, in the background, the sizes an overflow of {key} {c} would grow to")
+def fly_segment(lists: CellLists, args: tuple, lo: int, steps: int, phases: Phases):
+    """(carry, record) after the segment of `args` (params, carry, keys, limits) from step `lo`, flown again with
+    grown cell lists while it overflows (at most MAX_CAPACITY_RERUNS times, else a UserError)."""
+    params, carry, keys, limits = args
+    hi = min(lo + keys.shape[1], steps)
+    for _ in range(MAX_CAPACITY_RERUNS + 1):
+        began, compiled = time.perf_counter(), phases.seconds.get("compile", 0.0)
+        with phases("flight"):
+            nxt, record = lists.parts.advance(params, carry, keys, limits)
+            load = jax.tree_util.tree_map(np.asarray, nxt.state.load)  # waits for the segment
+        compiled, seconds = phases.seconds.get("compile", 0.0) - compiled, time.perf_counter() - began
+        capacity = lists.env.topology.capacity()
+        phases.note(segment_line(lo, hi, steps, seconds, compiled, load, capacity))
+        try:  # outside jit: the segment again with room for what it needed
+            flights.check_capacity({"load": load, "capacity": capacity})
+        except CapacityOverflow as exc:
+            last = exc
+            carry = lists.overflowed(exc.load, carry)
+            continue
+        lists.look_ahead(load, (params, carry, keys, limits), compiled, (seconds - compiled) * (steps - hi) / (hi - lo))
+        return nxt, record
+    raise UserError(
+        f"the neighbour search overflowed {MAX_CAPACITY_RERUNS + 1} times ({last}): the robots bunch up more than a cell "
+        "list holds; lower --robots or raise --spacing"
+    )
 
 
 def segment_line(lo: int, hi: int, steps: int, seconds: float, compiled: float, load: dict, capacity: dict[str, int]) -> str:
