@@ -3,26 +3,32 @@
 # 100,000-robot random crossing for its full default duration and a 1,000,000-robot grid formation for 5 s.
 # Results: $OUT/scale1m.jsonl (bench rows), $OUT/fly*.json (summaries), $OUT/fly*.err (stderr, process wall and peak
 # RSS), and one report on stdout.
+# `fly --verbose` writes a line per flight segment (its time, compile wait, loads against capacities, reruns and
+# programs compiled ahead) and, when `timeout` cuts a flight, the phases until then, all in $OUT/fly*.err.
 # Sizes and time limits can be lowered (a smoke test on the CPU): BENCH_ROBOTS, BENCH_STEPS, FLY_RANDOM,
-# FLY_GRID, GRID_DURATION, BENCH_S, FLY_RANDOM_S, FLY_GRID_S (seconds; together under the device's 600 s per call).
+# FLY_GRID, GRID_DURATION, BENCH_S, FLY_RANDOM_S, FLY_GRID_S (seconds; together under the device's 600 s per call);
+# BENCH=0 skips the bench (measured 2026-12-20, docs/scale.md).
 BENCH_ROBOTS=${BENCH_ROBOTS:-1000000} BENCH_STEPS=${BENCH_STEPS:-200}
 FLY_RANDOM=${FLY_RANDOM:-100000} FLY_GRID=${FLY_GRID:-1000000} GRID_DURATION=${GRID_DURATION:-5}
-timeout "${BENCH_S:-170}" python3 tools/measure/scale_bench.py --robots "$BENCH_ROBOTS" --modes sparse-linear \
-  --steps "$BENCH_STEPS" --repeats 2 > "$OUT/scale1m.jsonl" 2> "$OUT/bench.err"
-echo "== scale_bench --robots $BENCH_ROBOTS (exit $?)"
+if [ "${BENCH:-1}" != 0 ]; then
+  timeout "${BENCH_S:-170}" python3 tools/measure/scale_bench.py --robots "$BENCH_ROBOTS" --modes sparse-linear \
+    --steps "$BENCH_STEPS" --repeats 2 > "$OUT/scale1m.jsonl" 2> "$OUT/bench.err"
+  echo "== scale_bench --robots $BENCH_ROBOTS (exit $?)"
+fi
 fly() {  # name, limit in s, then fly flags: $OUT/NAME.json and $OUT/NAME.err (with the process's wall and peak RSS)
   local name=$1 limit=$2; shift 2
   /usr/bin/time -f "process wall_s=%e peak_rss_kb=%M" timeout "$limit" python3 -m swarm_sim.cli fly --json --verbose "$@" \
     > "$OUT/$name.json" 2> "$OUT/$name.err"
   echo "== fly $* (exit $?)"
 }
-fly fly_random "${FLY_RANDOM_S:-190}" --robots "$FLY_RANDOM" --formation random
-fly fly_grid "${FLY_GRID_S:-220}" --robots "$FLY_GRID" --formation grid --duration "$GRID_DURATION"
+fly fly_random "${FLY_RANDOM_S:-170}" --robots "$FLY_RANDOM" --formation random
+fly fly_grid "${FLY_GRID_S:-200}" --robots "$FLY_GRID" --formation grid --duration "$GRID_DURATION"
 python3 - "$OUT" <<'PY'
 import json, re, sys
 from pathlib import Path
 out = Path(sys.argv[1])
-for line in (out / "scale1m.jsonl").read_text().splitlines():
+bench = out / "scale1m.jsonl"
+for line in bench.read_text().splitlines() if bench.exists() else []:
     r = json.loads(line)
     print(f"bench {r['robots']:,} robots on {r['device']}: {r['ms_per_step']} ms/step, {r['real_time_factor']}x real time, "
           f"{r['device_kb_per_robot']} kB/robot ({r['device_mb']} MB program, device peak {r['device_peak_mb']} MB), "
@@ -31,8 +37,17 @@ for name in ("fly_random", "fly_grid"):
     err = (out / f"{name}.err").read_text() if (out / f"{name}.err").exists() else ""
     wall = re.search(r"process wall_s=([\d.]+) peak_rss_kb=(\d+)", err)
     text = (out / f"{name}.json").read_text().strip() if (out / f"{name}.json").exists() else ""
+    lines = err.splitlines()
+    segments = [line for line in lines if line.startswith("segment ")]
+    print(f"{name}: {len(segments)} segments flown ({sum('!' in line for line in segments)} over capacity, "
+          f"{sum('compiled ahead for it' in line for line in lines)} with a program compiled ahead, "
+          f"{sum('compiling ahead' in line for line in lines)} compiled ahead); segments with a compile wait:")
+    print("\n".join(f"  {line}" for line in segments if "compile" in line) or "  none")
     if not text:
-        print(f"{name}: no summary; stderr tail: {err[-600:]}")
+        cut = [i for i, line in enumerate(lines) if line.startswith("swarm-sim: phases until interrupted")]
+        shown = lines[cut[0]:] if cut else lines[-12:]
+        print(f"{name}: no summary; last segment: {segments[-1] if segments else None}")
+        print("\n".join(f"  {line}" for line in shown))
         continue
     s = json.loads(text)
     process = float(wall.group(1)) if wall else None
