@@ -206,3 +206,15 @@ def test_blocked_assignment_is_a_permutation_exact_for_one_block_and_near_optima
     blocked = F.blocked_assignment(starts, goals, block=16)  # 8 blocks, solved side by side
     assert sorted(blocked) == list(range(120))
     assert total(exact) <= total(blocked) < 1.05 * total(exact)
+
+
+@pytest.mark.parametrize("spread", [10.0, 1e4])  # few cells per point (counted by bincount), and many (by a sort)
+def test_fullest_cell_counts_the_most_points_in_one_cell(spread):
+    from collections import Counter
+
+    from swarm_sim.task.neighbour_plan import fullest_cell
+
+    points = np.random.default_rng(0).normal(0.0, spread, size=(500, 2))
+    cell = 7.5
+    counted = Counter(map(tuple, np.floor(points / cell).astype(int).tolist()))
+    assert fullest_cell(points, cell) == max(counted.values())
