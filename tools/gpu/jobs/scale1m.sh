@@ -7,7 +7,8 @@
 # programs compiled ahead) and, when `timeout` cuts a flight, the phases until then, all in $OUT/fly*.err.
 # Sizes and time limits can be lowered (a smoke test on the CPU): BENCH_ROBOTS, BENCH_STEPS, FLY_RANDOM,
 # FLY_GRID, GRID_DURATION, BENCH_S, FLY_RANDOM_S, FLY_GRID_S (seconds; together under the device's 600 s per call);
-# BENCH=0 skips the bench (measured 2026-12-20, docs/scale.md).
+# BENCH=0 skips the bench (measured 2026-12-20, docs/scale.md); QUAD_S=SECONDS adds a quadrotor-mode flight of
+# QUAD_ROBOTS (default 100000) robots, grid formation, 2 s ($OUT/fly_quad.*).
 BENCH_ROBOTS=${BENCH_ROBOTS:-1000000} BENCH_STEPS=${BENCH_STEPS:-200}
 FLY_RANDOM=${FLY_RANDOM:-100000} FLY_GRID=${FLY_GRID:-1000000} GRID_DURATION=${GRID_DURATION:-5}
 if [ "${BENCH:-1}" != 0 ]; then
@@ -23,6 +24,9 @@ fly() {  # name, limit in s, then fly flags: $OUT/NAME.json and $OUT/NAME.err (w
 }
 fly fly_random "${FLY_RANDOM_S:-170}" --robots "$FLY_RANDOM" --formation random
 fly fly_grid "${FLY_GRID_S:-200}" --robots "$FLY_GRID" --formation grid --duration "$GRID_DURATION"
+if [ "${QUAD_S:-0}" != 0 ]; then
+  fly fly_quad "$QUAD_S" --dynamics quadrotor --robots "${QUAD_ROBOTS:-100000}" --formation grid --duration 2
+fi
 python3 - "$OUT" <<'PY'
 import json, re, sys
 from pathlib import Path
@@ -33,7 +37,9 @@ for line in bench.read_text().splitlines() if bench.exists() else []:
     print(f"bench {r['robots']:,} robots on {r['device']}: {r['ms_per_step']} ms/step, {r['real_time_factor']}x real time, "
           f"{r['device_kb_per_robot']} kB/robot ({r['device_mb']} MB program, device peak {r['device_peak_mb']} MB), "
           f"compile {r['compile_s']} s, host {r['host_s']}")
-for name in ("fly_random", "fly_grid"):
+for name in ("fly_random", "fly_grid", "fly_quad"):
+    if name == "fly_quad" and not (out / f"{name}.err").exists():
+        continue
     err = (out / f"{name}.err").read_text() if (out / f"{name}.err").exists() else ""
     wall = re.search(r"process wall_s=([\d.]+) peak_rss_kb=(\d+)", err)
     text = (out / f"{name}.json").read_text().strip() if (out / f"{name}.json").exists() else ""
