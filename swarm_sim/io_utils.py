@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import contextlib
+import math
 import os
 import shutil
 import tempfile
@@ -139,3 +140,12 @@ def read_user_text(path: Path, what: str, max_bytes: int, holds: str) -> str:
         return path.read_text()
     except (OSError, UnicodeDecodeError) as exc:
         raise UserError(f"cannot read {what} {path} ({getattr(exc, 'strerror', None) or exc}): give a UTF-8 text file") from None
+
+
+def json_safe(obj):
+    """`obj` with every non-finite float as None: --json output is strict JSON, which has no NaN or Infinity."""
+    if isinstance(obj, dict):
+        return {k: json_safe(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [json_safe(v) for v in obj]
+    return None if isinstance(obj, float) and not math.isfinite(obj) else obj

@@ -6,11 +6,15 @@ from __future__ import annotations
 
 import dataclasses
 
-from swarm_sim import registry
+from swarm_sim import limits, registry
 from swarm_sim.cli import argtypes
 from swarm_sim.cli.flag_table import Flag, add_flags, given, under
-from swarm_sim.config import MAX_LATENCY, AirframeConfig
+from swarm_sim.config import FORMATIONS, MAX_LATENCY, AirframeConfig
 from swarm_sim.errors import UserError
+
+FORMATION_HELP = f"{', '.join(FORMATIONS)}, or a .csv/.json file of x,y goal points"
+robots_type = argtypes.int_at_least(1, limits.MAX_ROBOTS, limits.robots_memory)
+"""A swarm size: 1 to limits.MAX_ROBOTS; a larger one names the memory it would need."""
 
 
 def dynamics_help(what: str, tail: str) -> str:

@@ -96,7 +96,7 @@ def test_resume_cuts_the_log_back_to_the_checkpoint(tmp_path):
 
 
 def test_json_output_never_holds_non_finite_numbers():
-    from swarm_sim.cli.main import json_safe
+    from swarm_sim.io_utils import json_safe
 
     out = json.dumps(json_safe({"a": float("inf"), "b": [float("nan"), 1.5], "c": None}), allow_nan=False)
     assert json.loads(out) == {"a": None, "b": [None, 1.5], "c": None}
