@@ -7,6 +7,7 @@ numbers ready for JSON.
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import os
 import time
@@ -20,6 +21,7 @@ import numpy as np
 from jax.sharding import Mesh
 
 from swarm_sim import config, registry
+from swarm_sim.apps.programs import CellLists, Precompiled, compiles_ahead
 from swarm_sim.config import AirframeConfig, SwarmConfig
 from swarm_sim.errors import UserError
 from swarm_sim.learn import flights, parallel
@@ -29,7 +31,7 @@ from swarm_sim.phases import Phases
 from swarm_sim.registry import refuse_unsensed
 from swarm_sim.scale import ScaleConfig
 from swarm_sim.sim.obstacles import Obstacles
-from swarm_sim.task import neighbour_plan, scenarios, sparse_step
+from swarm_sim.task import neighbour_plan, scenarios
 from swarm_sim.task.env import SwarmEnv
 from swarm_sim.task.formations import Scenario, build_scenario, episode_steps
 from swarm_sim.task.neighbours import CapacityOverflow
@@ -60,7 +62,10 @@ class FlightRequest:
     airframe: AirframeConfig = AirframeConfig()
     """Perturbations of the airframe: latency, lag, second-order stage, gain, sensor noise (nominal by default)."""
     shield: ShieldConfig | None = None
-    """The safety filter under the controller (task/shield.py); None: none."""
+    """The safety filter under the controller (task/shield.py); None: none, or a learned policy's own (policy_shield)."""
+    policy_shield: bool = True
+    """A learned policy trained with the shield (`train --shield`) flies under it unless `shield` says otherwise;
+    False flies it bare."""
     physics_hz: int | None = None
     """Physics rate (DroneConfig.at_rate; the quadrotor's onboard loops run at it); None: the swarm's own (50 Hz)."""
     duration: float | None = None
@@ -95,7 +100,10 @@ def fly_many(
     """
     robots, phases = len(scns[0].starts), phases or Phases()
     with phases("controller"):
-        r = dataclasses.replace(request, shield=flight_shield(request.controller, request.policy, request.shield))
+        shield = request.shield
+        if request.policy_shield:
+            shield = flight_shield(request.controller, request.policy, shield)
+        r = dataclasses.replace(request, shield=shield)
         policy_of, params, swarm, label = load_controller(r.controller, r.policy, r.swarm, robots, r.dynamics)
         policy_of = flights.shared(policy_key(r.controller, r.policy, r.swarm, robots, r.dynamics), lambda: policy_of)
     refuse_unsensed(r.controller, r.obstacles, swarm)
@@ -198,31 +206,23 @@ def device_bytes() -> int | None:
     return (device.memory_stats() or {}).get("bytes_limit")
 
 
-def precompiled(jitted, phases: Phases, static: tuple[int, ...] = (), programs: dict | None = None):
+def precompiled(jitted, phases: Phases, static: tuple[int, ...] = (), programs: dict | None = None) -> Precompiled:
     """`jitted` (a jax.jit function), compiled ahead of its first call for each value of its static arguments (their
     positions: `static`) and timed as phase "compile", so that a flight's phase is its run alone. `programs` keeps
     the compiled ones (static values -> program) for later calls; default: for this function's calls only."""
-    programs = {} if programs is None else programs
-
-    def call(*args):
-        key = tuple(args[i] for i in static)
-        if key not in programs:
-            with phases("compile"):
-                programs[key] = jitted.lower(*args).compile()
-        return programs[key](*(a for i, a in enumerate(args) if i not in static))
-
-    return call
+    return Precompiled(jitted, phases, static, programs)
 
 
 def fly_in_segments(
     env: SwarmEnv, policy_of: PolicyOf, params, scns: list[Scenario], steps: int, keep: bool, progress: bool,
-    phases: Phases | None = None, mesh: Mesh | None = None,
+    phases: Phases | None = None, mesh: Mesh | None = None, ahead: bool | None = None,
 ):  # fmt: skip
     """A sparse flight (scenarios as parallel worlds) in segments of SEGMENT_STEPS: after each, the host checks the
     cell list's loads; a segment over capacity is flown again from its start with room for what it needed
     (`neighbour_plan.grow`), at most MAX_CAPACITY_RERUNS times. Step t of flight f draws split(PRNGKey(seed_f),
-    steps)[t], as in one program. One compiled program serves every segment of one cell-list size. With a `mesh`
-    (learn/parallel.py robot_mesh) every world's robots are split over its devices."""
+    steps)[t], as in one program. One compiled program serves every segment of one cell-list size; `ahead` (None:
+    on an accelerator) compiles likely grown ones in the background (`CellLists`). With a `mesh` (learn/parallel.py
+    robot_mesh) every world's robots are split over its devices."""
     from tqdm import tqdm
 
     swarm, robots, phases = env.cfg, env.robots, phases or Phases()
@@ -230,48 +230,69 @@ def fly_in_segments(
     seg = min(SEGMENT_STEPS, steps)
     keys = jnp.stack([jax.random.split(jax.random.PRNGKey(s.seed), steps) for s in scns])
     keys = jnp.concatenate([keys, jnp.repeat(keys[:, -1:], -steps % seg, axis=1)], axis=1)  # past the limit: unused
-    parts = segment_program(env, policy_of, keep, phases, mesh)
+    ahead = compiles_ahead() if ahead is None else ahead
+    lists = CellLists(env, lambda e: segment_program(e, policy_of, keep, phases, mesh), ahead and mesh is None, phases)
     d = swarm.drone
     starts, goals = (scenarios.lift_layouts([getattr(s, f) for s in scns], d.dim, d.altitude) for f in ("starts", "goals"))
-    with phases("flight"):
-        carry = parts.start(starts, goals)
     records = []
-    with tqdm(total=steps, disable=not progress, desc=f"flying {robots:,} robots", unit="step", dynamic_ncols=True) as bar:
+    bar = tqdm(total=steps, disable=not progress, desc=f"flying {robots:,} robots", unit="step", dynamic_ncols=True)
+    with bar, contextlib.closing(lists):
+        if mesh is None:  # the segment and the summary compile beside the start, each in its own thread
+            first = lists.parts.start.shapes(starts, goals)
+            lists.parts.advance.prepare_aside(params, first, keys[:, :seg], limits)
+            lists.parts.finish.prepare_aside(first, limits)
+        with phases("flight"):
+            carry = lists.parts.start(starts, goals)
         for lo in range(0, steps, seg):
-            for _ in range(MAX_CAPACITY_RERUNS + 1):
-                with phases("flight"):
-                    nxt, record = parts.advance(params, carry, keys[:, lo : lo + seg], limits)
-                    load = jax.tree_util.tree_map(np.asarray, nxt.state.load)  # waits for the segment
-                try:  # outside jit: the segment again with room for what it needed
-                    flights.check_capacity({"load": load, "capacity": env.topology.capacity()})
-                    break
-                except CapacityOverflow as exc:
-                    last = exc
-                    with phases("env"):
-                        scale = neighbour_plan.grow(env.scale, exc.load, robots)
-                        env = SwarmEnv(
-                            robots, env.scenario_fn, swarm, env.physics, scale=scale, shield=env.shield, obstacles=env.obstacles
-                        )
-                        parts = segment_program(env, policy_of, keep, phases, mesh)
-                        carry = carry.replace(state=sparse_step.resized(carry.state, scale))
-            else:
-                raise UserError(
-                    f"the neighbour search overflowed {MAX_CAPACITY_RERUNS + 1} times ({last}): the robots bunch up more "
-                    "than a cell list holds; lower --robots or raise --spacing"
-                )
-            carry = nxt
+            carry, record = fly_segment(lists, (params, carry, keys[:, lo : lo + seg], limits), lo, steps, phases)
             if keep:
                 with phases("recording"):
                     records.append(jax.tree_util.tree_map(lambda x: np.asarray(x[0]), record))
             bar.update(min(seg, steps - lo))
-    with phases("summary"):
-        summ = jax.tree_util.tree_map(np.asarray, parts.finish(carry, limits))
-        numbers = [flights.flight_numbers(summ, j, PRINTED_DIGITS) for j in range(len(scns))]
+        with phases("summary"):
+            summ = jax.tree_util.tree_map(np.asarray, lists.parts.finish(carry, limits))
+            numbers = [flights.flight_numbers(summ, j, PRINTED_DIGITS) for j in range(len(scns))]
     if not keep:
         return numbers, None
     with phases("recording"):
         per_step = jax.tree_util.tree_map(lambda *x: np.concatenate(x), *records)
         return numbers, flights.plain_trajectory((per_step, starts[0], goals[0]), steps, swarm)
+
+
+def fly_segment(lists: CellLists, args: tuple, lo: int, steps: int, phases: Phases):
+    """(carry, record) after the segment of `args` (params, carry, keys, limits) from step `lo`, flown again with
+    grown cell lists while it overflows (at most MAX_CAPACITY_RERUNS times, else a UserError)."""
+    params, carry, keys, limits = args
+    hi = min(lo + keys.shape[1], steps)
+    for _ in range(MAX_CAPACITY_RERUNS + 1):
+        began, compiled = time.perf_counter(), phases.seconds.get("compile", 0.0)
+        with phases("flight"):
+            nxt, record = lists.parts.advance(params, carry, keys, limits)
+            load = jax.tree_util.tree_map(np.asarray, nxt.state.load)  # waits for the segment
+        compiled, seconds = phases.seconds.get("compile", 0.0) - compiled, time.perf_counter() - began
+        capacity = lists.env.topology.capacity()
+        phases.note(segment_line(lo, hi, steps, seconds, compiled, load, capacity))
+        try:  # outside jit: the segment again with room for what it needed
+            flights.check_capacity({"load": load, "capacity": capacity})
+        except CapacityOverflow as exc:
+            last = exc
+            carry = lists.overflowed(exc.load, carry)
+            continue
+        lists.look_ahead(load, (params, carry, keys, limits), compiled, (seconds - compiled) * (steps - hi) / (hi - lo))
+        return nxt, record
+    raise UserError(
+        f"the neighbour search overflowed {MAX_CAPACITY_RERUNS + 1} times ({last}): the robots bunch up more than a cell "
+        "list holds; lower --robots or raise --spacing"
+    )
+
+
+def segment_line(lo: int, hi: int, steps: int, seconds: float, compiled: float, load: dict, capacity: dict[str, int]) -> str:
+    """One line about a flown segment (`fly --verbose`): its steps, wall seconds (its compilation apart) and the
+    cell list's loads against their capacities, '!' where one is over."""
+    flown = seconds - compiled
+    compile = f", compile {compiled:.2f} s" if compiled else ""
+    loads = ", ".join(f"{k} {int(np.max(load[k]))}/{c}{'!' * bool(np.max(load[k]) > c)}" for k, c in capacity.items())
+    return f"segment {lo:,}-{hi:,} of {steps:,} steps: {flown:.2f} s ({1e3 * flown / (hi - lo):.2f} ms a step){compile}; {loads}"
 
 
 def segment_program(
