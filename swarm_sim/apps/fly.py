@@ -193,7 +193,7 @@ def fly_scenarios(
     with phases("flight"):
         numbers, traj = flights.fly_batch(
             run, params, [s.starts for s in scns], [s.goals for s in scns], [steps] * len(scns),
-            [s.seed for s in scns], swarm, cap=len(scns), ndigits=PRINTED_DIGITS,
+            [s.seed for s in scns], swarm, cap=len(scns), step_bucket=flights.FLY_STEP_BUCKET, ndigits=PRINTED_DIGITS,
         )  # fmt: skip
     return numbers, traj
 

@@ -166,8 +166,12 @@ FLIGHT_MEMORY_ENTRIES = 1 << 24  # worlds x N^2 per flight batch: bounds the den
 MAX_FLIGHT_WORLDS = 64
 STEP_BUCKET = 256
 """A chunk's program runs its longest flight rounded up to a multiple of this many steps, so that flights of other
-lengths share one program (eval, `fly`). The steps past a flight's limit leave its state as it was, and step t draws
-split(key, steps)[t], the same key whatever `steps` (JAX's partitionable threefry): the numbers do not change."""
+lengths share one program (eval; `fly` takes FLY_STEP_BUCKET). The steps past a flight's limit leave its state as it
+was, and step t draws split(key, steps)[t], the same key whatever `steps` (JAX's partitionable threefry): the numbers
+do not change."""
+FLY_STEP_BUCKET = 64
+"""`fly`'s bucket: finer than eval's, since a user's `fly` process flies once and pays for the padding (at most 63
+steps), while flights of nearby lengths (tests, notebooks) still share a program."""
 SHARED_PROGRAMS = 16
 """Programs a process keeps in `shared` (the least recently used one goes first)."""
 _shared: OrderedDict = OrderedDict()
