@@ -189,7 +189,7 @@ def fly_scenarios(
     key = ("fly", robots, len(scns), swarm, scale, request.airframe, request.shield, request.obstacles, keep_trajectory)
     key += (policy_of,)
     jitted, programs = flights.shared(key, lambda: (flights.flights_fn(env, policy_of, keep_trajectory), {}))
-    run = precompiled(jitted, phases, static=(5,), programs=programs)
+    run = Precompiled(jitted, phases, static=(5,), programs=programs)  # `steps` is static: compiled per bucket
     with phases("flight"):
         numbers, traj = flights.fly_batch(
             run, params, [s.starts for s in scns], [s.goals for s in scns], [steps] * len(scns),
@@ -204,13 +204,6 @@ def device_bytes() -> int | None:
     if device.platform == "cpu":
         return os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES")
     return (device.memory_stats() or {}).get("bytes_limit")
-
-
-def precompiled(jitted, phases: Phases, static: tuple[int, ...] = (), programs: dict | None = None) -> Precompiled:
-    """`jitted` (a jax.jit function), compiled ahead of its first call for each value of its static arguments (their
-    positions: `static`) and timed as phase "compile", so that a flight's phase is its run alone. `programs` keeps
-    the compiled ones (static values -> program) for later calls; default: for this function's calls only."""
-    return Precompiled(jitted, phases, static, programs)
 
 
 def fly_in_segments(
@@ -311,7 +304,7 @@ def segment_program(
         return shard(nxt), record
 
     programs = (jax.jit(start), jax.jit(advance), jax.jit(jax.vmap(parts.finish)))
-    return flights.FlightProgram(*(precompiled(f, phases) for f in programs))
+    return flights.FlightProgram(*(Precompiled(f, phases) for f in programs))
 
 
 __all__ = [

@@ -21,8 +21,9 @@ from swarm_sim.task.env import SwarmEnv
 
 
 class Precompiled:
-    """A jax.jit function compiled once per value of its static arguments, before its first call (`precompiled`), or
-    in a background thread (`prepare_aside`): XLA compiles without the GIL, so programs compile side by side."""
+    """A jax.jit function compiled once per value of its static arguments (their positions: `static`), before its
+    first call and timed as phase "compile", so that a flight's phase is its run alone; or in a background thread
+    (`prepare_aside`): XLA compiles without the GIL, so programs compile side by side."""
 
     def __init__(self, jitted, phases: Phases, static: tuple[int, ...] = (), programs: dict | None = None):
         """`programs` (static values -> compiled program) is shared with another Precompiled of the same `jitted`;

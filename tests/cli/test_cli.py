@@ -181,6 +181,6 @@ def test_a_flight_too_large_for_the_device_is_refused_before_it_compiles(monkeyp
     import swarm_sim.apps.fly as fly_app
 
     monkeypatch.setattr(fly_app, "device_bytes", lambda: 1_000_000)  # a 1 MB device
-    monkeypatch.setattr(fly_app, "precompiled", lambda *a, **k: pytest.fail("compiled"))
+    monkeypatch.setattr(fly_app, "Precompiled", lambda *a, **k: pytest.fail("compiled"))
     proc = in_process("fly", "--robots", "1024", "--formation", "random", "--controller", "goto")
     assert_user_error(proc, "1,024 robots", "device memory", "lower --robots")
