@@ -39,6 +39,22 @@ train_runs() {  # "NAME FLAGS..." per argument: every run trained at once (gpu_t
   tar czf "$OUT/runs.tgz" runs  # the checkpoints come back even if what follows runs out of time
 }
 
+last_checkpoints() {  # PREFIX VARIANT...: each run's last checkpoint, runs/PREFIX-VARIANT/checkpoint.msgpack, copied
+  # to runs/last/PREFIX-VARIANT.msgpack (the suite labels a policy by its file's stem); the copies made, in `flyers`
+  local prefix=$1 v; shift
+  mkdir -p runs/last
+  flyers=()
+  for v in "$@"; do
+    cp "runs/$prefix-$v/checkpoint.msgpack" "runs/last/$prefix-$v.msgpack" 2>/dev/null && flyers+=("runs/last/$prefix-$v.msgpack")
+  done
+}
+
+flight_limit() {  # CALL_S FLY_S: seconds a flying process may take: FLY_LIMIT (default FLY_S), and no later than the
+  # call's deadline, TOTAL (default CALL_S) seconds after the job started, less 25 s to bundle the results
+  local left=$(( ${TOTAL:-$1} - SECONDS - 25 )) most=${FLY_LIMIT:-$2}
+  echo $(( left < most ? left : most ))
+}
+
 robustness_eval() {  # DIR NAME SECONDS, then suite flags: one `swarm-sim eval --suite robustness` in the background,
   # its results folder DIR/NAME, its log DIR/NAME.log ending with its wall time
   local dir=$1 name=$2 limit=$3; shift 3

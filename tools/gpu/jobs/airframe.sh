@@ -39,12 +39,10 @@ fi
 # The last checkpoint of each run (what shipped; best.msgpack picks by 16-robot success in the 10 s training horizon),
 # under the variant's name: the suite labels a policy by its file's stem.
 rm -rf /tmp/val runs/validation && mkdir -p runs/last /tmp/val  # a warm machine keeps the last call's folders
-flyers=()
-for v in $variants; do
-  cp "runs/air-$v/checkpoint.msgpack" "runs/last/air-$v.msgpack" 2>/dev/null && flyers+=("runs/last/air-$v.msgpack")
-done
+# shellcheck disable=SC2086  # the variants are a list
+last_checkpoints air $variants
 # Each validation process ends by FLY_LIMIT and by the call's deadline (TOTAL s after this script started).
-fly_limit=$(( ${TOTAL:-565} - SECONDS - 25 )); fly_limit=$(( fly_limit < ${FLY_LIMIT:-260} ? fly_limit : ${FLY_LIMIT:-260} ))
+fly_limit=$(flight_limit 565 260)
 echo "validation: ${#flyers[@]} variants, the shipped policy and ORCA, ${fly_limit} s"
 export XLA_PYTHON_CLIENT_MEM_FRACTION=${VAL_MEM_FRACTION:-0.05}  # two processes a flyer at once
 cells=${VAL_CELLS:-nominal,latency-1,latency-2;quadrotor,quadrotor-latency-1-gain-0.9}  # ;-separated parts

@@ -84,10 +84,8 @@ if [ "${TRAIN:-1}" = 1 ]; then
 fi
 # The last checkpoint of each run under the variant's name (the suite labels a policy by its file's stem), and a copy of
 # each shield-trained one without its shield: the same policy flown bare.
-flyers=()
-for v in $variants; do
-  cp "runs/air3-$v/checkpoint.msgpack" "runs/last/air3-$v.msgpack" 2>/dev/null && flyers+=("runs/last/air3-$v.msgpack")
-done
+# shellcheck disable=SC2086  # the variants are a list
+last_checkpoints air3 $variants
 python3 - runs/last/air3-*.msgpack <<'EOF'
 import dataclasses, sys
 from pathlib import Path
@@ -101,7 +99,7 @@ for name in sys.argv[1:]:
 EOF
 tar czf "$OUT/runs.tgz" runs  # the checkpoints come back even if the validation runs out of time
 rm -rf /tmp/val runs/validation && mkdir -p /tmp/val
-fly_limit=$(( ${TOTAL:-560} - SECONDS - 25 )); fly_limit=$(( fly_limit < ${FLY_LIMIT:-240} ? fly_limit : ${FLY_LIMIT:-240} ))
+fly_limit=$(flight_limit 560 240)
 echo "validation: ${#flyers[@]} variants, the default (bare and shielded) and ORCA, ${fly_limit} s"
 export XLA_PYTHON_CLIENT_MEM_FRACTION=${VAL_MEM_FRACTION:-0.08}
 fly() {  # name, cells, then the suite's flyer flags: one validation process

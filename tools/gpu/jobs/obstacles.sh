@@ -36,11 +36,9 @@ fi
 # The last checkpoint of each run (best.msgpack picks by success in the 10 s training horizon), under the variant's
 # name: the suite labels a policy by its file's stem.
 rm -rf /tmp/suites runs/suites && mkdir -p runs/last /tmp/suites  # a warm machine keeps the last call's folders
-flyers=()
-for v in $variants; do
-  cp "runs/obst-$v/checkpoint.msgpack" "runs/last/obst-$v.msgpack" 2>/dev/null && flyers+=("runs/last/obst-$v.msgpack")
-done
-fly_limit=$(( ${TOTAL:-565} - SECONDS - 25 )); fly_limit=$(( fly_limit < ${FLY_LIMIT:-300} ? fly_limit : ${FLY_LIMIT:-300} ))
+# shellcheck disable=SC2086  # the variants are a list
+last_checkpoints obst $variants
+fly_limit=$(flight_limit 565 300)
 echo "suites: ${#flyers[@]} variants and the classical controllers, ${fly_limit} s"
 export XLA_PYTHON_CLIENT_MEM_FRACTION=${VAL_MEM_FRACTION:-0.05}  # two processes a flyer at once
 suites() {  # name, then the suite's flyer flags: the forest and the walls suite, a process each
