@@ -65,12 +65,26 @@ class GPPOConfig:
     """Weight of the teacher regression at the first update."""
     teacher_share: float = 0.4
     """Share of the run's updates over which the teacher's weight falls linearly to 0; PPO alone trains the rest."""
+    barrier_coef: float = 0.0
+    """Weight of the barrier loss (learn/losses.barrier_loss) over the whole run: on every state the learner visits,
+    how far the command its mean action makes falls short of the safety shield's constraints (task/shield.py) at
+    barrier_margin and barrier_lookahead. It teaches the actor to keep the constraints itself, so that it is safe
+    without the filter (`fly --no-shield`). 0: off."""
+    barrier_margin: float = 0.25
+    """m added to the collision distance in the barrier loss's constraints (the flight shield adds ShieldConfig.margin):
+    without the filter a command moves at most dv_max a step, so the policy has to brake sooner than the filter does."""
+    barrier_lookahead: float = 0.5
+    """T in s of the barrier loss's constraints (the flight shield's is ShieldConfig.lookahead): longer brakes earlier."""
 
     def __post_init__(self):
         if self.teacher not in ("none", *TEACHERS):
             raise ValueError(f"unknown teacher {self.teacher!r}: choose none or one of {', '.join(TEACHERS)}")
         if not (0.0 < self.teacher_share <= 1.0 and math.isfinite(self.teacher_coef) and self.teacher_coef >= 0.0):
             raise ValueError("the teacher's weight must be finite and >= 0, its share of the updates in (0, 1]")
+        if not (0.0 <= self.barrier_coef <= 1000.0 and 0.0 <= self.barrier_margin <= 2.0):
+            raise ValueError("the barrier loss's weight must be in [0, 1000], its margin in [0, 2] m")
+        if not 0.01 <= self.barrier_lookahead <= 5.0:
+            raise ValueError("the barrier loss's lookahead must be in [0.01, 5] s")
 
 
 TEACHERS = ("reactive", "orca")

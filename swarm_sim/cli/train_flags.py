@@ -203,6 +203,20 @@ TRAIN_FLAGS = (
         "--teacher-coef", "agent.teacher_coef", "the teacher's weight at the first update (default {default})",
         argtypes.float_in(0.0, 100.0),
     ),
+    Flag(
+        "--barrier-coef", "agent.barrier_coef",
+        "gppo: weight of the barrier loss, the squared shortfall of the actor's commands against the safety shield's "
+        "constraints on every state it visits, so that it is safe without the shield (default {default}: off)",
+        argtypes.float_in(0.0, 1000.0),
+    ),
+    Flag(
+        "--barrier-margin", "agent.barrier_margin", "m the barrier loss adds to the collision distance (default {default})",
+        argtypes.float_in(0.0, 2.0),
+    ),
+    Flag(
+        "--barrier-lookahead", "agent.barrier_lookahead",
+        "s the barrier loss takes a command to hold: longer brakes earlier (default {default})", argtypes.float_in(0.01, 5.0),
+    ),
     *train_obstacles.FLAGS,
 )  # fmt: skip
 """Every flag that sets a training setting, by its path in `defaults()`'s tree."""

@@ -18,6 +18,7 @@ import jax.numpy as jnp
 from flax import struct
 
 from swarm_sim.task.env import EnvState, SwarmEnv
+from swarm_sim.task.shield import Barriers
 from swarm_sim.task.worlds import WORLDS
 from swarm_sim.types import Array, PolicyFn, PolicyOf
 
@@ -72,6 +73,7 @@ class Transitions:
     rewards: Array  # (T, W) team reward (EnvState.reward) of the step the action led to
     robot_rewards: Array | None = None  # (T, W, N) or (T, W): collect's `reward` of each step, if it was given one
     labels: Array | None = None  # (T, W, N, D) a teacher's action on each state, if collect was given a teacher
+    barriers: Barriers | None = None  # (T, W, ...) each state's shield constraints, if collect was given barriers
 
 
 def collect(
@@ -84,12 +86,14 @@ def collect(
     reward=None,
     teacher: PolicyFn | None = None,
     teaching: Array | None = None,
+    barriers=None,
 ) -> Transitions:
     """Sample `worlds` scenarios from env.reset and unroll a (stochastic) policy `horizon` steps in each; `reward`
     (task/rewards.py, (state, action, next) -> reward) adds that reward of every step as robot_rewards, `teacher` (a
     deterministic controller) adds its action on every state the policy visited as labels (DAgger's data). With
     `teaching` (a traced bool, the same for every world) the teacher is asked only while it is true; the labels are
-    zero otherwise (a loss that no longer weighs them skips the teacher's cost)."""
+    zero otherwise (a loss that no longer weighs them skips the teacher's cost). `barriers` (state -> Barriers,
+    task/shield.py) adds every state's shield constraints, for a loss on the commands that break them."""
 
     def label(state: EnvState, action: Array) -> Array:
         ask = lambda: jnp.clip(teacher(state, jax.random.PRNGKey(0)), -1.0, 1.0)  # noqa: E731  (the env clips so)
@@ -101,6 +105,8 @@ def collect(
             kept["robot_rewards"] = reward(state, action, nxt)
         if teacher is not None:
             kept["labels"] = label(state, action)
+        if barriers is not None:
+            kept["barriers"] = barriers(state)
         return kept
 
     def one(state, k_run):
@@ -120,13 +126,16 @@ def reset_worlds(env: SwarmEnv, keys: Array) -> tuple[EnvState, Array]:
 
 
 def collect_worlds(
-    parts, policy_fn: PolicyFn, key: Array, horizon: int, shard=lambda x: x, reward_of=None, teacher=None, teaching=None
-):
+    parts, policy_fn: PolicyFn, key: Array, horizon: int, shard=lambda x: x, reward_of=None, teacher=None, teaching=None,
+    barriers_of=None,
+):  # fmt: skip
     """`collect` over envs of one task with different physics, ((env, worlds), ...), their batches joined along the
-    worlds axis; `reward_of(env)` is the reward of each. One env collects exactly as `collect` does."""
+    worlds axis; `reward_of(env)` is the reward of each, `barriers_of(env)` its barriers. One env collects exactly as
+    `collect` does."""
 
     def one(env, worlds, k):
-        return collect(env, policy_fn, k, worlds, horizon, shard, reward_of(env) if reward_of else None, teacher, teaching)
+        of = lambda f: f(env) if f else None  # noqa: E731
+        return collect(env, policy_fn, k, worlds, horizon, shard, of(reward_of), teacher, teaching, of(barriers_of))
 
     if len(parts) == 1:
         return one(*parts[0], key)

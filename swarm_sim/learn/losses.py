@@ -14,6 +14,7 @@ import jax.numpy as jnp
 from flax import struct
 
 from swarm_sim.learn.acting import Transitions
+from swarm_sim.task.shield import Barriers, shortfall
 from swarm_sim.types import Array
 
 JointLogProb = Callable[..., Array]
@@ -121,6 +122,7 @@ class RobotSamples:
     adv: Array  # (S, N) per-robot advantages, standardised over the batch
     returns: Array  # (S, N) per-robot value targets
     labels: Array | None = None  # (S, N, D) the teacher's action on each state, if the batch has labels
+    barriers: Barriers | None = None  # (S, ...) each state's shield constraints, if the batch has them
 
 
 def robot_samples(params, batch, rewards: Array, robot_log_prob, value, reward_scale: float, gamma: float, lam: float):
@@ -133,9 +135,8 @@ def robot_samples(params, batch, rewards: Array, robot_log_prob, value, reward_s
     values = over_tw(lambda o, a: value(params, o, a))(batch.obs, batch.adjacency)
     adv = gae(rewards * reward_scale, values, gamma, lam)
     samples = flattened(RobotSamples, batch, logp, adv, adv + values)
-    if batch.labels is None:
-        return samples
-    return samples.replace(labels=batch.labels.reshape((-1,) + batch.labels.shape[2:]))
+    flat = lambda tree: jax.tree_util.tree_map(lambda x: x.reshape((-1,) + x.shape[2:]), tree)  # noqa: E731
+    return samples.replace(labels=flat(batch.labels), barriers=flat(batch.barriers))
 
 
 def imitation_loss(params, mb: RobotSamples, actor_mean) -> Array:
@@ -143,6 +144,14 @@ def imitation_loss(params, mb: RobotSamples, actor_mean) -> Array:
     states the learner itself visited. actor_mean(params, obs, adjacency) -> (N, D)."""
     mean = jax.vmap(lambda o, a: actor_mean(params, o, a))(mb.obs, mb.adjacency)
     return jnp.mean(jnp.sum((mean - mb.labels) ** 2, axis=-1))
+
+
+def barrier_loss(params, mb: RobotSamples, actor_mean, dv_max: float) -> Array:
+    """Mean over robots of how far the command the actor's mean action makes (cmd + dv_max x action, unclipped so a
+    saturated action still has a gradient) falls short of the state's shield constraints (task/shield.py shortfall).
+    actor_mean(params, obs, adjacency) -> (N, D)."""
+    mean = jax.vmap(lambda o, a: actor_mean(params, o, a))(mb.obs, mb.adjacency)
+    return jnp.mean(shortfall(mb.barriers.cmd + dv_max * mean, mb.barriers))
 
 
 def robot_ppo_loss(params, mb: RobotSamples, robot_log_prob, value, entropy, clip: float, vf_coef: float, ent_coef: float):

@@ -10,11 +10,12 @@ from __future__ import annotations
 
 import json
 
+from swarm_sim.agent_config import GPPOConfig
 from swarm_sim.config import QuadrotorConfig, to_dict
 from swarm_sim.config.obstacles import ObstacleConfig, SensingConfig
 from swarm_sim.errors import UserError
 
-VERSION = 3
+VERSION = 4
 
 # Version 1 files were written while these fields were added; a file without one was trained and flown as the
 # value here says (before collision_margin, training counted collisions at delta itself).
@@ -81,7 +82,16 @@ def _version_2_to_3(blob: dict) -> dict:
     return blob
 
 
-MIGRATIONS = {1: _version_1_to_2, 2: _version_2_to_3}
+def _version_3_to_4(blob: dict) -> dict:
+    """What version 4 added: graph PPO's barrier loss, off (weight 0) where a file lacks it."""
+    if blob.get("algorithm") == "gppo" and isinstance(blob.get("agent"), dict):
+        blob["agent"].setdefault("barrier_coef", 0.0)  # margin and lookahead weigh nothing then: today's defaults
+        blob["agent"].setdefault("barrier_margin", GPPOConfig.barrier_margin)
+        blob["agent"].setdefault("barrier_lookahead", GPPOConfig.barrier_lookahead)
+    return blob
+
+
+MIGRATIONS = {1: _version_1_to_2, 2: _version_2_to_3, 3: _version_3_to_4}
 
 
 def check_version(blob: dict, path) -> None:

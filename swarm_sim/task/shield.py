@@ -9,7 +9,9 @@ reciprocal CBFs for multi-robot systems), robot i's constraint involves its own 
 
     n_ij . u_i >= -gamma h_ij / (2 T)        for each of its k nearest neighbours j
 
-so it may close on a neighbour at most at gamma h / (2 T) and must back away once inside D. Whenever every h >= 0
+so it may close on a neighbour at most at gamma h / (2 T) and must back away once inside D. The same constraints
+serve training without the filter (`barrier_fn`, `shortfall`): a loss on how far a command falls short of them teaches
+a policy to keep them itself. Whenever every h >= 0
 the command u_i = 0 satisfies all of them, so the filter always has an answer there:
 
   1. the proposed command, projected onto the half-planes in turn (`rounds` passes), clipped to [-v_max, v_max];
@@ -25,6 +27,7 @@ from dataclasses import dataclass
 
 import jax
 import jax.numpy as jnp
+from flax import struct
 
 from swarm_sim.types import Array
 
@@ -100,3 +103,31 @@ def shield_fn(cfg: ShieldConfig, delta: float, v_max: float):
         return filter_commands(cmd, normals, bounds, v_max, cfg.rounds)
 
     return shield
+
+
+@struct.dataclass
+class Barriers:
+    """One world's shield constraints on each robot's next command, normals . u >= bounds (see `constraints`)."""
+
+    cmd: Array  # (N, dim) the command the next action adds to (EnvState.cmd)
+    normals: Array  # (N, k, dim)
+    bounds: Array  # (N, k)
+
+
+def barrier_fn(cfg: ShieldConfig, distance: float, nearest):
+    """state -> Barriers over each robot's cfg.neighbours nearest others at collision distance `distance` (plus
+    cfg.margin); nearest(state, k) -> (indices (N, k), valid (N, k)) is the env's (Topology.nearest)."""
+
+    def barriers(state) -> Barriers:
+        nbr, valid = nearest(state, cfg.neighbours)
+        normals, bounds = constraints(state.pos, nbr, valid, distance + cfg.margin, cfg)
+        return Barriers(cmd=state.cmd, normals=normals, bounds=bounds)
+
+    return barriers
+
+
+def shortfall(u: Array, barriers: Barriers) -> Array:
+    """(..., N) the summed squared amount by which commands u (..., N, dim) fall short of their constraints: 0 for a
+    command the shield would pass unchanged, the squared distance to the constraint's half-plane for one violated."""
+    along = jnp.einsum("...nkd,...nd->...nk", barriers.normals, u)
+    return jnp.sum(jnp.maximum(barriers.bounds - along, 0.0) ** 2, axis=-1)

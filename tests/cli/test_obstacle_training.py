@@ -84,8 +84,10 @@ def test_bad_training_obstacle_numbers_are_refused_by_the_parser(tmp_path, args)
         (["--suite", "robustness", "--obstacles", "forest"], ("--suite robustness does not support obstacles",)),
         (["--suite", "density", "--obstacles", "obstacles.json"], ("forest or walls",)),
         (["--suite", "density", "--obstacle-density", "0.2"], ("add --obstacles forest",)),
-        (["--suite", "density", "--obstacles", "forest", "--policies", str(POLICIES / "gppo_16robots.msgpack")],
-         ("does not sense obstacles",)),  # fmt: skip
+        (
+            ["--suite", "density", "--obstacles", "forest", "--policies", str(POLICIES / "gppo_16robots.msgpack")],
+            ("does not sense obstacles",),
+        ),  # fmt: skip
     ],
 )
 def test_suite_obstacle_mistakes_are_one_line_errors(tmp_path, args, words):

@@ -181,7 +181,7 @@ def test_unknown_algorithm_is_a_one_line_error(tmp_path):
 def test_teacher_flags_belong_to_graph_ppo(tmp_path):
     run = tmp_path / "run"
     proc = run_cli("train", "--algo", "gpg", "--teacher", "reactive", *TINY, "--out", str(run), "--no-record")
-    assert_user_error(proc, "--teacher, --teacher-share and --teacher-coef are graph PPO's", "--algo gppo")
+    assert_user_error(proc, "--teacher*, --barrier* are graph PPO's", "--algo gppo")
     assert not run.exists()
     assert_user_error(run_cli("train", "--algo", "gppo", "--teacher-share", "0", *TINY), "--teacher-share", "positive")
 

@@ -181,3 +181,20 @@ def test_short_graph_ppo_run_with_the_teacher_beats_goto_on_safety():
     assert collided(goto) >= 20, collided(goto)  # the scenarios do cross
     assert collided(learned) <= collided(goto) // 4, (collided(learned), collided(goto))
     assert float(np.mean(learned["robots_at_goal"])) >= 0.9 * tc.robots, learned["robots_at_goal"]
+
+
+def test_graph_ppo_adds_the_barrier_loss_to_its_update():
+    """With GPPOConfig.barrier_coef the update logs the barrier loss and its gradient moves the actor: the same seed
+    and batch without the term end elsewhere."""
+    from swarm_sim.agent_config import GPPOConfig
+    from swarm_sim.learn.agents import gppo
+
+    tc = TrainConfig(robots=3, worlds=2, horizon=8, updates=1, eval_episodes=1, reward="per_robot", scenario="density")
+    runs = {}
+    for coef in (0.0, 50.0):
+        agent = gppo.build(tc, PolicyConfig(hidden=(8,)), CFG, GPPOConfig(barrier_coef=coef, barrier_margin=1.0))
+        runs[coef] = jax.jit(agent.update)(agent.init(0))
+    (bare, bare_stats), (taught, stats) = runs[0.0], runs[50.0]
+    assert "barrier" not in bare_stats and float(stats["barrier"]) > 0  # a 1 m margin: the robots start inside it
+    actor = lambda ts: jax.tree_util.tree_leaves(ts.params["actor"])  # noqa: E731
+    assert any(not np.allclose(a, b) for a, b in zip(actor(bare), actor(taught), strict=True))

@@ -24,8 +24,12 @@ def relative_links(page: Path) -> list[str]:
 
 
 def test_relative_links_resolve():
-    broken = [f"{page.relative_to(ROOT)}: {target}" for page in PAGES for target in relative_links(page)
-              if not (page.parent / target).exists()]
+    broken = [
+        f"{page.relative_to(ROOT)}: {target}"
+        for page in PAGES
+        for target in relative_links(page)
+        if not (page.parent / target).exists()
+    ]
     assert not broken, "links to missing files:\n" + "\n".join(broken)
 
 

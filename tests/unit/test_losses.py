@@ -102,6 +102,29 @@ def test_imitation_loss_is_the_mean_squared_distance_to_the_teacher():
     assert float(losses.imitation_loss(0.0, mb.replace(labels=jnp.zeros_like(labels)), mean_of)) == 0.0
 
 
+def test_barrier_loss_weighs_the_command_the_mean_action_makes():
+    """The barrier loss reads cmd + dv_max x mean (unclipped) against the constraints: robot 0 may not close on its
+    neighbour (n . u >= 0 with n = +x), robot 1 has no constraint in force."""
+    from swarm_sim.learn.losses import RobotSamples
+    from swarm_sim.task.shield import Barriers
+
+    barriers = Barriers(
+        cmd=jnp.array([[[-0.2, 0.0], [0.0, 0.0]]]),  # (S=1, N=2, D=2)
+        normals=jnp.array([[[[1.0, 0.0]], [[0.0, 0.0]]]]),  # (S, N, k=1, D)
+        bounds=jnp.array([[[0.0], [-jnp.inf]]]),  # (S, N, k)
+    )
+    zeros = jnp.zeros((1, 2))
+    mb = RobotSamples(
+        obs=jnp.zeros((1, 2, 3)), adjacency=jnp.zeros((1, 2, 2)), actions=jnp.zeros((1, 2, 2)), logp=zeros,
+        adv=zeros, returns=zeros, barriers=barriers,
+    )  # fmt: skip
+    mean_of = lambda params, obs, adjacency: jnp.full((2, 2), params)  # noqa: E731
+    # robot 0: u_x = -0.2 + 0.5 x a; a = -1.6 (past the clip) gives -1.0: shortfall 1.0, over 2 robots 0.5
+    assert float(losses.barrier_loss(-1.6, mb, mean_of, 0.5)) == pytest.approx(0.5)
+    assert float(losses.barrier_loss(0.4, mb, mean_of, 0.5)) == 0.0  # u_x = 0: on the constraint
+    assert float(jax.grad(losses.barrier_loss)(-1.6, mb, mean_of, 0.5)) < 0  # more action brakes: the loss falls
+
+
 def test_teacher_weight_falls_linearly_to_zero_over_its_share():
     from swarm_sim.agent_config import GPPOConfig
     from swarm_sim.learn.agents.gppo import teacher_weight

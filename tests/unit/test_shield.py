@@ -53,3 +53,37 @@ def test_a_safe_command_passes_unchanged():
     again, _, _ = filtered(pos, safe)
     np.testing.assert_allclose(np.asarray(again), np.asarray(safe), atol=1e-6)
     assert not np.allclose(np.asarray(safe), np.clip(np.asarray(cmd), -1, 1))  # the first pass did change some
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_the_barrier_shortfall_is_zero_exactly_where_the_shield_would_pass_a_command(seed):
+    """shortfall, the barrier loss's term, vanishes on the filter's output and is positive for a robot whose raw
+    command breaks one of its constraints; a gradient step on it moves the commands toward the constraints."""
+    import jax
+
+    pos, cmd = random_state(seed)
+    safe, normals, bounds = filtered(pos, cmd)
+    barriers = shield.Barriers(cmd=jnp.zeros_like(cmd), normals=normals, bounds=bounds)
+    np.testing.assert_allclose(np.asarray(shield.shortfall(safe, barriers)), 0.0, atol=1e-8)
+    raw = jnp.clip(cmd, -1, 1)
+    broken = np.any(np.einsum("nkd,nd->nk", np.asarray(normals), np.asarray(raw)) < np.asarray(bounds), axis=1)
+    short = np.asarray(shield.shortfall(raw, barriers))
+    assert broken.any() and np.all((short > 0) == broken)
+    total = lambda u: jnp.sum(shield.shortfall(u, barriers))  # noqa: E731
+    grad = jax.grad(total)(raw)
+    assert np.all(np.isfinite(np.asarray(grad)))  # the -inf bounds of unused slots give no gradient
+    assert float(total(raw - 0.1 * grad)) < float(total(raw))
+
+
+def test_barrier_fn_reads_the_state_the_env_keeps():
+    """barrier_fn builds the same constraints as the shield over the state's positions, and carries its command."""
+    from types import SimpleNamespace
+
+    pos, cmd = random_state(5)
+    state = SimpleNamespace(pos=pos, cmd=cmd)
+    nearest = lambda s, k: shield.nearest(pairwise_distances(s.pos), k)  # noqa: E731
+    barriers = shield.barrier_fn(SHIELD, CFG.task.delta, nearest)(state)
+    _, normals, bounds = filtered(pos, cmd)
+    np.testing.assert_array_equal(np.asarray(barriers.normals), np.asarray(normals))
+    np.testing.assert_array_equal(np.asarray(barriers.bounds), np.asarray(bounds))
+    np.testing.assert_array_equal(np.asarray(barriers.cmd), np.asarray(cmd))

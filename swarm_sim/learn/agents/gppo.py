@@ -37,6 +37,7 @@ from swarm_sim.learn.agents.common import (
 from swarm_sim.learn.controllers import load_controller
 from swarm_sim.learn.networks import GCNCritic, actor_policy_of, gaussian_log_prob, init_params, make_policy
 from swarm_sim.task import graph, rewards
+from swarm_sim.task.shield import ShieldConfig, barrier_fn
 from swarm_sim.types import Array, PolicyFn, PolicyOf
 
 
@@ -110,15 +111,15 @@ def size_update(tc: TrainConfig, swarm: SwarmConfig, actor, critic, cfg: GPPOCon
         losses.robot_ppo_loss, robot_log_prob=robot_log_prob, value=value, entropy=entropy,
         clip=cfg.clip, vf_coef=cfg.vf_coef, ent_coef=cfg.ent_coef,
     )  # fmt: skip
-    teacher = teacher_fn(cfg, swarm)
+    teacher, barriers_of = teacher_fn(cfg, swarm), barriers_fn(cfg, swarm)
     actor_mean = lambda params, obs, adjacency: actor.apply(params["actor"], obs, shift_fn(adjacency))[0]  # noqa: E731
-    loss_at = loss_of_update(ppo_loss, actor_mean, cfg, tc.updates, teacher is not None)
+    loss_at = loss_of_update(ppo_loss, actor_mean, cfg, tc.updates, teacher is not None, swarm.drone.dv_max)
 
     def update(ts: TrainState):
         key, k_collect, k_perm = jax.random.split(ts.key, 3)
         teaching = None if teacher is None else teacher_weight(cfg, ts.update, tc.updates) > 0  # labels only while weighed
         sample = sample_of(ts.params["actor"])
-        batch = acting.collect_worlds(parts, sample, k_collect, tc.horizon, shard, reward_of, teacher, teaching)
+        batch = acting.collect_worlds(parts, sample, k_collect, tc.horizon, shard, reward_of, teacher, teaching, barriers_of)
         per_robot = jnp.broadcast_to(batch.robot_rewards.reshape(batch.robot_rewards.shape[:2] + (-1,)), batch.actions.shape[:3])
         data = losses.robot_samples(ts.params, batch, per_robot, robot_log_prob, value, reward_scale, tc.gamma, cfg.gae_lambda)
         (params, opt_state), stats = minibatch_epochs(
@@ -133,18 +134,22 @@ def size_update(tc: TrainConfig, swarm: SwarmConfig, actor, critic, cfg: GPPOCon
     return update
 
 
-def loss_of_update(ppo_loss, actor_mean, cfg: GPPOConfig, updates: int, taught: bool):
-    """update -> the loss of that update: PPO's, plus (if `taught`) the teacher regression at its weight then."""
+def loss_of_update(ppo_loss, actor_mean, cfg: GPPOConfig, updates: int, taught: bool, dv_max: float):
+    """update -> the loss of that update: PPO's, plus (if `taught`) the teacher regression at its weight then, plus
+    (with GPPOConfig.barrier_coef) the barrier loss at its constant weight."""
 
     def loss_at(update: Array):
-        if not taught:
-            return ppo_loss
-        weight = teacher_weight(cfg, update, updates)
+        weight = teacher_weight(cfg, update, updates) if taught else None
 
         def loss(params, mb):
             value, stats = ppo_loss(params, mb)
-            imitation = losses.imitation_loss(params, mb, actor_mean)
-            return value + weight * imitation, {**stats, "imitation": imitation, "teacher_weight": weight}
+            if weight is not None:
+                imitation = losses.imitation_loss(params, mb, actor_mean)
+                value, stats = value + weight * imitation, {**stats, "imitation": imitation, "teacher_weight": weight}
+            if cfg.barrier_coef > 0:
+                barrier = losses.barrier_loss(params, mb, actor_mean, dv_max)
+                value, stats = value + cfg.barrier_coef * barrier, {**stats, "barrier": barrier}
+            return value, stats
 
         return loss
 
@@ -157,6 +162,15 @@ def teacher_fn(cfg: GPPOConfig, swarm: SwarmConfig) -> PolicyFn | None:
         return None
     policy_of, params, _, _ = load_controller(cfg.teacher, None, swarm)
     return policy_of(params)
+
+
+def barriers_fn(cfg: GPPOConfig, swarm: SwarmConfig):
+    """env -> (state -> Barriers), the barrier loss's constraints (GPPOConfig.barrier_*) at the true collision
+    distance (not the training env's, which adds TrainConfig.collision_margin); None without the loss."""
+    if cfg.barrier_coef == 0:
+        return None
+    shield_cfg = ShieldConfig(margin=cfg.barrier_margin, lookahead=cfg.barrier_lookahead)
+    return lambda env: barrier_fn(shield_cfg, swarm.task.delta, env.topology.nearest)
 
 
 def teacher_weight(cfg: GPPOConfig, update: Array, updates: int) -> Array:

@@ -6,15 +6,19 @@
 # five cells; GRID_CELLS) at 32 and 64 robots (20 seeds) and at 256 (SEEDS_256; GRID_SIZES) for the POLICIES given
 # (GRID_SHIELDED: flyers that also fly with the fly-time shield).
 #   Variants (VARIANTS picks some): a shield in the training loop (`train --shield`: the policy flies with its filter
-#   wherever it flies), latency in every world (`--min-latency 1`), the goal-precision term (`--goal-precision`), and
-#   `ft`: the default's own checkpoint continued to FT_UPDATES updates with the shield and the goal-precision term on
-#   (its settings edited in the copy, then `train --resume`).
+#   wherever it flies), latency in every world (`--min-latency 1`), the goal-precision term (`--goal-precision`),
+#   the barrier loss (`--barrier-coef`: the shield's constraints as a loss, for a policy safe without it), and the
+#   fine-tunes `ft` (DEFAULT continued with the shield and the goal-precision term on) and `ftbar` (the shipped
+#   policies/gppo_airframe3_16robots continued bare with the barrier loss), each to FT_UPDATES updates (its settings
+#   edited in the copy, then `train --resume`). ROUND names the runs (ROUND-VARIANT; air3 for the third round, air4
+#   for the barrier round: `ROUND=air4 VARIANTS="bar3 bar10 ..." DEFAULT=policies/gppo_airframe3_16robots.msgpack`).
 # A shield-trained checkpoint also gets a copy without its shield, runs/last/NAME-bare.msgpack, to fly it both ways.
 # Results in $OUT (at most 8 files come back): versions.txt, train.log, validation.md/.json/.log, runs.tgz (the run
 # folders, runs/last and the validation folders); MODE=grid: grid.md (both tables), grid.tgz, suite.log.
 #   LIMIT (training, s; a run cut by it keeps its checkpoint), TOTAL (the call's deadline, s), EXTRA (flags added to
 #   every new run: a local smoke test shrinks the runs), VAL_ROBOTS, VAL_SEEDS, VAL_CELLS (;-separated parts).
 DEFAULT=${DEFAULT:-policies/gppo_airframe2_16robots.msgpack}  # the recipe this round started from
+ROUND=${ROUND:-air3}
 CELLS5=nominal,latency-1,latency-2,quadrotor,quadrotor-latency-1-gain-0.9
 mkdir -p runs/last  # MODE=grid flies the checkpoints of the training call (its runs.tgz, carried, unpacked by run.sh)
 
@@ -50,43 +54,58 @@ declare -A change=(
   [shieldlat]="--shield --min-latency 1 --goal-precision 1"                   # and a delay in every world
   [lat]="--min-latency 1 --quadrotor-share 0.5"                               # no shield: delay everywhere
   [prec]="--goal-precision 1 --seed 1"                                        # no shield: a second seed, precision
-  [ft]="(the default's checkpoint, --shield --goal-precision 1, to FT_UPDATES)"
+  [bar3]="--goal-precision 1 --barrier-coef 3"                                # no shield: its constraints as a loss
+  [bar10]="--goal-precision 1 --barrier-coef 10"                              # weighed more
+  [bar10w]="--goal-precision 1 --barrier-coef 10 --barrier-margin 0.4 --barrier-lookahead 0.8"  # and braking sooner
+  [bar10lat]="--goal-precision 1 --barrier-coef 10 --min-latency 1"           # and a delay in every world
+  [shieldbar]="--shield --goal-precision 1 --barrier-coef 10"                 # the filter in the loop and the loss
+)
+# The fine-tunes: the checkpoint continued, and what its copy changes (JSON: train, task and agent fields).
+declare -A tune_from=([ft]="$DEFAULT" [ftbar]=policies/gppo_airframe3_16robots.msgpack)
+declare -A tune_edit=(
+  [ft]='{"train": {"shield": true}, "task": {"goal_precision": 1.0}, "agent": {}}'
+  [ftbar]='{"train": {"shield": false}, "task": {}, "agent": {"barrier_coef": 3.0}}'
 )
 variants=${VARIANTS:-shield shieldprec shieldlat lat prec ft}
 
-finetune() {  # the default's checkpoint, settings edited (shield, goal precision), continued with train --resume
-  python3 - "$DEFAULT" runs/air3-ft <<'EOF'
-import dataclasses, sys
+finetune() {  # VARIANT: its checkpoint's copy, settings edited, continued to FT_UPDATES with train --resume
+  local v=$1
+  python3 - "${tune_from[$v]}" "runs/$ROUND-$v" "${tune_edit[$v]}" <<'EOF'
+import dataclasses, json, sys
 from pathlib import Path
 from swarm_sim.learn import checkpoint
-blob, run = checkpoint.load(sys.argv[1]), Path(sys.argv[2])
+blob, run, edit = checkpoint.load(sys.argv[1]), Path(sys.argv[2]), json.loads(sys.argv[3])
 run.mkdir(parents=True)
-task = dataclasses.replace(blob["swarm"].task, goal_precision=1.0)
+task = dataclasses.replace(blob["swarm"].task, **edit["task"])
 checkpoint.save(run / "checkpoint.msgpack", params=blob["params"], policy=blob["policy"],
-                swarm=dataclasses.replace(blob["swarm"], task=task), train=dataclasses.replace(blob["train"], shield=True),
+                swarm=dataclasses.replace(blob["swarm"], task=task), train=dataclasses.replace(blob["train"], **edit["train"]),
                 opt_state=blob["opt_state"], update=blob["update"], key=blob["key"], meta={},  # its own best from here
-                algorithm=blob["algorithm"], agent=blob["agent"])
+                algorithm=blob["algorithm"], agent=dataclasses.replace(blob["agent"], **edit["agent"]))
 EOF
   /usr/bin/time -f "process wall_s=%e peak_rss_kb=%M" timeout "$LIMIT" python3 -m swarm_sim.cli train --no-record \
-    --resume runs/air3-ft --updates "${FT_UPDATES:-450}" > /tmp/air3-ft.log 2>&1
-  echo "== air3-ft (exit $?)"; tail -c 3000 /tmp/air3-ft.log | tr '\r' '\n' | tail -n 12 > /tmp/trainlogs/air3-ft.log
-  cp runs/air3-ft/summary.json /tmp/trainlogs/air3-ft.summary.json 2>/dev/null || true
+    --resume "runs/$ROUND-$v" --updates "${FT_UPDATES:-450}" > "/tmp/$ROUND-$v.log" 2>&1
+  echo "== $ROUND-$v (exit $?)"; tail -c 3000 "/tmp/$ROUND-$v.log" | tr '\r' '\n' | tail -n 12 > "/tmp/trainlogs/$ROUND-$v.log"
+  cp "runs/$ROUND-$v/summary.json" "/tmp/trainlogs/$ROUND-$v.summary.json" 2>/dev/null || true
 }
 
 if [ "${TRAIN:-1}" = 1 ]; then
-  rm -rf runs/air3-* && mkdir -p /tmp/trainlogs
-  specs=()
-  for v in $variants; do [ "$v" = ft ] || specs+=("air3-$v ${base[*]} ${change[$v]} ${EXTRA:-}"); done
-  [[ " $variants " == *" ft "* ]] && finetune &
+  rm -rf "runs/$ROUND-"* && mkdir -p /tmp/trainlogs
+  specs=() tunes=()
+  for v in $variants; do
+    if [ -n "${tune_from[$v]:-}" ]; then tunes+=("$v"); finetune "$v" & else specs+=("$ROUND-$v ${base[*]} ${change[$v]} ${EXTRA:-}"); fi
+  done
   train_runs "${specs[@]}"
   wait
-  [ -f /tmp/trainlogs/air3-ft.log ] && { echo "=== air3-ft: ${change[ft]}"; cat /tmp/trainlogs/air3-ft.*; } >> "$OUT/train.log"
+  for v in "${tunes[@]}"; do
+    { echo "=== $ROUND-$v: ${tune_from[$v]} ${tune_edit[$v]}"; cat "/tmp/trainlogs/$ROUND-$v".*; } >> "$OUT/train.log"
+  done
 fi
-# The last checkpoint of each run under the variant's name (the suite labels a policy by its file's stem), and a copy of
-# each shield-trained one without its shield: the same policy flown bare.
+# The last checkpoint of each run under the variant's name (the suite labels a policy by its file's stem), the default
+# beside them, and a copy of each shield-trained one without its shield: the same policy flown bare.
 # shellcheck disable=SC2086  # the variants are a list
-last_checkpoints air3 $variants
-python3 - runs/last/air3-*.msgpack <<'EOF'
+last_checkpoints "$ROUND" $variants
+cp "$DEFAULT" runs/last/
+python3 - runs/last/*.msgpack <<'EOF'
 import dataclasses, sys
 from pathlib import Path
 from swarm_sim.learn import checkpoint
@@ -97,6 +116,7 @@ for name in sys.argv[1:]:
         keep = {k: blob[k] for k in ("params", "policy", "swarm", "opt_state", "update", "key", "meta", "algorithm", "agent")}
         checkpoint.save(Path(name).with_name(Path(name).stem + "-bare.msgpack"), train=bare, **keep)
 EOF
+for f in runs/last/*-bare.msgpack; do [ -f "$f" ] && flyers+=("$f"); done  # the suite flies a shield-trained file with it
 tar czf "$OUT/runs.tgz" runs  # the checkpoints come back even if the validation runs out of time
 rm -rf /tmp/val runs/validation && mkdir -p /tmp/val
 fly_limit=$(flight_limit 560 240)
@@ -111,7 +131,7 @@ cells=${VAL_CELLS:-nominal,latency-2;quadrotor-latency-1-gain-0.9}
 for f in "${flyers[@]}"; do fly "$(basename "$f" .msgpack)" "${cells//;/,}" --policies "$f" --controllers none --shielded none; done
 IFS=';' read -ra parts <<< "$cells"
 for i in "${!parts[@]}"; do
-  fly "default-$i" "${parts[$i]}" --policies "$DEFAULT" --controllers orca --shielded gppo_airframe2_16robots
+  fly "default-$i" "${parts[$i]}" --policies "$DEFAULT" --controllers orca --shielded "$(basename "$DEFAULT" .msgpack)"
 done
 wait
 merge_suites /tmp/val validation validation.log
