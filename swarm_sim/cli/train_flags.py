@@ -73,6 +73,12 @@ TRAIN_FLAGS = (
     Flag("--horizon", "train.horizon", "control steps per episode (default {default})", horizon_type),
     Flag("--lr", "train.lr", "Adam learning rate (default {default})", argtypes.positive_float),
     Flag("--seed", "train.seed", "training seed (default {default})", argtypes.seed),
+    Flag(
+        "--init-from", "train.init_from",
+        "start from the parameters of this checkpoint (a policy file or run folder of the same algorithm and network): "
+        "a fine-tune under these settings, its optimiser and schedules afresh (default: parameters from --seed)",
+        metavar="CHECKPOINT",
+    ),
     Flag("--eval-every", "train.eval_every", "updates between evaluations (default {default})", updates_type),
     Flag("--eval-episodes", "train.eval_episodes", "episodes per evaluation (default {default})", worlds_type),
     Flag(

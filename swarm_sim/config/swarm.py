@@ -158,6 +158,9 @@ class TrainConfig:
     obstacle_curriculum: tuple[float, ...] = ()
     """obstacles='forest': forest densities to train on in turn (an equal share of the updates each, in the order
     given; gppo); the evaluations fly the last. Empty: obstacle_density throughout."""
+    init_from: str = ""
+    """A checkpoint of the same algorithm and network whose parameters the run starts from (a fine-tune: the optimiser,
+    the schedules and the training key start afresh from these settings); '': parameters drawn from the seed."""
 
     def __post_init__(self):
         if self.obstacles not in TRAINING_LAYOUTS:

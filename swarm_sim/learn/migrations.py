@@ -83,7 +83,10 @@ def _version_2_to_3(blob: dict) -> dict:
 
 
 def _version_3_to_4(blob: dict) -> dict:
-    """What version 4 added: graph PPO's barrier loss, off (weight 0) where a file lacks it."""
+    """What version 4 added: graph PPO's barrier loss, off (weight 0) where a file lacks it, and train.init_from (such a
+    run started from its seed's parameters)."""
+    if isinstance(blob.get("train"), dict):
+        blob["train"].setdefault("init_from", "")
     if blob.get("algorithm") == "gppo" and isinstance(blob.get("agent"), dict):
         blob["agent"].setdefault("barrier_coef", 0.0)  # margin and lookahead weigh nothing then: today's defaults
         blob["agent"].setdefault("barrier_margin", GPPOConfig.barrier_margin)

@@ -158,7 +158,7 @@ def start(folder: RunFolder, agent: Agent, resume: bool) -> LoopState:
     """
     ts = agent.init(agent.train_cfg.seed)
     if not resume:
-        folder.create(state := LoopState(ts))
+        folder.create(state := LoopState(initial_params(agent, ts)))
         return state
     blob = checkpoint.load(folder.path / CHECKPOINT)
     checkpoint.check_algorithm(blob, agent.algorithm, folder.path / CHECKPOINT)
@@ -172,6 +172,22 @@ def start(folder: RunFolder, agent: Agent, resume: bool) -> LoopState:
     folder.truncate_metrics(blob["update"])
     best = blob["meta"].get("best_eval") if best_params is not None else None  # a best without its file is none
     return LoopState(ts, best=best, best_params=best_params)
+
+
+def initial_params(agent: Agent, ts: TrainState) -> TrainState:
+    """A new run's first state: TrainConfig.init_from's parameters in place of the seed's, everything else as drawn."""
+    source = agent.train_cfg.init_from
+    if not source:
+        return ts
+    blob = checkpoint.load(Path(source))
+    checkpoint.check_algorithm(blob, agent.algorithm, source)
+    try:
+        return ts.replace(params=checkpoint.restore_params(blob, ts.params))
+    except UserError:
+        raise UserError(
+            f"--init-from {source}: its network differs from this run's (layers, widths, hops, observation features): "
+            "give the flags its own run was trained with"
+        ) from None
 
 
 def best_of(run: Path, agent: Agent):

@@ -6,7 +6,9 @@ from __future__ import annotations
 import json
 import shutil
 
+import jax
 import msgpack
+import numpy as np
 import pytest
 
 from swarm_sim import registry
@@ -159,6 +161,24 @@ def test_stop_after_then_resume_is_the_run_trained_straight(cli, tmp_path):
     assert json.loads((stopped / "summary.json").read_text())["held_out_reward"] == pytest.approx(
         json.loads((straight / "summary.json").read_text())["held_out_reward"]
     )
+    # a fine-tune starts from the run's parameters: at a learning rate of ~0 it ends where that run ended
+    tuned = tmp_path / "tuned"
+    proc = cli("train", *args, "--updates", "1", "--lr", "1e-12", "--init-from", str(straight), "--out", str(tuned))
+    assert proc.returncode == 0, proc.stderr
+    start, end = (checkpoint.load(run / "checkpoint.msgpack") for run in (straight, tuned))
+    assert end["train"].init_from == str(straight) and end["update"] == 1
+    # (three updates moved that run's parameters far from the seed's, where a fine-tune that ignored the file would be)
+    for a, b in zip(jax.tree_util.tree_leaves(start["params"]), jax.tree_util.tree_leaves(end["params"]), strict=True):
+        np.testing.assert_allclose(a, b, atol=1e-6)
+
+
+def test_init_from_refuses_a_missing_file_or_another_algorithms_checkpoint(tmp_path):
+    run = tmp_path / "run"
+    proc = run_cli("train", "--algo", "vpg", *TINY, "--init-from", str(tmp_path / "nope.msgpack"), "--out", str(run))
+    assert_user_error(proc, "nope.msgpack not found")
+    proc = run_cli("train", "--algo", "vpg", *TINY, "--init-from", "policies/gcn_3robots.msgpack", "--out", str(run))
+    assert_user_error(proc, "was trained with --algo gpg, not vpg")
+    assert not run.exists()
 
 
 @pytest.mark.fast
