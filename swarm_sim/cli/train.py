@@ -8,6 +8,8 @@ run's.
 
 from __future__ import annotations
 
+import dataclasses
+
 import sys
 from pathlib import Path
 
@@ -136,7 +138,18 @@ def train_settings(args, writer: bool = True):
         if run.exists():
             raise UserError(f"run folder {run} already exists: pass --resume {run} to continue it, or --out NEW_FOLDER")
         creatable_folder(run, f"cannot create run folder {run}")
-    return algo, tc, pc, swarm, agent_cls(**under(flags, "agent")) if agent_cls else None, run
+    return algo, tc, pc, swarm, agent_config(agent_cls, flags), run
+
+
+def agent_config(agent_cls, flags: dict):
+    """The algorithm's own config from its flags (None for GPG, which has none). `--lr` sets the learning rate of an
+    algorithm whose config has its own (graph PPO, PPO), as it sets TrainConfig.lr for GPG and VPG."""
+    if agent_cls is None:
+        return None
+    agent = under(flags, "agent")
+    if "train.lr" in flags and "lr" in {f.name for f in dataclasses.fields(agent_cls)}:
+        agent["lr"] = flags["train.lr"]
+    return agent_cls(**agent)
 
 
 def check_no_idle_flags(algo: str, flags: dict, tc, pc) -> None:

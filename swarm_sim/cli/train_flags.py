@@ -7,7 +7,7 @@ from __future__ import annotations
 import argparse
 
 from swarm_sim import limits, registry
-from swarm_sim.agent_config import TEACHERS, GPPOConfig
+from swarm_sim.agent_config import TEACHERS, GPPOConfig, PPOConfig
 from swarm_sim.cli import argtypes, train_obstacles
 from swarm_sim.cli.flag_table import Flag, add_flags
 from swarm_sim.cli.flags import add_process_flags, dynamics_help
@@ -71,7 +71,11 @@ TRAIN_FLAGS = (
     Flag("--worlds", "train.worlds", "MJX worlds per update (default {default})", worlds_type),
     Flag("--updates", "train.updates", "total policy updates (default {default})", updates_type, on_resume=True),
     Flag("--horizon", "train.horizon", "control steps per episode (default {default})", horizon_type),
-    Flag("--lr", "train.lr", "Adam learning rate (default {default})", argtypes.positive_float),
+    Flag(
+        "--lr", "train.lr",
+        f"Adam learning rate (default {{default}}; graph PPO's {GPPOConfig.lr:g}, PPO's {PPOConfig.lr:g})",
+        argtypes.positive_float,
+    ),
     Flag("--seed", "train.seed", "training seed (default {default})", argtypes.seed),
     Flag(
         "--init-from", "train.init_from",

@@ -228,6 +228,10 @@ def test_margin_odd_area_and_penalty_reach_the_run_settings(tmp_path):
     _, tc, pc, swarm, *_ = train_settings(build_parser().parse_args(["train", "--out", str(tmp_path / "other")]))
     assert tc.collision_margin == 0.2 and not pc.odd and tc.area_per_robot == 4.0 and swarm.task.collision_penalty == 5
     assert not tc.shield and tc.randomise.min_latency == 0 and swarm.task.goal_precision == 0
+    for algo, own in (("gppo", True), ("ppo", True), ("vpg", False)):  # --lr is the algorithm's own rate where it has one
+        argv = ["train", "--algo", algo, "--lr", "0.02", "--out", str(tmp_path / algo)]
+        _, tc, _, _, agent, _ = train_settings(build_parser().parse_args(argv))
+        assert tc.lr == 0.02 and (getattr(agent, "lr", None) == 0.02) == own
     with pytest.raises(UserError, match="--collision-penalty, --settle-penalty and --goal-precision weigh the per-robot reward"):
         train_settings(build_parser().parse_args(["train", "--collision-penalty", "9", "--out", str(tmp_path / "x")]))
 
