@@ -9,7 +9,6 @@ run's.
 from __future__ import annotations
 
 import dataclasses
-
 import sys
 from pathlib import Path
 
