@@ -56,6 +56,7 @@ SHARED_FIXTURE_MODULES = {
 """Modules whose module-scoped fixture is worth building once: xdist sends all their tests to one worker."""
 
 
+@pytest.hookimpl(optionalhook=True)  # xdist's hook: `-p no:xdist` runs without it
 def pytest_xdist_make_scheduler(config, log):
     """Load balancing test by test, except that each of SHARED_FIXTURE_MODULES goes whole to one worker (and those go
     first, the largest first). pytest-xdist's own `xdist_group` marks do nothing under pytest 9: the node ids they

@@ -130,29 +130,32 @@ def agent_config(algo: str, m: Matrix):
     return VPGConfig() if algo == "vpg" else None
 
 
-def agent_and_update(spec: RunSpec, m: Matrix, compiled: dict):
-    """(the run's Agent, its jitted update); the update is compiled once per setting and shared across seeds.
+def agent_and_update(spec: RunSpec, m: Matrix):
+    """(the run's Agent, its jitted update); the update and the evaluator are traced once per setting in a process
+    (learn/flights.shared) and shared across seeds and across `eval` calls (a --shard and its --resume in one process).
 
     The Agent is built with the run's own TrainConfig, seed included: the trainer calls agent.init(train_cfg.seed)
-    and writes train_cfg into config.json and the checkpoints. The jitted update may still come from an Agent
-    built for another seed: `update` closes over the TrainConfig, but no algorithm reads train_cfg.seed inside it
-    (a seed enters only through init(seed): the parameters and the training key in the TrainState), so the
-    update of every seed of one setting is the same function, and the key leaves the seed out.
+    and writes train_cfg into config.json and the checkpoints. The jitted update and evaluator may still come from
+    an Agent built for another seed: they close over the TrainConfig, but no algorithm reads train_cfg.seed inside
+    them (a seed enters only through init(seed): the parameters and the training key in the TrainState), so the
+    programs of every seed of one setting are the same functions, and the key leaves the seed out.
     """
+    import jax
+
     from swarm_sim.compiling import jit_for
     from swarm_sim.config import PolicyConfig, SwarmConfig
     from swarm_sim.learn.agents.common import build_agent
+    from swarm_sim.learn.flights import shared
 
     tc, swarm, agent_cfg = train_config(spec, m), SwarmConfig(dynamics=m.dynamics), agent_config(spec.algo, m)
     policy_cfg = PolicyConfig(hops=spec.hops) if spec.algo == "gpg" else PolicyConfig()
     agent = build_agent(spec.algo, tc, policy_cfg, swarm, agent_cfg)
-    key = (spec.algo, dataclasses.replace(tc, seed=0), policy_cfg, swarm, agent_cfg)
-    if key not in compiled:
-        compiled[key] = jit_for(agent.update, tc.updates)
-    return agent, compiled[key]
+    key = ("training", spec.algo, dataclasses.replace(tc, seed=0), policy_cfg, swarm, agent_cfg, jax.device_count())
+    update_fn, evaluate = shared(key, lambda: (jit_for(agent.update, tc.updates), agent.evaluate))
+    return dataclasses.replace(agent, evaluate=evaluate), update_fn
 
 
-def train_one(spec: RunSpec, m: Matrix, runs_dir: Path, progress: bool, compiled: dict, writer: bool = True) -> dict | None:
+def train_one(spec: RunSpec, m: Matrix, runs_dir: Path, progress: bool, writer: bool = True) -> dict | None:
     """Train one run into runs/<id>/ and return its record (summary numbers and the per-update rewards).
 
     Not the `writer`: the same training, nothing written, no record (None).
@@ -162,7 +165,7 @@ def train_one(spec: RunSpec, m: Matrix, runs_dir: Path, progress: bool, compiled
 
     run = runs_dir / spec.id
     t0 = time.perf_counter()
-    agent, update_fn = agent_and_update(spec, m, compiled)
+    agent, update_fn = agent_and_update(spec, m)
     hooks = curve_hooks(agent.algorithm)
     summary = trainer.train(run, agent, progress=progress, hooks=hooks, update_fn=update_fn, writer=writer)
     if not writer:
@@ -213,7 +216,6 @@ def train_all(
     i, n = shard
     specs = training_runs(m)[i::n]
     reuse = reuse or {}
-    compiled: dict = {}  # jitted updates, one per setting, shared across seeds (agent_and_update)
     records = []
     for spec in tqdm(specs, desc="training runs", unit="run", disable=not progress, dynamic_ncols=True):
         if spec.id in reuse:
@@ -221,11 +223,11 @@ def train_all(
             continue
         run = out / "runs" / spec.id
         if not writer:
-            train_one(spec, m, out / "runs", progress, compiled, writer=False)
+            train_one(spec, m, out / "runs", progress, writer=False)
             continue
         if run.exists():
             shutil.rmtree(run)
-        rec = train_one(spec, m, out / "runs", progress, compiled)
+        rec = train_one(spec, m, out / "runs", progress)
         atomic_write_text(run / RECORD, json.dumps(rec))
         records.append(rec)
     return records

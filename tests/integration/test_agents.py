@@ -70,14 +70,19 @@ def test_vpg_update_is_gpgs_estimator_with_a_per_robot_mlp():
     assert {"loss", "reward", "collision_rate"} <= set(stats)
     # the same loss by hand: collect with the sampling policy and the update's key, REINFORCE on the joint log-prob
     model = MLPPolicy(action_dim=2, hidden=cfg.hidden)
-    _, k_collect = jax.random.split(ts.key)
-    batch = acting.collect(agent.env, actor_policy_of(model, CFG.graph.shift, False)(ts.params), k_collect, tc.worlds, tc.horizon)
 
     def joint_log_prob(p, obs, adjacency, action):
         mean, log_std = model.apply(p, obs, adjacency)
         return jnp.sum(gaussian_log_prob(mean, log_std, action))
 
-    loss, _ = losses.policy_gradient_loss(ts.params, batch, joint_log_prob, tc.gamma)
+    @jax.jit  # one program, not one per operation
+    def by_hand(ts):
+        _, k_collect = jax.random.split(ts.key)
+        sample = actor_policy_of(model, CFG.graph.shift, False)(ts.params)
+        batch = acting.collect(agent.env, sample, k_collect, tc.worlds, tc.horizon)
+        return losses.policy_gradient_loss(ts.params, batch, joint_log_prob, tc.gamma)[0], batch
+
+    loss, batch = by_hand(ts)
     assert float(stats["loss"]) == pytest.approx(float(loss), rel=1e-4, abs=1e-6)
     assert float(stats["reward"]) == pytest.approx(float(jnp.mean(batch.rewards)), rel=1e-5)
     old, new = jax.tree_util.tree_leaves(ts.params), jax.tree_util.tree_leaves(new_ts.params)
@@ -89,8 +94,9 @@ def test_static_graph_is_kept_during_training():
     tc = dataclasses.replace(TrainConfig(), robots=4, worlds=2, horizon=5, static_graph=True)
     pc = PolicyConfig()
     agent = gpg.build(tc, pc, CFG)
-    sample = actor_policy_of(make_policy(pc, 2), CFG.graph.shift, deterministic=False)(agent.init(0).params)
-    batch = acting.collect(agent.env, sample, jax.random.PRNGKey(0), tc.worlds, tc.horizon)
+    sample = actor_policy_of(make_policy(pc, 2), CFG.graph.shift, deterministic=False)
+    collect = jax.jit(lambda params, key: acting.collect(agent.env, sample(params), key, tc.worlds, tc.horizon))
+    batch = jax.device_get(collect(agent.init(0).params, jax.random.PRNGKey(0)))
     np.testing.assert_array_equal(batch.adjacency[0], batch.adjacency[-1])
     assert not agent.env.cfg.graph.dynamic and agent.eval_env.cfg.graph.dynamic
     moved = np.abs(np.asarray(batch.obs[-1, :, :, :2]) - np.asarray(batch.obs[0, :, :, :2])).max()

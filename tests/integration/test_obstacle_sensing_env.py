@@ -3,6 +3,8 @@ path and against every obstacle; training worlds draw their own forests; ORCA's 
 
 from __future__ import annotations
 
+import functools
+
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -27,16 +29,25 @@ def env_of(sensing: SensingConfig, sparse: bool, obstacles=TREES) -> SwarmEnv:
     return SwarmEnv(4, fixed_scenario_fn(STARTS, GOALS), swarm, scale=scale, obstacles=obstacles)
 
 
-def steps(env: SwarmEnv, count: int = 3):
-    """The first state and `count` more, every robot speeding up along +x and +y."""
+def steps(env: SwarmEnv, count: int = 3, sensing: SensingConfig | None = None):
+    """The first state and `count` more, every robot speeding up along +x and +y, as NumPy arrays (slicing them
+    compiles nothing); with `sensing` also what each state's robots sense (sense_all), computed in the same program."""
 
     def run(key):
         first = env.reset(key)
         last, rest = jax.lax.scan(lambda s, _: (env.step(s, jnp.full((4, 2), 0.7)),) * 2, first, None, length=count)
-        return first, rest
+        states = jax.tree_util.tree_map(lambda a, b: jnp.concatenate([a[None], b]), first, rest)
+        sensed = None if sensing is None else jax.vmap(lambda s: sense_all(sensing, s.pos, s.obstacles))(states)
+        return states, sensed
 
-    first, rest = jax.jit(run)(jax.random.PRNGKey(0))
-    return [first] + [jax.tree_util.tree_map(lambda x, t=t: x[t], rest) for t in range(count)]
+    states, sensed = jax.device_get(jax.jit(run)(jax.random.PRNGKey(0)))
+    return [jax.tree_util.tree_map(lambda x, t=t: x[t], states) for t in range(count + 1)], sensed
+
+
+@functools.cache
+def plain_steps():
+    """`steps` of the env without sensing (both parameters of the test below compare against it)."""
+    return steps(env_of(SensingConfig(), False))[0]
 
 
 @pytest.mark.slow
@@ -44,13 +55,13 @@ def steps(env: SwarmEnv, count: int = 3):
 def test_sensed_features_end_the_observation_alike_on_both_paths(sensing):
     dense, sparse = env_of(sensing, False), env_of(sensing, True)
     assert dense.obs_dim == sparse.obs_dim == SwarmConfig().obs_dim + sensing.width(2)
-    plain = steps(env_of(SensingConfig(), False))
-    for d, s, p in zip(steps(dense), steps(sparse), plain, strict=True):
+    (dense_states, sensed), (sparse_states, _) = steps(dense, sensing=sensing), steps(sparse)
+    for d, s, p, senses in zip(dense_states, sparse_states, plain_steps(), sensed, strict=True):
         assert d.obs.shape == (4, dense.obs_dim)
         np.testing.assert_allclose(d.obs, s.obs, atol=1e-6)
         np.testing.assert_allclose(d.obs[:, : p.obs.shape[1]], p.obs, atol=1e-6)  # the rest of it as without sensing
-        np.testing.assert_allclose(d.obs[:, p.obs.shape[1] :], sense_all(sensing, d.pos, d.obstacles), atol=1e-5)
-    assert np.count_nonzero(np.asarray(d.obs[:, p.obs.shape[1] :])) > 0  # robots beside the trees sense them
+        np.testing.assert_allclose(d.obs[:, p.obs.shape[1] :], senses, atol=1e-5)
+    assert np.count_nonzero(d.obs[:, p.obs.shape[1] :]) > 0  # robots beside the trees sense them
 
 
 def test_a_sensing_env_without_obstacles_senses_nothing():

@@ -17,6 +17,7 @@ PROGRAM = textwrap.dedent(
     """
     import json
     import jax, numpy as np
+    from jax.sharding import NamedSharding, PartitionSpec
     from swarm_sim.config import PolicyConfig, SwarmConfig, TrainConfig
     from swarm_sim.learn import acting, parallel
     from swarm_sim.learn.agents import gpg
@@ -28,20 +29,23 @@ PROGRAM = textwrap.dedent(
     for n in (1, 4):
         mesh = parallel.world_mesh(n)
         agent = gpg.build(tc, pc, swarm, mesh=mesh)
-        ts = agent.init(0)
+        # the state replicated over the mesh, as every update returns it: one program serves all three updates
+        ts = jax.device_put(agent.init(0), NamedSharding(mesh, PartitionSpec()))
         step = jax.jit(agent.update)
         for _ in range(3):
             ts, stats = step(ts)
         summary = agent.evaluate(ts.params, agent.eval_keys())
-        shard = parallel.shard_worlds_fn(mesh)
-        collect = jax.jit(lambda p, k: acting.collect(agent.env, sample_of(p), k, tc.worlds, tc.horizon, shard))
         out[n] = {
             "params": [np.asarray(x).ravel().tolist() for x in jax.tree_util.tree_leaves(ts.params)],
             "reward": float(stats["reward"]),
             "eval": float(np.mean(summary["mean_reward"])),
-            # the rollout really ran split over the devices: its per-world rewards live on all of them
-            "devices_used": len(collect(ts.params, jax.random.PRNGKey(2)).rewards.sharding.device_set),
+            # the evaluation really ran split over the devices: its per-episode summaries live on all of them
+            "eval_devices": len(summary["mean_reward"].sharding.device_set),
         }
+    # so did a training rollout: its per-world rewards live on all four devices
+    shard = parallel.shard_worlds_fn(mesh)
+    collect = jax.jit(lambda p, k: acting.collect(agent.env, sample_of(p), k, tc.worlds, tc.horizon, shard))
+    out["collect_devices"] = len(collect(ts.params, jax.random.PRNGKey(2)).rewards.sharding.device_set)
     print(json.dumps(out))
     """
 )
@@ -58,4 +62,4 @@ def test_sharded_training_matches_single_device():
         np.testing.assert_allclose(a, b, rtol=1e-4, atol=1e-5)  # equal up to reduction order
     assert abs(one["reward"] - four["reward"]) < 1e-4
     assert abs(one["eval"] - four["eval"]) < 1e-4
-    assert one["devices_used"] == 1 and four["devices_used"] == 4
+    assert one["eval_devices"] == 1 and four["eval_devices"] == 4 and out["collect_devices"] == 4

@@ -3,6 +3,7 @@ the paper's policy, permutation equivariance, and a flight whose cell list overf
 
 from __future__ import annotations
 
+import copy
 import dataclasses
 
 import jax
@@ -107,33 +108,50 @@ def test_sparse_policy_is_permutation_equivariant(shipped):
     np.testing.assert_allclose(np.asarray(permuted.obs), np.asarray(state.obs)[perm], atol=1e-5)
 
 
+TIGHT = ScaleConfig(sparse_from=1, linear_from=10**9, cell=0.5, cell_capacity=1, stragglers=40, loners=40, partners=1)
+"""A cell list far too small for a 40-robot swap: goto flies every robot through the centre, so cells hold far more
+than the start layout did."""
+
+
+@pytest.fixture(scope="module")
+def tight_swap():
+    """(controller, scenario, summaries, notes) of goto's 40-robot swap on TIGHT in segments of 40 steps, without
+    compiling grown programs ahead (as on the CPU): the overflow comes mid-flight, and only that segment is flown
+    again, from its own start. Both tests below read this one flight."""
+    from swarm_sim.config import SwarmConfig
+    from swarm_sim.phases import Phases
+
+    with pytest.MonkeyPatch.context() as patch:
+        patch.setattr(fly_module, "SEGMENT_STEPS", 40)
+        patch.setattr(fly_module, "compiles_ahead", lambda: False)
+        policy_of, params, swarm, _ = load_controller("goto", None, SwarmConfig(), 40)
+        scn, notes = build_scenario(40, "swap", seed=0), []
+        flown, _ = fly_scenarios(policy_of, params, [scn], swarm, 300, scale=TIGHT, phases=Phases(log=notes.append))
+    return (policy_of, params, swarm), scn, flown, notes
+
+
 @pytest.mark.slow
-def test_an_overflowing_flight_is_detected_and_flown_again(monkeypatch):
-    # goto through a swap: every robot crosses the centre, so cells hold far more than the start layout did. In
-    # segments of 40 steps the overflow comes mid-flight: only that segment is flown again, from its own start.
-    monkeypatch.setattr(fly_module, "SEGMENT_STEPS", 40)
-    policy_of, params, swarm, _ = load_controller("goto", None, __import__("swarm_sim").config.SwarmConfig(), 40)
-    scn = build_scenario(40, "swap", seed=0)
+def test_an_overflowing_flight_is_detected_and_flown_again(tight_swap):
+    (policy_of, params, swarm), scn, flown, _ = tight_swap
     fn = fixed_scenario_fn(scn.starts, scn.goals, swarm.drone.dim, swarm.drone.altitude)
-    tight = ScaleConfig(sparse_from=1, linear_from=10**9, cell=0.5, cell_capacity=1, stragglers=40, loners=40, partners=1)
-    run = flights.flights_fn(SwarmEnv(40, fn, swarm, scale=tight), policy_of)
+    run = flights.flights_fn(SwarmEnv(40, fn, swarm, scale=TIGHT), policy_of)
     with pytest.raises(CapacityOverflow) as over:
         flights.fly_batch(run, params, [scn.starts], [scn.goals], [300], [0], swarm, cap=1, step_bucket=1)
     assert over.value.load["cell"] > 1 and over.value.load["partners"] > 1
     dense, _ = fly_scenarios(policy_of, params, [scn], swarm, 300)
-    again, _ = fly_scenarios(policy_of, params, [scn], swarm, 300, scale=tight)
+    again = copy.deepcopy(flown)
     cells = again[0].pop("cell_list")
     assert cells["cell_load"] <= cells["cell_capacity"] and cells["partners_load"] <= cells["partners_capacity"]
     assert again[0]["collisions"] == dense[0]["collisions"] > 0
     assert again[0]["robots_at_goal"] == dense[0]["robots_at_goal"]
     assert again[0]["min_separation_m"] == pytest.approx(dense[0]["min_separation_m"], abs=1e-3)
-    assert dataclasses.replace(tight).cell_capacity == 1  # the caller's config is left as it was
+    assert dataclasses.replace(TIGHT).cell_capacity == 1  # the caller's config is left as it was
 
 
 @pytest.mark.slow
-def test_programs_compiled_ahead_fly_the_same_sizes_and_numbers(monkeypatch):
-    # the overflowing swap above, flown with and without compiling grown programs ahead in the background (always
-    # worth it here: the time the flight has left is taken as endless); an overflow finds its program compiled ahead
+def test_programs_compiled_ahead_fly_the_same_sizes_and_numbers(tight_swap, monkeypatch):
+    # the overflowing swap above, flown again compiling grown programs ahead in the background (always worth it
+    # here: the time the flight has left is taken as endless); an overflow finds its program compiled ahead
     import math
 
     from swarm_sim.phases import Phases
@@ -143,14 +161,10 @@ def test_programs_compiled_ahead_fly_the_same_sizes_and_numbers(monkeypatch):
     monkeypatch.setattr(
         fly_module.CellLists, "look_ahead", lambda self, load, args, c, left: look_ahead(self, load, args, c, math.inf)
     )
-    policy_of, params, swarm, _ = load_controller("goto", None, __import__("swarm_sim").config.SwarmConfig(), 40)
-    scn = build_scenario(40, "swap", seed=0)
-    tight = ScaleConfig(sparse_from=1, linear_from=10**9, cell=0.5, cell_capacity=1, stragglers=40, loners=40, partners=1)
-    flown, notes = {}, {}
-    for ahead in (False, True):
-        monkeypatch.setattr(fly_module, "compiles_ahead", lambda ahead=ahead: ahead)
-        notes[ahead] = []
-        flown[ahead], _ = fly_scenarios(policy_of, params, [scn], swarm, 300, scale=tight, phases=Phases(log=notes[ahead].append))
-    assert flown[True] == flown[False]  # every number, and the cell list's loads and capacities
-    assert any("compiled ahead for it" in line for line in notes[True])
-    assert not any("ahead" in line for line in notes[False])
+    monkeypatch.setattr(fly_module, "compiles_ahead", lambda: True)
+    (policy_of, params, swarm), scn, behind, notes_behind = tight_swap
+    notes = []
+    ahead, _ = fly_scenarios(policy_of, params, [scn], swarm, 300, scale=TIGHT, phases=Phases(log=notes.append))
+    assert ahead == behind  # every number, and the cell list's loads and capacities
+    assert any("compiled ahead for it" in line for line in notes)
+    assert not any("ahead" in line for line in notes_behind)
