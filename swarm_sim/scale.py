@@ -22,16 +22,19 @@ class ScaleConfig:
     cell_capacity: int = 8
     """Robots read per cell; a flight that finds more runs again with more."""
     stragglers: int = 64
-    """Robots per step whose k nearest neighbours lie outside their cell block, searched in the 5^dim block around."""
+    """Robots searched at a time (one pass; as many passes as there are) among those whose k nearest neighbours lie
+    outside their cell block, in the 5^dim block around: the work follows their number, and none is cut off."""
     loners: int = 16
-    """Robots per step whose k nearest neighbours lie outside even that block, searched by brute force over all N."""
+    """Robots searched at a time, by brute force over all N, among those whose k nearest neighbours lie outside even
+    that block (as many passes as there are)."""
     list_size: int = 24
     """Candidates per robot in the Verlet list a knn graph reads between rebuilds (0: read the cell block every step)."""
     list_skin_steps: int = 6
     """The Verlet list's skin in control steps at full speed: it is rebuilt from the cell block once a robot has
     moved farther than these steps can take it (0.14 m a step at most), and never while the swarm is at rest."""
     relisted: int = 32
-    """Robots per step whose list may be stale (a neighbour could have come from beyond it), searched in their block."""
+    """Robots searched at a time in their block among those whose list may be stale (a neighbour could have come
+    from beyond it; as many passes as there are)."""
     partners: int = 8
     """Robots each robot's ever-collided set holds (the sparse `ever_collided`)."""
     step_partners: int = 4

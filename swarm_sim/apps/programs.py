@@ -132,6 +132,8 @@ class CellLists:
             return
         params, carry, keys, limits = args
         for key, c in self.env.topology.capacity().items():
+            if c >= self.env.robots:  # a tier of the neighbour search, which holds every robot: never over
+                continue
             scale = neighbour_plan.grow(self.env.scale, {key: c + 1}, self.env.robots)
             if np.max(load[key]) >= AHEAD_AT * c and scale != self.env.scale and scale not in self._grown:
                 env = self.grown(scale)

@@ -24,6 +24,7 @@ import jax.numpy as jnp
 import numpy as np
 from flax import struct
 
+from swarm_sim.task.worlds import in_any_world
 from swarm_sim.types import Array
 
 HASH_PRIMES = (73856093, 19349663, 83492791)  # the usual spatial-hash multipliers (Teschner et al. 2003)
@@ -165,11 +166,11 @@ def nearest(
     """Exact k nearest neighbours of every robot: (indices (N, k), distances (N, k), robots beyond each tier).
 
     Tiers, each exact where the k-th neighbour lies within what it searched: `first`'s candidates (the cell block,
-    exact within `cell`; or a `NeighbourList`'s, exact within `bound` (N,)), then for up to `relisted` robots (a
-    list's stale rows) the cell block, for up to `grid.stragglers` robots the block of 5^dim cells (within 2 `cell`),
-    and for up to `grid.loners` of those all N robots by brute force. The robots left for each tier are counted
-    ({"relisted"?, "stragglers", "loners"}): over a tier's capacity, some rows are not exact and the caller reruns
-    with more.
+    exact within `cell`; or a `NeighbourList`'s, exact within `bound` (N,)), then a list's stale rows in the cell
+    block, the rows still inexact in the block of 5^dim cells (within 2 `cell`), and the rest against all N robots
+    by brute force. Each tier searches every row left to it, `relisted`, `grid.stragglers` and `grid.loners` rows
+    at a time (`search_rows`), so its work follows how many there are and none is ever cut off. The robots left for
+    each tier are counted ({"relisted"?, "stragglers", "loners"}).
     """
     n = pos.shape[0]
     idx, dist = _knn_rows(first, k)
@@ -179,17 +180,37 @@ def nearest(
     counts = {}
     for name, reach, radius, size in tiers:
         counts[name] = jnp.sum(inexact).astype(jnp.int32)
-        (who,) = jnp.nonzero(inexact, size=size, fill_value=n)
-        idx_w, dist_w = _knn_rows(block_candidates(table, jnp.minimum(who, n - 1), grid, reach), k)
-        idx, dist = idx.at[who].set(idx_w, mode="drop"), dist.at[who].set(dist_w, mode="drop")
-        # the next tier takes the rows this one searched and missed (rows beyond its capacity are counted above)
-        inexact = jnp.zeros(n, bool).at[who].set(~(dist_w[:, -1] <= radius), mode="drop")
+        search = lambda who, reach=reach: _knn_rows(block_candidates(table, who, grid, reach), k)  # noqa: E731
+        # the next tier takes the rows this one searched and missed
+        idx, dist, inexact = search_rows(inexact, counts[name], max(1, size), search, (idx, dist), radius)
     counts["loners"] = jnp.sum(inexact).astype(jnp.int32)
-    (loner,) = jnp.nonzero(inexact, size=grid.loners, fill_value=n)
-    rows = jnp.minimum(loner, n - 1)
-    d_all = jnp.where(jnp.arange(n)[None, :] == rows[:, None], jnp.inf, distance(pos[rows][:, None, :], pos[None, :, :]))
-    idx_all, d_k = smallest(d_all, jnp.broadcast_to(jnp.arange(n, dtype=jnp.int32), d_all.shape), k)
-    return idx.at[loner].set(idx_all, mode="drop"), dist.at[loner].set(d_k, mode="drop"), counts
+
+    def brute(rows: Array) -> tuple[Array, Array]:
+        d_all = jnp.where(jnp.arange(n)[None, :] == rows[:, None], jnp.inf, distance(pos[rows][:, None, :], pos[None, :, :]))
+        return smallest(d_all, jnp.broadcast_to(jnp.arange(n, dtype=jnp.int32), d_all.shape), k)
+
+    idx, dist, _ = search_rows(inexact, counts["loners"], max(1, grid.loners), brute, (idx, dist), jnp.inf)
+    return idx, dist, counts
+
+
+def search_rows(rows: Array, count: Array, size: int, search, found: tuple[Array, Array], radius: float):
+    """(indices, distances, missed): `found` ((N, k) each) with every row of `rows` (N,) bool (`count` of them)
+    replaced by `search`'s ((size,) rows -> (size, k) each), `size` rows at a time: the first `size` always, the
+    rest in more passes while any are left (a loop that runs only then, as long in every world of a batch:
+    `in_any_world`). `missed` (N,) marks the rows searched whose k-th neighbour lies beyond `radius`."""
+    n = rows.shape[0]
+
+    def one(passes: Array, left: Array, idx: Array, dist: Array, missed: Array):
+        (who,) = jnp.nonzero(left, size=size, fill_value=n)  # the first `size` rows not searched yet
+        idx_w, dist_w = search(jnp.minimum(who, n - 1))
+        idx, dist = idx.at[who].set(idx_w, mode="drop"), dist.at[who].set(dist_w, mode="drop")
+        missed = missed.at[who].set(~(dist_w[:, -1] <= radius), mode="drop")
+        return passes + 1, left.at[who].set(False, mode="drop"), idx, dist, missed
+
+    out = one(jnp.zeros((), jnp.int32), rows, *found, jnp.zeros(n, bool))
+    if size < n:  # more rows than a pass takes: rare where `size` is planned well, exact always
+        out = jax.lax.while_loop(lambda c: in_any_world(c[0] * size < count), lambda c: one(*c), out)
+    return out[2:]
 
 
 @struct.dataclass

@@ -108,13 +108,6 @@ def neighbour_velocities(pos: Array, vel: Array, g: NeighbourGraph, weight: Call
     return _edge_differences(w, vel, recv, send)
 
 
-def _weighted_edges(pos: Array, g: NeighbourGraph, weight: Callable[[Array], Array]):
-    """(recv, send, w(d) on valid edges else 0, d), (E,) each."""
-    recv, send, valid = g.edges()
-    d = distance(pos[recv], pos[send])
-    return recv, send, valid * weight(jnp.where(valid, d, 1.0)), d
-
-
 def _edge_differences(coeff: Array, x: Array, recv: Array, send: Array) -> Array:
     """(N, F) sum over the edges into each robot of coeff_e (x_recv - x_send)."""
     return jax.ops.segment_sum(coeff[:, None] * (x[recv] - x[send]), recv, num_segments=x.shape[0])

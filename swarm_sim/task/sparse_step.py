@@ -73,11 +73,13 @@ class SparseView:
         self.neighbour_features = sparse_graph.neighbour_features_fn(cfg.graph.closing_velocity, weight, cfg.drone.v_max)
 
     def capacity(self) -> dict[str, int]:
-        """The capacity each `load` entry is checked against."""
-        out = {"cell": self.grid.capacity, "stragglers": self.grid.stragglers, "partners": self.scale.partners}
-        out.update(hits=self.scale.step_partners, loners=self.grid.loners)
+        """The capacity each `load` entry is checked against. The tiers of `neighbours.nearest` search every row
+        left to them (so many at a time), so theirs is every robot: they never overflow."""
+        every = self.robots
+        out = {"cell": self.grid.capacity, "stragglers": every, "partners": self.scale.partners}
+        out.update(hits=self.scale.step_partners, loners=every)
         if self.lists:
-            out["relisted"] = self.relisted
+            out["relisted"] = every
         return {**out, "radius": self.scale.radius_capacity} if self.cfg.graph.kind == "radius" else out
 
     @property

@@ -111,19 +111,24 @@ def test_sparse_policy_is_permutation_equivariant(shipped):
 def test_an_overflowing_flight_is_detected_and_flown_again(monkeypatch):
     # goto through a swap: every robot crosses the centre, so cells hold far more than the start layout did. In
     # segments of 40 steps the overflow comes mid-flight: only that segment is flown again, from its own start.
+    # The neighbour search's tiers take 2 and 1 rows a pass, so they search in several passes as well.
     monkeypatch.setattr(fly_module, "SEGMENT_STEPS", 40)
     policy_of, params, swarm, _ = load_controller("goto", None, __import__("swarm_sim").config.SwarmConfig(), 40)
     scn = build_scenario(40, "swap", seed=0)
     fn = fixed_scenario_fn(scn.starts, scn.goals, swarm.drone.dim, swarm.drone.altitude)
-    tight = ScaleConfig(sparse_from=1, linear_from=10**9, cell=0.5, cell_capacity=1, stragglers=40, loners=40, partners=1)
+    sizes = dict(sparse_from=1, linear_from=10**9, cell=0.5, stragglers=2, loners=1, relisted=2)
+    tight = ScaleConfig(**sizes, cell_capacity=1, partners=1)
     run = flights.flights_fn(SwarmEnv(40, fn, swarm, scale=tight), policy_of)
     with pytest.raises(CapacityOverflow) as over:
         flights.fly_batch(run, params, [scn.starts], [scn.goals], [300], [0], swarm, cap=1, step_bucket=1)
     assert over.value.load["cell"] > 1 and over.value.load["partners"] > 1
     dense, _ = fly_scenarios(policy_of, params, [scn], swarm, 300)
     again, _ = fly_scenarios(policy_of, params, [scn], swarm, 300, scale=tight)
-    cells = again[0].pop("cell_list")
+    roomy, _ = fly_scenarios(policy_of, params, [scn], swarm, 300, scale=ScaleConfig(**sizes, cell_capacity=64, partners=16))
+    cells, room = again[0].pop("cell_list"), roomy[0].pop("cell_list")
     assert cells["cell_load"] <= cells["cell_capacity"] and cells["partners_load"] <= cells["partners_capacity"]
+    assert cells["stragglers_load"] > 2 and cells["relisted_load"] > 2  # more than a pass: searched in more
+    assert again == roomy and {k: v for k, v in cells.items() if "load" in k} == {k: v for k, v in room.items() if "load" in k}
     assert again[0]["collisions"] == dense[0]["collisions"] > 0
     assert again[0]["robots_at_goal"] == dense[0]["robots_at_goal"]
     assert again[0]["min_separation_m"] == pytest.approx(dense[0]["min_separation_m"], abs=1e-3)

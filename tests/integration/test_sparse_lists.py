@@ -74,17 +74,18 @@ def sparse_layout(n: int, seed: int) -> np.ndarray:
     return pos.astype(np.float32)
 
 
-@pytest.mark.parametrize("k", [1, 2, 3])
-def test_knn_graph_equals_the_dense_one_stragglers_included(k):
+@pytest.mark.parametrize("k,passes", [(1, 1), (2, 1), (3, 1), (2, 4)])
+def test_knn_graph_equals_the_dense_one_stragglers_included(k, passes):
+    # passes > 1: the tiers take fewer rows at a time than are left to them, and search the rest in more passes
     n = 400
     pos = jnp.asarray(sparse_layout(n, k))
-    grid = CellGrid(1.0, 16, 1024, n // 4, n // 8)
+    grid = CellGrid(1.0, 16, 1024, n // 4 if passes == 1 else 10, n // 8 if passes == 1 else 6)
     table = neighbours.cell_table(pos, grid)
     cand = neighbours.block_candidates(table, jnp.arange(n), grid)
-    nbr, _, counts = neighbours.nearest(pos, table, cand, k, grid)
+    nbr, _, counts = jax.jit(lambda p, t, c: neighbours.nearest(p, t, c, k, grid))(pos, table, cand)
     stragglers, loners = counts["stragglers"], counts["loners"]
-    assert int(stragglers) <= grid.stragglers and int(loners) <= grid.loners and int(cand.load) <= grid.capacity
-    assert 0 < int(loners) < int(stragglers)  # all three tiers at work
+    assert int(cand.load) <= grid.capacity and 0 < int(loners) < int(stragglers)  # all three tiers at work
+    assert (int(stragglers) > (passes - 1) * grid.stragglers) and (int(loners) > (passes - 1) * grid.loners)
     g = sparse_graph.NeighbourGraph(nbr, jnp.ones(nbr.shape, bool))
     dense = graph.knn_adjacency(metrics.pairwise_distances(pos), k)
     np.testing.assert_array_equal(np.asarray(sparse_graph.to_dense(g)), np.asarray(dense))
@@ -115,9 +116,11 @@ def test_a_verlet_list_keeps_the_knn_exact_as_robots_move():
     dense = graph.knn_adjacency(metrics.pairwise_distances(pos), k)
     got = sparse_graph.to_dense(sparse_graph.NeighbourGraph(nbr, jnp.ones(nbr.shape, bool)))
     np.testing.assert_array_equal(np.asarray(got), np.asarray(dense))
-    # too small a relisted capacity is counted, not hidden
-    _, _, few = neighbours.nearest(pos, table, first, k, grid, bound, relisted=4)
+    # stale rows searched 4 at a time, in many passes: the same neighbours
+    few_nbr, few_dist, few = neighbours.nearest(pos, table, first, k, grid, bound, relisted=4)
     assert int(few["relisted"]) > 4
+    np.testing.assert_array_equal(np.asarray(few_nbr), np.asarray(nbr))
+    np.testing.assert_array_equal(np.asarray(few_dist), np.asarray(dist))
 
 
 def test_the_verlet_list_is_kept_until_a_robot_moves_past_its_skin():
@@ -218,7 +221,7 @@ def test_overflow_is_reported_not_dropped():
     table = neighbours.cell_table(lone, grid)
     cand = neighbours.block_candidates(table, jnp.arange(400), grid)
     _, _, counts = neighbours.nearest(lone, table, cand, 2, grid)
-    assert int(counts["stragglers"]) > 4 and int(counts["loners"]) > 2  # more robots beyond each tier than its capacity: reported
+    assert int(counts["stragglers"]) > 4 and int(counts["loners"]) > 2  # more than a tier's pass: reported, all searched
     grown = neighbour_plan.grow(ScaleConfig(cell_capacity=2, stragglers=4), {"cell": 19, "stragglers": 30, "loners": 9}, 400)
     assert grown.cell_capacity >= 19 and grown.stragglers >= 30 and grown.loners >= 9
     # a cell's capacity grows to the margin over what it needed, in steps of 8 (1.5 x 28 = 42 -> 48), not to 64

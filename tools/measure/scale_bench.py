@@ -2,10 +2,12 @@
 
     python tools/measure/scale_bench.py --robots 64,256,1024,4096 --modes dense-mjx,sparse-mjx,dense-linear,sparse-linear
     python tools/measure/scale_bench.py --robots 1000,10000,100000 --modes sparse-linear --steps 200   # on a GPU
+    python tools/measure/scale_bench.py --robots 10000 --modes sparse-linear --policy default --formation grid
 
-One world of the `random` benchmark scenario (starts and goals at 4 m^2 per robot, paths crossing) flown by the
-shipped GCN policy for `steps` control steps under one jit (the flight program's own unroll), after compilation,
-best of `repeats`. Memory is XLA's own account of the compiled program (arguments + outputs + temporaries, which
+One world of the `random` benchmark scenario (starts and goals at 4 m^2 per robot, paths crossing; or another
+`--formation`) flown by the paper's GCN policy (or `--policy`: `default` is `fly`'s, under the shield it was trained
+with, as `fly` flies it) for `steps` control steps under one jit (the flight program's own unroll), after
+compilation, best of `repeats`. Memory is XLA's own account of the compiled program (arguments + outputs + temporaries, which
 is what the device must hold), plus the process's peak RSS. One JSON row per (mode, N) on stdout.
 """
 
@@ -21,7 +23,7 @@ import jax
 import jax.numpy as jnp
 
 from swarm_sim.learn import acting
-from swarm_sim.learn.controllers import PAPER_POLICY, load_controller
+from swarm_sim.learn.controllers import PAPER_POLICY, flight_shield, load_controller
 from swarm_sim.phases import Phases
 from swarm_sim.scale import ScaleConfig
 from swarm_sim.task import neighbour_plan, scenarios
@@ -42,13 +44,14 @@ def scale_for(mode: str) -> ScaleConfig:
     return ScaleConfig(sparse_from=1 if sparse else 10**9, linear_from=1 if lin else 10**9)
 
 
-def measure(robots: int, mode: str, steps: int, repeats: int) -> dict:
-    policy_of, params, swarm, _ = load_controller("learned", PAPER_POLICY, None, robots)  # the k = 2 GCN docs/scale.md measured
+def measure(robots: int, mode: str, steps: int, repeats: int, policy: str = PAPER_POLICY, formation: str = "random") -> dict:
+    policy = None if policy == "default" else policy  # the paper's k = 2 GCN is what docs/scale.md measured first
+    policy_of, params, swarm, _ = load_controller("learned", policy, None, robots)
     phases = Phases()
-    scn = phases.call("scenario", build_scenario, robots, "random", seed=0)
+    scn = phases.call("scenario", build_scenario, robots, formation, seed=0)
     scale = phases.call("plan", neighbour_plan.plan, scn.starts, scn.goals, swarm, scale_for(mode))
-    d = swarm.drone
-    env = SwarmEnv(robots, fixed_scenario_fn(scn.starts, scn.goals, d.dim, d.altitude), swarm, scale=scale)
+    d, shield = swarm.drone, flight_shield("learned", policy, None)
+    env = SwarmEnv(robots, fixed_scenario_fn(scn.starts, scn.goals, d.dim, d.altitude), swarm, scale=scale, shield=shield)
     policy = policy_of(params)
 
     def flight(state, key):
@@ -73,6 +76,8 @@ def measure(robots: int, mode: str, steps: int, repeats: int) -> dict:
     return {
         "mode": mode,
         "robots": robots,
+        "policy": str(policy or "default"),
+        "formation": formation,
         "device": f"{jax.devices()[0].platform}:{jax.devices()[0].device_kind}",
         "host": f"{platform.machine()} x{__import__('os').cpu_count()}",
         "steps": steps,
@@ -97,10 +102,12 @@ def main() -> None:
     p.add_argument("--modes", default="dense-mjx,sparse-mjx,dense-linear,sparse-linear")
     p.add_argument("--steps", type=int, default=50)
     p.add_argument("--repeats", type=int, default=3)
+    p.add_argument("--policy", default=str(PAPER_POLICY), help="a checkpoint, or 'default': fly's, under its shield")
+    p.add_argument("--formation", default="random", help="the scenario's formation (fly --formation)")
     args = p.parse_args()
     for n in (int(x) for x in args.robots.split(",")):
         for mode in args.modes.split(","):
-            print(json.dumps(measure(n, mode, args.steps, args.repeats)), flush=True)
+            print(json.dumps(measure(n, mode, args.steps, args.repeats, args.policy, args.formation)), flush=True)
 
 
 if __name__ == "__main__":
