@@ -173,7 +173,7 @@ def fly_scenarios(
         scale = dataclasses.replace(scale, sparse_from=robots + 1, linear_from=robots + 1)
     with phases("plan"):
         layouts = [np.concatenate([getattr(s, f) for s in scns]) for f in ("starts", "goals")]
-        scale = neighbour_plan.plan(*layouts, swarm, scale)
+        scale = neighbour_plan.plan(*layouts, swarm, scale, neighbour_plan.PASS_SHARES if passes_cost() else None)
     if robots >= scale.sparse_from and (problem := device_memory_problem(robots, len(scns), device_bytes())):
         raise UserError(f"{problem}: lower --robots")  # before anything compiles, not XLA's out-of-memory error
     with phases("env"):
@@ -196,6 +196,12 @@ def fly_scenarios(
             [s.seed for s in scns], swarm, cap=len(scns), step_bucket=flights.FLY_STEP_BUCKET, ndigits=PRINTED_DIGITS,
         )  # fmt: skip
     return numbers, traj
+
+
+def passes_cost() -> bool:
+    """Whether a pass of the neighbour search's tiers costs more than its rows (kernel launches and a wait for the
+    loop's condition, on an accelerator), so that they take more rows a pass (neighbour_plan.PASS_SHARES)."""
+    return jax.devices()[0].platform != "cpu"
 
 
 def device_bytes() -> int | None:

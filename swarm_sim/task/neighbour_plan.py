@@ -29,6 +29,14 @@ and a flight segment that outgrows its cells is flown again (robots crossing a 1
 cell of either layout, docs/scale.md)."""
 
 
+PASS_SHARES = {"relisted": 1 / 16, "stragglers": 1 / 32, "loners": 1 / 512}
+"""Where a pass costs more than its rows (on an accelerator: its kernels' launches and a wait for the loop's
+condition), the least share of the swarm a tier of the neighbour search takes per pass (`neighbours.search_rows`),
+rounded up to a power of two. A 10,000-robot crossing left 11.8%, 4.0% and 0.38% of its robots to these tiers at
+most (docs/scale.md): about two passes each, not dozens. On the CPU a pass costs its rows alone, so there the
+tiers take what the layouts ask for, and the rows of a last pass that are not needed are fewer."""
+
+
 def pow2(x: float) -> int:
     return 1 << max(0, math.ceil(math.log2(max(1.0, x))))
 
@@ -42,8 +50,11 @@ def cell_slots(x: float) -> int:
     return CAPACITY_STEP * max(1, math.ceil(x / CAPACITY_STEP))
 
 
-def plan(starts: np.ndarray, goals: np.ndarray, swarm: SwarmConfig, base: ScaleConfig = ScaleConfig()) -> ScaleConfig:
-    """`base` with the cell and capacities sized for a flight from `starts` to `goals` ((N, dim) each).
+def plan(
+    starts: np.ndarray, goals: np.ndarray, swarm: SwarmConfig, base: ScaleConfig = ScaleConfig(), shares: dict | None = None
+) -> ScaleConfig:
+    """`base` with the cell, its capacity and the tiers' rows a pass sized for a flight from `starts` to `goals`
+    ((N, dim) each); `shares` (tier -> share of the swarm, PASS_SHARES on an accelerator) are the least rows a pass.
 
     The cell is the candidate (a quantile of the layouts' k-th neighbour distances, plus a Verlet list's skin) of
     least work per step: the cell block read by every robot (once per list rebuild with a list), the rows a list
@@ -75,7 +86,9 @@ def plan(starts: np.ndarray, goals: np.ndarray, swarm: SwarmConfig, base: ScaleC
         if best is None or work < best[0]:
             sizes = dict(cell=cell, cell_capacity=capacity, stragglers=stragglers, loners=loners, relisted=relisted)
             best = (work, dataclasses.replace(base, **sizes))
-    return best[1]
+    # the rows a tier takes per pass: what the layouts ask for (the work above), at least `shares` of the swarm
+    shares = {k: v for k, v in (shares or {}).items() if listed or k != "relisted"}
+    return dataclasses.replace(best[1], **{k: min(n, max(getattr(best[1], k), pow2(v * n))) for k, v in shares.items()})
 
 
 def fullest_cell(points: np.ndarray, cell: float) -> int:

@@ -195,9 +195,9 @@ def nearest(
 
 def search_rows(rows: Array, count: Array, size: int, search, found: tuple[Array, Array], radius: float):
     """(indices, distances, missed): `found` ((N, k) each) with every row of `rows` (N,) bool (`count` of them)
-    replaced by `search`'s ((size,) rows -> (size, k) each), `size` rows at a time: the first `size` always, the
-    rest in more passes while any are left (a loop that runs only then, as long in every world of a batch:
-    `in_any_world`). `missed` (N,) marks the rows searched whose k-th neighbour lies beyond `radius`."""
+    replaced by `search`'s ((size,) rows -> (size, k) each), `size` rows a pass, in passes while any are left (a
+    loop as long in every world of a batch, `in_any_world`; none where no row is): the work follows the count, not
+    a capacity. `missed` (N,) marks the rows searched whose k-th neighbour lies beyond `radius`."""
     n = rows.shape[0]
 
     def one(passes: Array, left: Array, idx: Array, dist: Array, missed: Array):
@@ -207,10 +207,8 @@ def search_rows(rows: Array, count: Array, size: int, search, found: tuple[Array
         missed = missed.at[who].set(~(dist_w[:, -1] <= radius), mode="drop")
         return passes + 1, left.at[who].set(False, mode="drop"), idx, dist, missed
 
-    out = one(jnp.zeros((), jnp.int32), rows, *found, jnp.zeros(n, bool))
-    if size < n:  # more rows than a pass takes: rare where `size` is planned well, exact always
-        out = jax.lax.while_loop(lambda c: in_any_world(c[0] * size < count), lambda c: one(*c), out)
-    return out[2:]
+    out = (jnp.zeros((), jnp.int32), rows, *found, jnp.zeros(n, bool))
+    return jax.lax.while_loop(lambda c: in_any_world(c[0] * size < count), lambda c: one(*c), out)[2:]
 
 
 @struct.dataclass

@@ -202,7 +202,8 @@ def _just_above(radius: float) -> float:
 
 def resized(state, scale: ScaleConfig):
     """A sparse state (batched or not) carried into an env of larger capacities (`neighbour_plan.grow`): the
-    partner sets and a radius graph's lists padded with empty slots; every other shape is set by N and k."""
+    partner sets, a radius graph's lists and a Verlet list that held a whole cell block (narrower than `list_size`)
+    padded with empty slots; every other shape is set by N and k."""
 
     def pad(x: Array, width: int, fill) -> Array:
         extra = width - x.shape[-1]
@@ -210,6 +211,11 @@ def resized(state, scale: ScaleConfig):
 
     contacts = state.contacts
     ever = contacts.ever.replace(partners=pad(contacts.ever.partners, scale.partners, contacts.ever.partners.shape[-2]))
+    if isinstance(near := contacts.near, NeighbourList):  # as wide as NeighbourList.build makes it at these sizes
+        robots, dim = state.pos.shape[-2:]
+        block, size = 3**dim * scale.cell_capacity, min(scale.list_size, robots - 1)
+        width = block if size >= block else size
+        contacts = contacts.replace(near=near.replace(idx=pad(near.idx, width, 0), valid=pad(near.valid, width, False)))
     graph = state.adjacency
     if graph.listed_both_ways:  # a radius graph: its lists are radius_capacity wide
         graph = graph.replace(nbr=pad(graph.nbr, scale.radius_capacity, 0), mask=pad(graph.mask, scale.radius_capacity, False))

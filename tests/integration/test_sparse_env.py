@@ -111,8 +111,10 @@ def test_sparse_policy_is_permutation_equivariant(shipped):
 def test_an_overflowing_flight_is_detected_and_flown_again(monkeypatch):
     # goto through a swap: every robot crosses the centre, so cells hold far more than the start layout did. In
     # segments of 40 steps the overflow comes mid-flight: only that segment is flown again, from its own start.
-    # The neighbour search's tiers take 2 and 1 rows a pass, so they search in several passes as well.
+    # Flown at these sizes, not the planner's: the neighbour search's tiers take 2 and 1 rows a pass, so they search
+    # in several passes as well.
     monkeypatch.setattr(fly_module, "SEGMENT_STEPS", 40)
+    monkeypatch.setattr(fly_module.neighbour_plan, "plan", lambda starts, goals, swarm, base, shares=None: base)
     policy_of, params, swarm, _ = load_controller("goto", None, __import__("swarm_sim").config.SwarmConfig(), 40)
     scn = build_scenario(40, "swap", seed=0)
     fn = fixed_scenario_fn(scn.starts, scn.goals, swarm.drone.dim, swarm.drone.altitude)
@@ -127,7 +129,7 @@ def test_an_overflowing_flight_is_detected_and_flown_again(monkeypatch):
     roomy, _ = fly_scenarios(policy_of, params, [scn], swarm, 300, scale=ScaleConfig(**sizes, cell_capacity=64, partners=16))
     cells, room = again[0].pop("cell_list"), roomy[0].pop("cell_list")
     assert cells["cell_load"] <= cells["cell_capacity"] and cells["partners_load"] <= cells["partners_capacity"]
-    assert cells["stragglers_load"] > 2 and cells["relisted_load"] > 2  # more than a pass: searched in more
+    assert cells["stragglers_load"] > 2 and cells["relisted_load"] > 2 and cells["loners_load"] > 1  # more than a pass
     assert again == roomy and {k: v for k, v in cells.items() if "load" in k} == {k: v for k, v in room.items() if "load" in k}
     assert again[0]["collisions"] == dense[0]["collisions"] > 0
     assert again[0]["robots_at_goal"] == dense[0]["robots_at_goal"]

@@ -44,13 +44,13 @@ def scale_for(mode: str) -> ScaleConfig:
     return ScaleConfig(sparse_from=1 if sparse else 10**9, linear_from=1 if lin else 10**9)
 
 
-def measure(robots: int, mode: str, steps: int, repeats: int, policy: str = PAPER_POLICY, formation: str = "random") -> dict:
-    policy = None if policy == "default" else policy  # the paper's k = 2 GCN is what docs/scale.md measured first
-    policy_of, params, swarm, _ = load_controller("learned", policy, None, robots)
+def measure(robots: int, mode: str, steps: int, repeats: int, checkpoint: str = PAPER_POLICY, formation: str = "random") -> dict:
+    path = None if checkpoint == "default" else checkpoint  # the paper's k = 2 GCN is what docs/scale.md measured first
+    policy_of, params, swarm, _ = load_controller("learned", path, None, robots)
     phases = Phases()
     scn = phases.call("scenario", build_scenario, robots, formation, seed=0)
     scale = phases.call("plan", neighbour_plan.plan, scn.starts, scn.goals, swarm, scale_for(mode))
-    d, shield = swarm.drone, flight_shield("learned", policy, None)
+    d, shield = swarm.drone, flight_shield("learned", path, None)
     env = SwarmEnv(robots, fixed_scenario_fn(scn.starts, scn.goals, d.dim, d.altitude), swarm, scale=scale, shield=shield)
     policy = policy_of(params)
 
@@ -76,7 +76,7 @@ def measure(robots: int, mode: str, steps: int, repeats: int, policy: str = PAPE
     return {
         "mode": mode,
         "robots": robots,
-        "policy": str(policy or "default"),
+        "policy": str(checkpoint),
         "formation": formation,
         "device": f"{jax.devices()[0].platform}:{jax.devices()[0].device_kind}",
         "host": f"{platform.machine()} x{__import__('os').cpu_count()}",
