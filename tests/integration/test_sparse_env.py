@@ -111,26 +111,27 @@ def test_sparse_policy_is_permutation_equivariant(shipped):
 def test_an_overflowing_flight_is_detected_and_flown_again(monkeypatch):
     # goto through a swap: every robot crosses the centre, so cells hold far more than the start layout did. In
     # segments of 40 steps the overflow comes mid-flight: only that segment is flown again, from its own start.
-    # Flown at these sizes, not the planner's: the neighbour search's tiers take 2 and 1 rows a pass, so they search
-    # in several passes as well.
+    # Flown again with the neighbour search's tiers at 2 and 1 rows a pass (not the planner's 40): they search in
+    # several passes, and every number is the same.
     monkeypatch.setattr(fly_module, "SEGMENT_STEPS", 40)
-    monkeypatch.setattr(fly_module.neighbour_plan, "plan", lambda starts, goals, swarm, base, shares=None: base)
     policy_of, params, swarm, _ = load_controller("goto", None, __import__("swarm_sim").config.SwarmConfig(), 40)
     scn = build_scenario(40, "swap", seed=0)
     fn = fixed_scenario_fn(scn.starts, scn.goals, swarm.drone.dim, swarm.drone.altitude)
-    sizes = dict(sparse_from=1, linear_from=10**9, cell=0.5, stragglers=2, loners=1, relisted=2)
-    tight = ScaleConfig(**sizes, cell_capacity=1, partners=1)
+    tight = ScaleConfig(sparse_from=1, linear_from=10**9, cell=0.5, cell_capacity=1, stragglers=40, loners=40, partners=1)
     run = flights.flights_fn(SwarmEnv(40, fn, swarm, scale=tight), policy_of)
     with pytest.raises(CapacityOverflow) as over:
         flights.fly_batch(run, params, [scn.starts], [scn.goals], [300], [0], swarm, cap=1, step_bucket=1)
     assert over.value.load["cell"] > 1 and over.value.load["partners"] > 1
     dense, _ = fly_scenarios(policy_of, params, [scn], swarm, 300)
     again, _ = fly_scenarios(policy_of, params, [scn], swarm, 300, scale=tight)
-    roomy, _ = fly_scenarios(policy_of, params, [scn], swarm, 300, scale=ScaleConfig(**sizes, cell_capacity=64, partners=16))
-    cells, room = again[0].pop("cell_list"), roomy[0].pop("cell_list")
+    plan = fly_module.neighbour_plan.plan
+    passes = lambda *args, **kw: dataclasses.replace(plan(*args, **kw), stragglers=2, loners=1, relisted=2)  # noqa: E731
+    monkeypatch.setattr(fly_module.neighbour_plan, "plan", passes)
+    in_passes, _ = fly_scenarios(policy_of, params, [scn], swarm, 300, scale=tight)
+    assert in_passes == again  # every number, and the cell list's loads and capacities
+    cells = again[0].pop("cell_list")
     assert cells["cell_load"] <= cells["cell_capacity"] and cells["partners_load"] <= cells["partners_capacity"]
     assert cells["stragglers_load"] > 2 and cells["relisted_load"] > 2 and cells["loners_load"] > 1  # more than a pass
-    assert again == roomy and {k: v for k, v in cells.items() if "load" in k} == {k: v for k, v in room.items() if "load" in k}
     assert again[0]["collisions"] == dense[0]["collisions"] > 0
     assert again[0]["robots_at_goal"] == dense[0]["robots_at_goal"]
     assert again[0]["min_separation_m"] == pytest.approx(dense[0]["min_separation_m"], abs=1e-3)
