@@ -86,10 +86,11 @@ background, the program that an overflow of those capacities would grow to (`Cel
 class CellLists:
     """A sparse flight's env and segment program at its current cell-list sizes, and the programs of grown sizes.
 
-    After an overflow the sizes are `neighbour_plan.grow`'s, as always, so every flight flies the same sizes and
-    numbers; with `ahead`, the grown program an overflow is likely to ask for next is compiled in a background
-    thread while segments fly (on an accelerator the host's cores idle meanwhile), and an overflow that asks for
-    exactly those sizes finds it ready or under way."""
+    After an overflow the sizes are `neighbour_plan.grow`'s; with `ahead`, the grown program an overflow is likely
+    to need next is compiled in a background thread while segments fly (on an accelerator the host's cores idle
+    meanwhile), and an overflow that its sizes hold flies with it, ready or under way, instead of waiting for a
+    compilation of grow's. The sizes may differ then; every number of the flight is the same (it is exact at any
+    sizes that hold it)."""
 
     def __init__(self, env: SwarmEnv, program, ahead: bool, phases: Phases):
         self.env, self.parts, self._program, self._ahead, self._phases = env, program(env), program, ahead, phases
@@ -108,9 +109,11 @@ class CellLists:
                 program.wait()
 
     def overflowed(self, load: dict[str, int], carry: flights.FlightCarry) -> flights.FlightCarry:
-        """Switch to the sizes `grow` gives for `load` (the program compiled ahead for them, if any); the carry
-        resized for them."""
+        """Switch to the sizes `grow` gives for `load`, or to those of a program compiled ahead that hold `load` (it
+        is ready or under way: no compilation to wait for from the start); the carry resized for them."""
         scale = neighbour_plan.grow(self.env.scale, load, self.env.robots)
+        fits = [s for s in self._grown if all(getattr(s, neighbour_plan.CAPACITY_FIELDS[k]) >= v for k, v in load.items())]
+        scale = scale if scale in self._grown or not fits else fits[0]
         if scale in self._grown:
             self.env, self.parts = self._grown.pop(scale)
             self._phases.note("  over capacity ('!'): the segment again, with the program compiled ahead for it")

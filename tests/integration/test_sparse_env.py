@@ -139,7 +139,7 @@ def test_an_overflowing_flight_is_detected_and_flown_again(monkeypatch):
 
 
 @pytest.mark.slow
-def test_programs_compiled_ahead_fly_the_same_sizes_and_numbers(monkeypatch):
+def test_programs_compiled_ahead_fly_the_same_numbers(monkeypatch):
     # the overflowing swap above, flown with and without compiling grown programs ahead in the background (always
     # worth it here: the time the flight has left is taken as endless); an overflow finds its program compiled ahead
     import math
@@ -159,6 +159,7 @@ def test_programs_compiled_ahead_fly_the_same_sizes_and_numbers(monkeypatch):
         monkeypatch.setattr(fly_module, "compiles_ahead", lambda ahead=ahead: ahead)
         notes[ahead] = []
         flown[ahead], _ = fly_scenarios(policy_of, params, [scn], swarm, 300, scale=tight, phases=Phases(log=notes[ahead].append))
-    assert flown[True] == flown[False]  # every number, and the cell list's loads and capacities
+    loads = [{k: v for k, v in f[0].pop("cell_list").items() if k.endswith("_load")} for f in (flown[True], flown[False])]
+    assert flown[True] == flown[False] and loads[0] == loads[1]  # every number and load; the capacities may differ
     assert any("compiled ahead for it" in line for line in notes[True])
     assert not any("ahead" in line for line in notes[False])
