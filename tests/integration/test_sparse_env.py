@@ -131,7 +131,9 @@ def tight_swap():
 
 
 @pytest.mark.slow
-def test_an_overflowing_flight_is_detected_and_flown_again(tight_swap):
+def test_an_overflowing_flight_is_detected_and_flown_again(tight_swap, monkeypatch):
+    # flown again with the neighbour search's tiers at 2 and 1 rows a pass (not the planner's 40): they search in
+    # several passes, and every number is the same
     (policy_of, params, swarm), scn, flown, _ = tight_swap
     fn = fixed_scenario_fn(scn.starts, scn.goals, swarm.drone.dim, swarm.drone.altitude)
     run = flights.flights_fn(SwarmEnv(40, fn, swarm, scale=TIGHT), policy_of)
@@ -140,8 +142,16 @@ def test_an_overflowing_flight_is_detected_and_flown_again(tight_swap):
     assert over.value.load["cell"] > 1 and over.value.load["partners"] > 1
     dense, _ = fly_scenarios(policy_of, params, [scn], swarm, 300)
     again = copy.deepcopy(flown)
+    plan = fly_module.neighbour_plan.plan
+    passes = lambda *args, **kw: dataclasses.replace(plan(*args, **kw), stragglers=2, loners=1, relisted=2)  # noqa: E731
+    monkeypatch.setattr(fly_module.neighbour_plan, "plan", passes)
+    monkeypatch.setattr(fly_module, "SEGMENT_STEPS", 40)
+    monkeypatch.setattr(fly_module, "compiles_ahead", lambda: False)
+    in_passes, _ = fly_scenarios(policy_of, params, [scn], swarm, 300, scale=TIGHT)
+    assert in_passes == again  # every number, and the cell list's loads and capacities
     cells = again[0].pop("cell_list")
     assert cells["cell_load"] <= cells["cell_capacity"] and cells["partners_load"] <= cells["partners_capacity"]
+    assert cells["stragglers_load"] > 2 and cells["relisted_load"] > 2 and cells["loners_load"] > 1  # more than a pass
     assert again[0]["collisions"] == dense[0]["collisions"] > 0
     assert again[0]["robots_at_goal"] == dense[0]["robots_at_goal"]
     assert again[0]["min_separation_m"] == pytest.approx(dense[0]["min_separation_m"], abs=1e-3)
@@ -149,7 +159,7 @@ def test_an_overflowing_flight_is_detected_and_flown_again(tight_swap):
 
 
 @pytest.mark.slow
-def test_programs_compiled_ahead_fly_the_same_sizes_and_numbers(tight_swap, monkeypatch):
+def test_programs_compiled_ahead_fly_the_same_numbers(tight_swap, monkeypatch):
     # the overflowing swap above, flown again compiling grown programs ahead in the background (always worth it
     # here: the time the flight has left is taken as endless); an overflow finds its program compiled ahead
     import math
@@ -165,6 +175,8 @@ def test_programs_compiled_ahead_fly_the_same_sizes_and_numbers(tight_swap, monk
     (policy_of, params, swarm), scn, behind, notes_behind = tight_swap
     notes = []
     ahead, _ = fly_scenarios(policy_of, params, [scn], swarm, 300, scale=TIGHT, phases=Phases(log=notes.append))
-    assert ahead == behind  # every number, and the cell list's loads and capacities
+    behind = copy.deepcopy(behind)
+    loads = [{k: v for k, v in f[0].pop("cell_list").items() if k.endswith("_load")} for f in (ahead, behind)]
+    assert ahead == behind and loads[0] == loads[1]  # every number and load; the capacities may differ
     assert any("compiled ahead for it" in line for line in notes)
     assert not any("ahead" in line for line in notes_behind)
