@@ -83,6 +83,15 @@ AHEAD_AT = 0.75
 background, the program that an overflow of those capacities would grow to (`CellLists.look_ahead`)."""
 
 
+def holds(scale: ScaleConfig, current: ScaleConfig, load: dict[str, int]) -> bool:
+    """Whether a program of sizes `scale` can fly on from a flight at sizes `current` that overflowed with `load`:
+    room for the load, and no capacity below the current one (a carry is padded to grown sizes, never cut)."""
+    fields = neighbour_plan.CAPACITY_FIELDS
+    return all(getattr(scale, f) >= getattr(current, f) for f in fields.values()) and all(
+        getattr(scale, fields[k]) >= v for k, v in load.items()
+    )
+
+
 class CellLists:
     """A sparse flight's env and segment program at its current cell-list sizes, and the programs of grown sizes.
 
@@ -112,7 +121,7 @@ class CellLists:
         """Switch to the sizes `grow` gives for `load`, or to those of a program compiled ahead that hold `load` (it
         is ready or under way: no compilation to wait for from the start); the carry resized for them."""
         scale = neighbour_plan.grow(self.env.scale, load, self.env.robots)
-        fits = [s for s in self._grown if all(getattr(s, neighbour_plan.CAPACITY_FIELDS[k]) >= v for k, v in load.items())]
+        fits = [s for s in self._grown if holds(s, self.env.scale, load)]
         scale = scale if scale in self._grown or not fits else fits[0]
         if scale in self._grown:
             self.env, self.parts = self._grown.pop(scale)
