@@ -37,7 +37,7 @@ def test_every_table_entry_names_a_field_its_tree_holds():
 def test_help_shows_the_config_defaults():
     text = re.sub(r"\s+", " ", run_cli("train", "--help").stdout)
     tc = TrainConfig()
-    assert f"robots per world (default {tc.robots})" in text and f"Adam learning rate (default {tc.lr})" in text
+    assert f"robots per world (default {tc.robots})" in text and f"Adam learning rate (default {tc.lr};" in text
     assert f"graph rule (default {SwarmConfig().graph.kind})" in text
     assert "hidden layer widths, comma-separated (default 32,32)" in text
 
