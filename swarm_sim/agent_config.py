@@ -8,6 +8,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+from swarm_sim.limits import SHIELD_LOOKAHEAD_S, SHIELD_MARGIN_M
+
 
 @dataclass(frozen=True)
 class VPGConfig:
@@ -81,10 +83,11 @@ class GPPOConfig:
             raise ValueError(f"unknown teacher {self.teacher!r}: choose none or one of {', '.join(TEACHERS)}")
         if not (0.0 < self.teacher_share <= 1.0 and math.isfinite(self.teacher_coef) and self.teacher_coef >= 0.0):
             raise ValueError("the teacher's weight must be finite and >= 0, its share of the updates in (0, 1]")
-        if not (0.0 <= self.barrier_coef <= 1000.0 and 0.0 <= self.barrier_margin <= 2.0):
-            raise ValueError("the barrier loss's weight must be in [0, 1000], its margin in [0, 2] m")
-        if not 0.01 <= self.barrier_lookahead <= 5.0:
-            raise ValueError("the barrier loss's lookahead must be in [0.01, 5] s")
+        (m_lo, m_hi), (t_lo, t_hi) = SHIELD_MARGIN_M, SHIELD_LOOKAHEAD_S
+        if not (0.0 <= self.barrier_coef <= 1000.0 and m_lo <= self.barrier_margin <= m_hi):
+            raise ValueError(f"the barrier loss's weight must be in [0, 1000], its margin in [{m_lo:g}, {m_hi:g}] m")
+        if not t_lo <= self.barrier_lookahead <= t_hi:
+            raise ValueError(f"the barrier loss's lookahead must be in [{t_lo:g}, {t_hi:g}] s")
 
 
 TEACHERS = ("reactive", "orca")

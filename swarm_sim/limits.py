@@ -121,3 +121,10 @@ def perturbed_flight_problem(robots: int) -> str | None:
     if robots > MAX_PERTURBED_ROBOTS:
         return f"a perturbed airframe flies the dense path, at most {MAX_PERTURBED_ROBOTS:,} robots, not {robots:,}"
     return None
+
+
+SHIELD_MARGIN_M = (0.0, 2.0)
+"""Range of a safety-shield constraint's margin beyond the collision distance, in m (the flight shield's and the
+barrier loss's)."""
+SHIELD_LOOKAHEAD_S = (0.01, 5.0)
+"""Range of the time T a shield constraint takes a command to hold, in s."""

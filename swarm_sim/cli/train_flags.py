@@ -221,11 +221,12 @@ TRAIN_FLAGS = (
     ),
     Flag(
         "--barrier-margin", "agent.barrier_margin", "m the barrier loss adds to the collision distance (default {default})",
-        argtypes.float_in(0.0, 2.0),
+        argtypes.float_in(*limits.SHIELD_MARGIN_M),
     ),
     Flag(
         "--barrier-lookahead", "agent.barrier_lookahead",
-        "s the barrier loss takes a command to hold: longer brakes earlier (default {default})", argtypes.float_in(0.01, 5.0),
+        "s the barrier loss takes a command to hold: longer brakes earlier (default {default})",
+        argtypes.float_in(*limits.SHIELD_LOOKAHEAD_S),
     ),
     *train_obstacles.FLAGS,
 )  # fmt: skip

@@ -29,6 +29,7 @@ import jax
 import jax.numpy as jnp
 from flax import struct
 
+from swarm_sim.limits import SHIELD_LOOKAHEAD_S, SHIELD_MARGIN_M
 from swarm_sim.types import Array
 
 
@@ -48,10 +49,11 @@ class ShieldConfig:
     """Passes of projections onto the half-planes before the scaling that makes the command safe."""
 
     def __post_init__(self):
-        if not (self.neighbours >= 1 and 0.0 <= self.margin <= 2.0 and 0.0 < self.gamma <= 1.0):
-            raise ValueError("shield: neighbours >= 1, margin 0-2 m, gamma in (0, 1]")
-        if not (0.01 <= self.lookahead <= 5.0 and self.rounds >= 0):
-            raise ValueError("shield: lookahead 0.01-5 s, rounds >= 0")
+        (m_lo, m_hi), (t_lo, t_hi) = SHIELD_MARGIN_M, SHIELD_LOOKAHEAD_S
+        if not (self.neighbours >= 1 and m_lo <= self.margin <= m_hi and 0.0 < self.gamma <= 1.0):
+            raise ValueError(f"shield: neighbours >= 1, margin {m_lo:g}-{m_hi:g} m, gamma in (0, 1]")
+        if not (t_lo <= self.lookahead <= t_hi and self.rounds >= 0):
+            raise ValueError(f"shield: lookahead {t_lo:g}-{t_hi:g} s, rounds >= 0")
 
 
 def constraints(pos: Array, nbr: Array, valid: Array, distance: float, cfg: ShieldConfig) -> tuple[Array, Array]:
