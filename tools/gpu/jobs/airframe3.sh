@@ -70,18 +70,7 @@ variants=${VARIANTS:-shield shieldprec shieldlat lat prec ft}
 
 finetune() {  # VARIANT: its checkpoint's copy, settings edited, continued to FT_UPDATES with train --resume
   local v=$1
-  python3 - "${tune_from[$v]}" "runs/$ROUND-$v" "${tune_edit[$v]}" <<'EOF'
-import dataclasses, json, sys
-from pathlib import Path
-from swarm_sim.learn import checkpoint
-blob, run, edit = checkpoint.load(sys.argv[1]), Path(sys.argv[2]), json.loads(sys.argv[3])
-run.mkdir(parents=True)
-task = dataclasses.replace(blob["swarm"].task, **edit["task"])
-checkpoint.save(run / "checkpoint.msgpack", params=blob["params"], policy=blob["policy"],
-                swarm=dataclasses.replace(blob["swarm"], task=task), train=dataclasses.replace(blob["train"], **edit["train"]),
-                opt_state=blob["opt_state"], update=blob["update"], key=blob["key"], meta={},  # its own best from here
-                algorithm=blob["algorithm"], agent=dataclasses.replace(blob["agent"], **edit["agent"]))
-EOF
+  python3 "$here/edit_checkpoint.py" "${tune_from[$v]}" "runs/$ROUND-$v/checkpoint.msgpack" "${tune_edit[$v]}"
   /usr/bin/time -f "process wall_s=%e peak_rss_kb=%M" timeout "$LIMIT" python3 -m swarm_sim.cli train --no-record \
     --resume "runs/$ROUND-$v" --updates "${FT_UPDATES:-450}" > "/tmp/$ROUND-$v.log" 2>&1
   echo "== $ROUND-$v (exit $?)"; tail -c 3000 "/tmp/$ROUND-$v.log" | tr '\r' '\n' | tail -n 12 > "/tmp/trainlogs/$ROUND-$v.log"
@@ -105,17 +94,7 @@ fi
 # shellcheck disable=SC2086  # the variants are a list
 last_checkpoints "$ROUND" $variants
 cp "$DEFAULT" runs/last/
-python3 - runs/last/*.msgpack <<'EOF'
-import dataclasses, sys
-from pathlib import Path
-from swarm_sim.learn import checkpoint
-for name in sys.argv[1:]:
-    blob = checkpoint.load(name)
-    if blob["train"] is not None and blob["train"].shield and not name.endswith("-bare.msgpack"):
-        bare = dataclasses.replace(blob["train"], shield=False)
-        keep = {k: blob[k] for k in ("params", "policy", "swarm", "opt_state", "update", "key", "meta", "algorithm", "agent")}
-        checkpoint.save(Path(name).with_name(Path(name).stem + "-bare.msgpack"), train=bare, **keep)
-EOF
+python3 "$here/edit_checkpoint.py" --bare runs/last/*.msgpack
 for f in runs/last/*-bare.msgpack; do [ -f "$f" ] && flyers+=("$f"); done  # the suite flies a shield-trained file with it
 tar czf "$OUT/runs.tgz" runs  # the checkpoints come back even if the validation runs out of time
 rm -rf /tmp/val runs/validation && mkdir -p /tmp/val
