@@ -8,9 +8,10 @@
 #   Variants (VARIANTS picks some): a shield in the training loop (`train --shield`: the policy flies with its filter
 #   wherever it flies), latency in every world (`--min-latency 1`), the goal-precision term (`--goal-precision`),
 #   the barrier loss (`--barrier-coef`: the shield's constraints as a loss, for a policy safe without it), and the
-#   fine-tunes `ft` (DEFAULT continued with the shield and the goal-precision term on) and `ftbar` (the shipped
-#   policies/gppo_airframe3_16robots continued bare with the barrier loss), each to FT_UPDATES updates (its settings
-#   edited in the copy, then `train --resume`). ROUND names the runs (ROUND-VARIANT; air3 for the third round, air4
+#   fine-tunes `ft` (DEFAULT continued with the shield and the goal-precision term on), `ftbar` (the shipped
+#   policies/gppo_airframe3_16robots continued bare with the barrier loss), each to FT_UPDATES updates, and `ftb03`,
+#   `ftb1`, `ftb03w` (airframe2 continued FT_MORE updates with a light barrier loss) (its settings edited in the
+#   copy, then `train --resume`). ROUND names the runs (ROUND-VARIANT; air3 for the third round, air4
 #   for the barrier round: `ROUND=air4 VARIANTS="bar3 bar10 ..." DEFAULT=policies/gppo_airframe3_16robots.msgpack`).
 # A shield-trained checkpoint also gets a copy without its shield, runs/last/NAME-bare.msgpack, to fly it both ways.
 # Results in $OUT (at most 8 files come back): versions.txt, train.log, validation.md/.json/.log, runs.tgz (the run
@@ -54,25 +55,35 @@ declare -A change=(
   [shieldlat]="--shield --min-latency 1 --goal-precision 1"                   # and a delay in every world
   [lat]="--min-latency 1 --quadrotor-share 0.5"                               # no shield: delay everywhere
   [prec]="--goal-precision 1 --seed 1"                                        # no shield: a second seed, precision
-  [bar3]="--goal-precision 1 --barrier-coef 3"                                # no shield: its constraints as a loss
+  [bar1]="--goal-precision 1 --barrier-coef 1"                                # no shield: its constraints as a loss
+  [bar3]="--goal-precision 1 --barrier-coef 3"                                # weighed more
   [bar10]="--goal-precision 1 --barrier-coef 10"                              # weighed more
   [bar10w]="--goal-precision 1 --barrier-coef 10 --barrier-margin 0.4 --barrier-lookahead 0.8"  # and braking sooner
   [bar10lat]="--goal-precision 1 --barrier-coef 10 --min-latency 1"           # and a delay in every world
   [shieldbar]="--shield --goal-precision 1 --barrier-coef 10"                 # the filter in the loop and the loss
 )
 # The fine-tunes: the checkpoint continued, and what its copy changes (JSON: train, task and agent fields).
-declare -A tune_from=([ft]="$DEFAULT" [ftbar]=policies/gppo_airframe3_16robots.msgpack)
+# ftb03, ftb1, ftb03w: the bare-trained airframe2 continued with a light barrier loss (the CPU's best fine-tunes,
+# docs/results/2026-12-20-barrier-cpu), FT_MORE updates past its 300.
+air2=policies/gppo_airframe2_16robots.msgpack
+declare -A tune_from=([ft]="$DEFAULT" [ftbar]=policies/gppo_airframe3_16robots.msgpack [ftb03]=$air2 [ftb1]=$air2
+                      [ftb03w]=$air2)
 declare -A tune_edit=(
   [ft]='{"train": {"shield": true}, "task": {"goal_precision": 1.0}, "agent": {}}'
   [ftbar]='{"train": {"shield": false}, "task": {}, "agent": {"barrier_coef": 3.0}}'
+  [ftb03]='{"train": {}, "task": {}, "agent": {"barrier_coef": 0.3}}'
+  [ftb1]='{"train": {}, "task": {}, "agent": {"barrier_coef": 1.0}}'
+  [ftb03w]='{"train": {}, "task": {}, "agent": {"barrier_coef": 0.3, "barrier_margin": 0.4, "barrier_lookahead": 0.8}}'
 )
+declare -A tune_updates=([ftb03]=$((300 + ${FT_MORE:-150})) [ftb1]=$((300 + ${FT_MORE:-150}))
+                         [ftb03w]=$((300 + ${FT_MORE:-150})))
 variants=${VARIANTS:-shield shieldprec shieldlat lat prec ft}
 
 finetune() {  # VARIANT: its checkpoint's copy, settings edited, continued to FT_UPDATES with train --resume
   local v=$1
   python3 "$here/edit_checkpoint.py" "${tune_from[$v]}" "runs/$ROUND-$v/checkpoint.msgpack" "${tune_edit[$v]}"
   /usr/bin/time -f "process wall_s=%e peak_rss_kb=%M" timeout "$LIMIT" python3 -m swarm_sim.cli train --no-record \
-    --resume "runs/$ROUND-$v" --updates "${FT_UPDATES:-450}" > "/tmp/$ROUND-$v.log" 2>&1
+    --resume "runs/$ROUND-$v" --updates "${tune_updates[$v]:-${FT_UPDATES:-450}}" > "/tmp/$ROUND-$v.log" 2>&1
   echo "== $ROUND-$v (exit $?)"; tail -c 3000 "/tmp/$ROUND-$v.log" | tr '\r' '\n' | tail -n 12 > "/tmp/trainlogs/$ROUND-$v.log"
   cp "runs/$ROUND-$v/summary.json" "/tmp/trainlogs/$ROUND-$v.summary.json" 2>/dev/null || true
 }
