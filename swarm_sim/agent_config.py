@@ -77,6 +77,10 @@ class GPPOConfig:
     without the filter a command moves at most dv_max a step, so the policy has to brake sooner than the filter does."""
     barrier_lookahead: float = 0.5
     """T in s of the barrier loss's constraints (the flight shield's is ShieldConfig.lookahead): longer brakes earlier."""
+    barrier_predict: bool = False
+    """Take the barrier loss's constraints where the commands each world has issued but its airframe has not yet
+    received (its latency) will carry the robots, not where they are now: a delay-aware barrier. The actor learns
+    it from what it observes (its command history); worlds without latency are unchanged."""
 
     def __post_init__(self):
         if self.teacher not in ("none", *TEACHERS):

@@ -228,6 +228,11 @@ TRAIN_FLAGS = (
         "s the barrier loss takes a command to hold: longer brakes earlier (default {default})",
         argtypes.float_in(*limits.SHIELD_LOOKAHEAD_S),
     ),
+    Flag(
+        "--barrier-predict", "agent.barrier_predict",
+        "take the barrier loss's constraints where the commands each world issued but its airframe has not yet "
+        "received (its latency) will carry the robots (default off)", switch=True,
+    ),
     *train_obstacles.FLAGS,
 )  # fmt: skip
 """Every flag that sets a training setting, by its path in `defaults()`'s tree."""

@@ -15,7 +15,7 @@ from swarm_sim.config import QuadrotorConfig, to_dict
 from swarm_sim.config.obstacles import ObstacleConfig, SensingConfig
 from swarm_sim.errors import UserError
 
-VERSION = 4
+VERSION = 5
 
 # Version 1 files were written while these fields were added; a file without one was trained and flown as the
 # value here says (before collision_margin, training counted collisions at delta itself).
@@ -94,7 +94,14 @@ def _version_3_to_4(blob: dict) -> dict:
     return blob
 
 
-MIGRATIONS = {1: _version_1_to_2, 2: _version_2_to_3, 3: _version_3_to_4}
+def _version_4_to_5(blob: dict) -> dict:
+    """What version 5 added: graph PPO's delay-aware barrier (agent.barrier_predict), off where a file lacks it."""
+    if blob.get("algorithm") == "gppo" and isinstance(blob.get("agent"), dict):
+        blob["agent"].setdefault("barrier_predict", False)
+    return blob
+
+
+MIGRATIONS = {1: _version_1_to_2, 2: _version_2_to_3, 3: _version_3_to_4, 4: _version_4_to_5}
 
 
 def check_version(blob: dict, path) -> None:

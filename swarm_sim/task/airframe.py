@@ -117,6 +117,16 @@ class AirframeModel:
             applied, af = history[af.latency], af.replace(pending=history[: self.stages.slots])
         return (af.gain * applied if self.stages.gain else applied), af
 
+    def in_flight(self, af: Airframe, control_dt: float) -> Array:
+        """(robots, dim) how far the commands issued but not yet received carry each robot before the next command
+        reaches the airframe: control_dt x the sum of the `latency` newest pending ones (times the gain), taking
+        the velocity to follow each command; zeros without latency."""
+        if not self.stages.slots:
+            return jnp.zeros(af.pending.shape[1:], af.pending.dtype)  # pending is (0, robots, dim)
+        due = jnp.arange(self.stages.slots) < af.latency  # pending[l] reaches the airframe before a new command
+        moved = control_dt * jnp.einsum("s,srd->rd", due.astype(af.pending.dtype), af.pending)
+        return af.gain * moved if self.stages.gain else moved
+
     def shape(self, af: Airframe, applied: Array) -> tuple[Array, Airframe]:
         """(the setpoint of one physics step, the airframe with its stage stepped): the stage's output after it."""
         sh = af.shaping

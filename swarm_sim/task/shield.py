@@ -116,13 +116,16 @@ class Barriers:
     bounds: Array  # (N, k)
 
 
-def barrier_fn(cfg: ShieldConfig, distance: float, nearest):
+def barrier_fn(cfg: ShieldConfig, distance: float, nearest, ahead=None):
     """state -> Barriers over each robot's cfg.neighbours nearest others at collision distance `distance` (plus
-    cfg.margin); nearest(state, k) -> (indices (N, k), valid (N, k)) is the env's (Topology.nearest)."""
+    cfg.margin); nearest(state, k) -> (indices (N, k), valid (N, k)) is the env's (Topology.nearest). With
+    `ahead` (state -> (N, dim) displacements) the constraints are taken at pos + ahead(state) instead of pos: where
+    the robots will be when the next command takes effect (a delay-aware barrier)."""
 
     def barriers(state) -> Barriers:
         nbr, valid = nearest(state, cfg.neighbours)
-        normals, bounds = constraints(state.pos, nbr, valid, distance + cfg.margin, cfg)
+        pos = state.pos if ahead is None else state.pos + ahead(state)
+        normals, bounds = constraints(pos, nbr, valid, distance + cfg.margin, cfg)
         return Barriers(cmd=state.cmd, normals=normals, bounds=bounds)
 
     return barriers

@@ -126,7 +126,15 @@ OLDER_FIELDS = {
     "task": ("collision_penalty", "goal_bonus", "settle_penalty"),
     "graph": ("proximity", "closing_velocity"),
     "train": ("swap_fraction", "collision_margin", "reward", "scenario", "area_per_robot", "curriculum", "randomise"),
-    "agent": ("teacher", "teacher_coef", "teacher_share"),
+    "agent": (
+        "teacher",
+        "teacher_coef",
+        "teacher_share",
+        "barrier_coef",
+        "barrier_margin",
+        "barrier_lookahead",
+        "barrier_predict",
+    ),  # fmt: skip
 }
 
 

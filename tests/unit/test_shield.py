@@ -87,3 +87,34 @@ def test_barrier_fn_reads_the_state_the_env_keeps():
     np.testing.assert_array_equal(np.asarray(barriers.normals), np.asarray(normals))
     np.testing.assert_array_equal(np.asarray(barriers.bounds), np.asarray(bounds))
     np.testing.assert_array_equal(np.asarray(barriers.cmd), np.asarray(cmd))
+
+
+def test_a_delay_aware_barrier_takes_the_constraints_where_the_commands_in_flight_carry_the_robots():
+    """in_flight sums the pending commands that reach the airframe before a new one (its latency, times its gain),
+    and barrier_fn with `ahead` builds the shield's constraints at the positions they lead to."""
+    from types import SimpleNamespace
+
+    from swarm_sim.config import AirframeConfig
+    from swarm_sim.task import airframe
+
+    model = airframe.fixed_model(AirframeConfig(latency=2, gain=0.9), CFG.drone)
+    af = model.draw(jnp.zeros(2, jnp.uint32), robots=24, dim=2)
+    rng = np.random.default_rng(0)
+    pending = jnp.asarray(rng.uniform(-1, 1, af.pending.shape), jnp.float32)  # (2, 24, 2): issued 1 and 2 steps ago
+    dt = CFG.drone.control_dt
+    af = af.replace(pending=pending)
+    np.testing.assert_allclose(model.in_flight(af, dt), 0.9 * dt * (pending[0] + pending[1]), rtol=1e-6)
+    np.testing.assert_allclose(model.in_flight(af.replace(latency=jnp.int32(1)), dt), 0.9 * dt * pending[0], rtol=1e-6)
+    nominal = airframe.fixed_model(AirframeConfig(gain=0.9), CFG.drone)
+    np.testing.assert_array_equal(nominal.in_flight(nominal.draw(jnp.zeros(2, jnp.uint32), 24, 2), dt), 0.0)
+
+    pos, cmd = random_state(7)
+    state = SimpleNamespace(pos=pos, cmd=cmd, airframe=af)
+    nearest = lambda s, k: shield.nearest(pairwise_distances(s.pos), k)  # noqa: E731
+    ahead = lambda s: model.in_flight(s.airframe, dt)  # noqa: E731
+    barriers = shield.barrier_fn(SHIELD, CFG.task.delta, nearest, ahead)(state)
+    nbr, valid = nearest(state, SHIELD.neighbours)
+    normals, bounds = shield.constraints(pos + ahead(state), nbr, valid, DISTANCE, SHIELD)
+    np.testing.assert_array_equal(np.asarray(barriers.bounds), np.asarray(bounds))
+    np.testing.assert_array_equal(np.asarray(barriers.normals), np.asarray(normals))
+    assert not np.allclose(np.asarray(bounds), np.asarray(shield.barrier_fn(SHIELD, CFG.task.delta, nearest)(state).bounds))

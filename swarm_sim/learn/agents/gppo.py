@@ -170,7 +170,13 @@ def barriers_fn(cfg: GPPOConfig, swarm: SwarmConfig):
     if cfg.barrier_coef == 0:
         return None
     shield_cfg = ShieldConfig(margin=cfg.barrier_margin, lookahead=cfg.barrier_lookahead)
-    return lambda env: barrier_fn(shield_cfg, swarm.task.delta, env.topology.nearest)
+
+    def of(env):
+        model = env.airframe_model if cfg.barrier_predict else None
+        ahead = None if model is None else lambda state: model.in_flight(state.airframe, swarm.drone.control_dt)
+        return barrier_fn(shield_cfg, swarm.task.delta, env.topology.nearest, ahead)
+
+    return of
 
 
 def teacher_weight(cfg: GPPOConfig, update: Array, updates: int) -> Array:

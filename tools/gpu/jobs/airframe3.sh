@@ -10,7 +10,8 @@
 #   the barrier loss (`--barrier-coef`: the shield's constraints as a loss, for a policy safe without it), and the
 #   fine-tunes `ft` (DEFAULT continued with the shield and the goal-precision term on), `ftbar` (the shipped
 #   policies/gppo_airframe3_16robots continued bare with the barrier loss), each to FT_UPDATES updates, and `ftb03`,
-#   `ftb1`, `ftb03w` (airframe2 continued FT_MORE updates with a light barrier loss) (its settings edited in the
+#   `ftb1`, `ftb03w`, `ftb03p`, `ftb1p` (airframe2 continued FT_MORE updates with a light barrier loss; `p`:
+#   delay-aware, `--barrier-predict`) (its settings edited in the
 #   copy, then `train --resume`). ROUND names the runs (ROUND-VARIANT; air3 for the third round, air4
 #   for the barrier round: `ROUND=air4 VARIANTS="bar3 bar10 ..." DEFAULT=policies/gppo_airframe3_16robots.msgpack`).
 # A shield-trained checkpoint also gets a copy without its shield, runs/last/NAME-bare.msgpack, to fly it both ways.
@@ -63,20 +64,22 @@ declare -A change=(
   [shieldbar]="--shield --goal-precision 1 --barrier-coef 10"                 # the filter in the loop and the loss
 )
 # The fine-tunes: the checkpoint continued, and what its copy changes (JSON: train, task and agent fields).
-# ftb03, ftb1, ftb03w: the bare-trained airframe2 continued with a light barrier loss (the CPU's best fine-tunes,
-# docs/results/2026-12-20-barrier-cpu), FT_MORE updates past its 300.
+# ftb03, ftb1, ftb03w, ftb03p, ftb1p: the bare-trained airframe2 continued with a light barrier loss (the CPU's best
+# fine-tunes, docs/results/2026-12-20-barrier-cpu), FT_MORE updates past its 300.
 air2=policies/gppo_airframe2_16robots.msgpack
 declare -A tune_from=([ft]="$DEFAULT" [ftbar]=policies/gppo_airframe3_16robots.msgpack [ftb03]=$air2 [ftb1]=$air2
-                      [ftb03w]=$air2)
+                      [ftb03w]=$air2 [ftb03p]=$air2 [ftb1p]=$air2)
 declare -A tune_edit=(
   [ft]='{"train": {"shield": true}, "task": {"goal_precision": 1.0}, "agent": {}}'
   [ftbar]='{"train": {"shield": false}, "task": {}, "agent": {"barrier_coef": 3.0}}'
   [ftb03]='{"train": {}, "task": {}, "agent": {"barrier_coef": 0.3}}'
   [ftb1]='{"train": {}, "task": {}, "agent": {"barrier_coef": 1.0}}'
   [ftb03w]='{"train": {}, "task": {}, "agent": {"barrier_coef": 0.3, "barrier_margin": 0.4, "barrier_lookahead": 0.8}}'
+  [ftb03p]='{"train": {}, "task": {}, "agent": {"barrier_coef": 0.3, "barrier_predict": true}}'
+  [ftb1p]='{"train": {}, "task": {}, "agent": {"barrier_coef": 1.0, "barrier_predict": true}}'
 )
-declare -A tune_updates=([ftb03]=$((300 + ${FT_MORE:-150})) [ftb1]=$((300 + ${FT_MORE:-150}))
-                         [ftb03w]=$((300 + ${FT_MORE:-150})))
+declare -A tune_updates=()
+for v in ftb03 ftb1 ftb03w ftb03p ftb1p; do tune_updates[$v]=$((300 + ${FT_MORE:-150})); done
 variants=${VARIANTS:-shield shieldprec shieldlat lat prec ft}
 
 finetune() {  # VARIANT: its checkpoint's copy, settings edited, continued to FT_UPDATES with train --resume
