@@ -181,7 +181,7 @@ def evaluate(env, act, episodes: int, seed: int = HELD_OUT_SEED) -> dict[str, fl
 
 def graph_ppo_act(run: str, robots: int):
     """A swarm-sim run's best checkpoint as act(state, obs, key): its policy reads the graph in the env state."""
-    from swarm_sim import registry
+    from swarm_sim.core import registry
     from swarm_sim.learn import checkpoint
 
     blob = checkpoint.load(f"{run}/best.msgpack")

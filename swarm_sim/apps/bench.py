@@ -129,7 +129,7 @@ def run_bench(
     progress: bool = True,
 ) -> list[dict]:
     """One row per (engine, robots, worlds)."""
-    from swarm_sim.errors import UserError
+    from swarm_sim.core.errors import UserError
 
     engines = tuple(engines)
     for e in engines:

@@ -20,16 +20,18 @@ import jax.numpy as jnp
 import numpy as np
 from jax.sharding import Mesh
 
-from swarm_sim import config, registry
+from swarm_sim import config
 from swarm_sim.apps.programs import CellLists, Precompiled, compiles_ahead
 from swarm_sim.config import AirframeConfig, SwarmConfig
-from swarm_sim.errors import UserError
+from swarm_sim.config.scale import ScaleConfig
+from swarm_sim.core import registry
+from swarm_sim.core.errors import UserError
+from swarm_sim.core.limits import MAX_RECORDED_ROBOT_STEPS, device_memory_problem, perturbed_flight_problem
+from swarm_sim.core.phases import Phases
+from swarm_sim.core.registry import refuse_unsensed
+from swarm_sim.core.types import PolicyOf
 from swarm_sim.learn import flights, parallel
 from swarm_sim.learn.controllers import DEFAULT_POLICY, flight_shield, load_controller, policy_key
-from swarm_sim.limits import MAX_RECORDED_ROBOT_STEPS, device_memory_problem, perturbed_flight_problem
-from swarm_sim.phases import Phases
-from swarm_sim.registry import refuse_unsensed
-from swarm_sim.scale import ScaleConfig
 from swarm_sim.sim.obstacles import Obstacles
 from swarm_sim.task import neighbour_plan, scenarios
 from swarm_sim.task.env import SwarmEnv
@@ -38,7 +40,6 @@ from swarm_sim.task.neighbours import CapacityOverflow
 from swarm_sim.task.scenarios import fixed_scenario_fn
 from swarm_sim.task.shield import ShieldConfig
 from swarm_sim.task.worlds import WORLDS
-from swarm_sim.types import PolicyOf
 
 PRINTED_DIGITS = 4
 """`fly` rounds its distances, times and path ratio to this many decimals."""

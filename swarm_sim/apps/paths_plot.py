@@ -18,8 +18,8 @@ from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 
 from swarm_sim.apps import palette
-from swarm_sim.errors import UserError
-from swarm_sim.io_utils import atomic_output
+from swarm_sim.core.errors import UserError
+from swarm_sim.core.io_utils import atomic_output
 
 PLOT_FORMATS = {".png": "png", ".svg": "svg", ".pdf": "pdf"}
 PLOT_DPI = 150

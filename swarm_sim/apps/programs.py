@@ -13,9 +13,9 @@ import threading
 import jax
 import numpy as np
 
+from swarm_sim.config.scale import ScaleConfig
+from swarm_sim.core.phases import Phases
 from swarm_sim.learn import flights
-from swarm_sim.phases import Phases
-from swarm_sim.scale import ScaleConfig
 from swarm_sim.task import neighbour_plan, sparse_step
 from swarm_sim.task.env import SwarmEnv
 

@@ -56,8 +56,8 @@ from swarm_sim.apps.record_shapes import (  # noqa: F401  (TRAIL_*: re-exported)
 )
 from swarm_sim.apps.viewer import RRD_MAGIC, check_recording, rerun_executable, view  # noqa: F401  (re-exported)
 from swarm_sim.config import TaskConfig
-from swarm_sim.io_utils import atomic_output
-from swarm_sim.limits import MAX_TRACED_DRONES
+from swarm_sim.core.io_utils import atomic_output
+from swarm_sim.core.limits import MAX_TRACED_DRONES
 
 APPLICATION_ID = "swarm-sim"
 

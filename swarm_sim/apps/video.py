@@ -27,9 +27,9 @@ from matplotlib.path import Path as MplPath
 from swarm_sim.apps import palette
 from swarm_sim.apps.paths_plot import add_obstacles
 from swarm_sim.config import TaskConfig
-from swarm_sim.errors import UserError
-from swarm_sim.io_utils import atomic_output
-from swarm_sim.limits import traced_drones
+from swarm_sim.core.errors import UserError
+from swarm_sim.core.io_utils import atomic_output
+from swarm_sim.core.limits import traced_drones
 
 
 @dataclass(frozen=True)

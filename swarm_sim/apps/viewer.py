@@ -17,7 +17,7 @@ import subprocess
 import sys
 from pathlib import Path
 
-from swarm_sim.errors import UserError
+from swarm_sim.core.errors import UserError
 
 RRD_MAGIC = b"RRF2"
 """First bytes of every .rrd file Rerun 0.41 writes."""

@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 import math
 
-from swarm_sim.limits import MAX_SEED
+from swarm_sim.core.limits import MAX_SEED
 
 
 def int_at_least(minimum: int, maximum: int | None = None, beyond=None):

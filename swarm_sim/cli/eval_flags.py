@@ -9,13 +9,13 @@ from __future__ import annotations
 
 import dataclasses
 
-from swarm_sim import limits
 from swarm_sim.cli import argtypes
 from swarm_sim.cli.flag_table import Flag, add_flags, by_path, given, shown, under
 from swarm_sim.cli.flags import add_obstacle_flags, add_process_flags, process_request
 from swarm_sim.cli.train_flags import TRAIN_FLAGS
 from swarm_sim.config import DYNAMICS, FORMATIONS, STARTS
-from swarm_sim.errors import UserError
+from swarm_sim.core import limits
+from swarm_sim.core.errors import UserError
 from swarm_sim.experiments import density, matrix
 from swarm_sim.experiments.command import SUITES, EvalRequest
 

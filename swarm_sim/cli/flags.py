@@ -6,11 +6,11 @@ from __future__ import annotations
 
 import dataclasses
 
-from swarm_sim import limits, registry
 from swarm_sim.cli import argtypes
 from swarm_sim.cli.flag_table import Flag, add_flags, given, under
 from swarm_sim.config import FORMATIONS, MAX_LATENCY, AirframeConfig
-from swarm_sim.errors import UserError
+from swarm_sim.core import limits, registry
+from swarm_sim.core.errors import UserError
 
 FORMATION_HELP = f"{', '.join(FORMATIONS)}, or a .csv/.json file of x,y goal points"
 robots_type = argtypes.int_at_least(1, limits.MAX_ROBOTS, limits.robots_memory)
@@ -35,8 +35,8 @@ def add_dynamics_flag(parser, what: str, default: str | None) -> None:
 
 def add_physics_rate_flag(parser) -> None:
     """--physics-hz: the physics (and quadrotor onboard loops) rate; DroneConfig.at_rate."""
-    from swarm_sim import limits
     from swarm_sim.config import DroneConfig
+    from swarm_sim.core import limits
 
     d = DroneConfig()
     parser.add_argument(

@@ -9,7 +9,6 @@ import json
 import sys
 from pathlib import Path
 
-from swarm_sim import limits, registry
 from swarm_sim.cli import argtypes
 from swarm_sim.cli.flags import (
     FORMATION_HELP,
@@ -24,8 +23,9 @@ from swarm_sim.cli.flags import (
     robots_type,
 )
 from swarm_sim.config import STARTS
-from swarm_sim.errors import UserError
-from swarm_sim.io_utils import json_safe
+from swarm_sim.core import limits, registry
+from swarm_sim.core.errors import UserError
+from swarm_sim.core.io_utils import json_safe
 
 
 def add_fly(sub) -> None:
@@ -108,7 +108,7 @@ def add_scale_flags(f) -> None:
 
 
 def cmd_fly(args) -> int:
-    from swarm_sim.phases import Phases, phase_lines
+    from swarm_sim.core.phases import Phases, phase_lines
 
     phases = Phases(log=verbose_log if args.verbose else None)
     try:
@@ -127,10 +127,10 @@ def verbose_log(line: str) -> None:
 
 
 def fly_command(args, phases) -> int:
-    from swarm_sim.phases import phase_lines
+    from swarm_sim.core.phases import phase_lines
 
     with phases("imports"):
-        from swarm_sim.io_utils import check_distinct, ensure_writable
+        from swarm_sim.core.io_utils import check_distinct, ensure_writable
         from swarm_sim.task.formations import build_scenario  # NumPy only: input mistakes are reported before JAX loads
 
     args.controller = controller_of(args)
@@ -188,7 +188,7 @@ def picture_outputs(args) -> dict:
 
     from swarm_sim.apps.paths_plot import check_plot_path, write_paths_plot
     from swarm_sim.apps.video import VideoConfig, check_video_path, write_video
-    from swarm_sim.io_utils import ensure_writable
+    from swarm_sim.core.io_utils import ensure_writable
 
     out = {}
     if args.video is not None:

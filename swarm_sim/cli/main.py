@@ -11,7 +11,6 @@ import argparse
 import json
 import sys
 
-from swarm_sim import interrupts, limits
 from swarm_sim.cli import argtypes
 from swarm_sim.cli.eval_flags import add_eval, eval_request
 from swarm_sim.cli.flags import (
@@ -26,8 +25,9 @@ from swarm_sim.cli.flags import (
 from swarm_sim.cli.fly import add_fly, cmd_fly
 from swarm_sim.cli.train import cmd_train
 from swarm_sim.cli.train_flags import add_train
-from swarm_sim.errors import UserError
-from swarm_sim.io_utils import json_safe
+from swarm_sim.core import interrupts, limits
+from swarm_sim.core.errors import UserError
+from swarm_sim.core.io_utils import json_safe
 
 
 class _Parser(argparse.ArgumentParser):
@@ -119,7 +119,7 @@ def out_of_memory(exc: Exception) -> bool:
 
 def cmd_scene(args) -> int:
     from swarm_sim.config import DroneConfig
-    from swarm_sim.io_utils import ensure_writable
+    from swarm_sim.core.io_utils import ensure_writable
     from swarm_sim.sim.scene import write_scene
 
     out = ensure_writable(args.output)

@@ -12,12 +12,12 @@ import dataclasses
 import sys
 from pathlib import Path
 
-from swarm_sim import interrupts, limits, registry
 from swarm_sim.cli import train_obstacles
 from swarm_sim.cli.flag_table import MISSING, by_path, given, under, value_at, with_values
 from swarm_sim.cli.flags import process_request
 from swarm_sim.cli.train_flags import TRAIN_FLAGS, defaults
-from swarm_sim.errors import UserError
+from swarm_sim.core import interrupts, limits, registry
+from swarm_sim.core.errors import UserError
 from swarm_sim.learn import distributed
 
 RUN_OPTIONS_ON_RESUME = ("--devices", "--no-record", "--stop-after")  # run options (not settings) a resumed run may change too
@@ -111,7 +111,7 @@ def train_settings(args, writer: bool = True):
     """(algorithm, TrainConfig, PolicyConfig, SwarmConfig, agent config, run folder) from the flags and the config
     defaults, or from the checkpoint of the run given to --resume. Only the `writer` process checks that a new run
     folder can be created (the others write nothing)."""
-    from swarm_sim.io_utils import creatable_folder
+    from swarm_sim.core.io_utils import creatable_folder
 
     flags = given(args, TRAIN_FLAGS)
     if args.resume:
@@ -173,7 +173,7 @@ def check_no_idle_flags(algo: str, flags: dict, tc, pc) -> None:
 def check_graph_ppo_size(algo: str, tc) -> None:
     """graph PPO's critic reads the dense N x N graph: it trains below ScaleConfig.sparse_from robots only (the sparse
     path's graph has no such matrix). A policy trained there flies swarms of any size."""
-    from swarm_sim.scale import ScaleConfig
+    from swarm_sim.config.scale import ScaleConfig
 
     limit, largest = ScaleConfig().sparse_from, max(tc.curriculum or (tc.robots,))
     if algo == "gppo" and largest >= limit:

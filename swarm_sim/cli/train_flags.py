@@ -6,8 +6,6 @@ from __future__ import annotations
 
 import argparse
 
-from swarm_sim import limits, registry
-from swarm_sim.agent_config import TEACHERS, GPPOConfig, PPOConfig
 from swarm_sim.cli import argtypes, train_obstacles
 from swarm_sim.cli.flag_table import Flag, add_flags
 from swarm_sim.cli.flags import add_process_flags, dynamics_help
@@ -23,6 +21,8 @@ from swarm_sim.config import (
     SwarmConfig,
     TrainConfig,
 )
+from swarm_sim.config.agents import TEACHERS, GPPOConfig, PPOConfig
+from swarm_sim.core import limits, registry
 
 robots_type = argtypes.int_at_least(1, limits.MAX_ROBOTS)
 updates_type = argtypes.int_at_least(1, limits.MAX_UPDATES)

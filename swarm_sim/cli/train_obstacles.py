@@ -16,7 +16,7 @@ from swarm_sim.config.obstacles import (
     TRAINING_SENSING,
     SensingConfig,
 )
-from swarm_sim.errors import UserError
+from swarm_sim.core.errors import UserError
 
 
 def densities(text: str) -> tuple[float, ...]:

@@ -8,7 +8,10 @@ recording follows.
   airframe  AirframeConfig (a flight's perturbed airframe), RandomisationConfig (training worlds' draws)
   swarm     TaskConfig, GraphConfig, PolicyConfig, TrainConfig and SwarmConfig: what a checkpoint records; the names
             of every choice (rewards, graph kinds, shift operators, formations, start layouts)
+  agents    GPPOConfig, PPOConfig, VPGConfig: each algorithm's own settings (checkpointed beside the swarm's)
   serial    to_dict / from_dict
+  scale     ScaleConfig: from which swarm size the graph is sparse and the physics linear. It is the run-time
+            layout of a computation, never what is computed, so no checkpoint records it.
 """
 
 from swarm_sim.config.airframe import MAX_LATENCY, AirframeConfig, RandomisationConfig

@@ -62,7 +62,7 @@ def _typed(name: str, ftype: str, value):
     return tuple(value) if isinstance(value, list) else value
 
 
-# the sections nested in other configs (the algorithms' own, in agent_config.py, are never nested)
+# the sections nested in other configs (the algorithms' own, in config/agents.py, are never nested)
 _DATACLASSES = {
     c.__name__: c
     for c in (

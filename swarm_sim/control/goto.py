@@ -5,8 +5,8 @@ from __future__ import annotations
 import jax.numpy as jnp
 
 from swarm_sim.config import DroneConfig
+from swarm_sim.core.types import Array, PolicyFn
 from swarm_sim.task.env import EnvState
-from swarm_sim.types import Array, PolicyFn
 
 
 def goto_policy_fn(drone: DroneConfig, gain: float = 1.0) -> PolicyFn:

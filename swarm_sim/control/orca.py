@@ -22,10 +22,10 @@ import numpy as np
 from flax import struct
 
 from swarm_sim.config import DroneConfig
-from swarm_sim.errors import UserError
+from swarm_sim.core.errors import UserError
+from swarm_sim.core.types import Array, PolicyFn, PolicyOf
 from swarm_sim.sim.obstacles import FAR, circle_polygon
 from swarm_sim.task.env import EnvState
-from swarm_sim.types import Array, PolicyFn, PolicyOf
 
 
 @struct.dataclass

@@ -13,9 +13,9 @@ from flax import struct
 
 from swarm_sim.config import DroneConfig
 from swarm_sim.control.goto import goto_policy_fn
+from swarm_sim.core.types import Array, PolicyFn, PolicyOf
 from swarm_sim.task import metrics, obstacle_geometry
 from swarm_sim.task.env import EnvState
-from swarm_sim.types import Array, PolicyFn, PolicyOf
 
 
 @struct.dataclass

@@ -31,8 +31,8 @@ from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
-from swarm_sim import interrupts, limits, registry
-from swarm_sim.errors import UserError
+from swarm_sim.core import interrupts, limits, registry
+from swarm_sim.core.errors import UserError
 
 SCENARIOS = ("swap", "random", "arrowhead", "circle", "figure8", "grid")
 WALL_SCENARIOS = ("arrowhead", "circle", "figure8", "grid")
@@ -271,9 +271,9 @@ def fly_group(
     row per scenario; `obstacles` (one sim.obstacles.Obstacles per scenario) flies each among its own (velocity
     physics: the metrics score every touch)."""
     from swarm_sim.config import AirframeConfig, SwarmConfig
+    from swarm_sim.config.scale import ScaleConfig
     from swarm_sim.learn import flights
     from swarm_sim.learn.controllers import flight_shield, load_controller
-    from swarm_sim.scale import ScaleConfig
     from swarm_sim.task.env import SwarmEnv
     from swarm_sim.task.formations import episode_steps
     from swarm_sim.task.scenarios import fixed_scenario_fn

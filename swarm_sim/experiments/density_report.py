@@ -12,13 +12,13 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
-from swarm_sim import registry
+from swarm_sim.core import registry
+from swarm_sim.core.io_utils import atomic_write_text
 from swarm_sim.experiments import density
 from swarm_sim.experiments.density import DensitySuite
 from swarm_sim.experiments.plots import savefig
 from swarm_sim.experiments.report import markdown_table
 from swarm_sim.experiments.tables import table
-from swarm_sim.io_utils import atomic_write_text
 
 BASELINES = ("reactive", "orca")  # what a learned policy must match or beat
 

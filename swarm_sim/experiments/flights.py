@@ -12,7 +12,7 @@ import dataclasses
 from pathlib import Path
 from typing import Any
 
-from swarm_sim import registry
+from swarm_sim.core import registry
 from swarm_sim.experiments.matrix import (
     MAIN_DYNAMIC,
     Cell,

@@ -11,9 +11,9 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
 
-from swarm_sim import limits, registry
 from swarm_sim.config import TrainConfig  # dataclasses only: keeps `swarm-sim --help` instant
-from swarm_sim.errors import UserError
+from swarm_sim.core import limits, registry
+from swarm_sim.core.errors import UserError
 
 ALGORITHMS = tuple(registry.ALGORITHMS)  # every trainable algorithm, by name (the registry needs no JAX)
 PAPER_ALGORITHMS = ("gpg", "vpg", "ppo")  # the matrix's default: the paper's comparison (gppo by --algorithms)

@@ -112,7 +112,7 @@ def write_curve(run: Path, algorithm: str) -> Path:
 def savefig(fig, path: Path) -> None:
     import matplotlib.pyplot as plt
 
-    from swarm_sim.io_utils import atomic_write_bytes
+    from swarm_sim.core.io_utils import atomic_write_bytes
 
     buf = io.BytesIO()
     fig.tight_layout()

@@ -11,7 +11,7 @@ import platform
 from pathlib import Path
 from typing import Any
 
-from swarm_sim.errors import UserError
+from swarm_sim.core.errors import UserError
 
 
 def machine_info() -> dict[str, Any]:

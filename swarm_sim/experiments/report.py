@@ -209,7 +209,7 @@ def headline(results: dict, out: Path) -> str:
 
 
 def write_results(out: Path, results: dict) -> None:
-    from swarm_sim.io_utils import atomic_write_text
+    from swarm_sim.core.io_utils import atomic_write_text
 
     atomic_write_text(out / "results.json", json.dumps(results, indent=1))
     atomic_write_text(out / "report.md", report_markdown(results))

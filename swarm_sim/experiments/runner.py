@@ -14,10 +14,10 @@ import time
 from pathlib import Path
 from typing import Any
 
-from swarm_sim.errors import UserError
+from swarm_sim.core.errors import UserError
+from swarm_sim.core.io_utils import creatable_folder
 from swarm_sim.experiments.matrix import Matrix, RunSpec, training_runs
 from swarm_sim.experiments.provenance import training_machine
-from swarm_sim.io_utils import creatable_folder
 
 RECORD = "record.json"  # written into a run folder once its training and held-out test are done
 
@@ -123,7 +123,7 @@ def train_config(spec: RunSpec, m: Matrix):
 
 def agent_config(algo: str, m: Matrix):
     """The algorithm's own config: PPO's from the matrix, VPG's defaults (64-64 MLP), None for GPG."""
-    from swarm_sim.agent_config import PPOConfig, VPGConfig
+    from swarm_sim.config.agents import PPOConfig, VPGConfig
 
     if algo == "ppo":
         return PPOConfig(lr=m.ppo_lr, epochs=m.ppo_epochs, minibatches=m.ppo_minibatches, clip=m.ppo_clip)
@@ -142,8 +142,8 @@ def agent_and_update(spec: RunSpec, m: Matrix):
     """
     import jax
 
-    from swarm_sim.compiling import jit_for
     from swarm_sim.config import PolicyConfig, SwarmConfig
+    from swarm_sim.core.compiling import jit_for
     from swarm_sim.learn.agents.common import build_agent
     from swarm_sim.learn.flights import shared
 
@@ -211,7 +211,7 @@ def train_all(
 
     from tqdm import tqdm
 
-    from swarm_sim.io_utils import atomic_write_text
+    from swarm_sim.core.io_utils import atomic_write_text
 
     i, n = shard
     specs = training_runs(m)[i::n]

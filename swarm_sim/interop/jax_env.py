@@ -20,10 +20,10 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from swarm_sim.core.types import Array
 from swarm_sim.interop.task import Task, build_task
 from swarm_sim.task import graph, metrics
 from swarm_sim.task.env import EnvState
-from swarm_sim.types import Array
 
 ALL = "__all__"
 """The key of `dones` that says the whole swarm's episode ended (JaxMARL's convention)."""

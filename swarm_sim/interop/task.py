@@ -24,13 +24,13 @@ from typing import Any
 import jax.numpy as jnp
 
 from swarm_sim.config import SwarmConfig, TrainConfig
+from swarm_sim.config.scale import ScaleConfig
+from swarm_sim.core.types import Array
 from swarm_sim.learn.agents.common import training_envs
-from swarm_sim.scale import ScaleConfig
 from swarm_sim.task import rewards
 from swarm_sim.task.env import EnvState, SwarmEnv
 from swarm_sim.task.formations import build_scenario, episode_steps
 from swarm_sim.task.scenarios import fixed_scenario_fn
-from swarm_sim.types import Array
 
 REWARD = "per_robot"
 """The interfaces' reward unless `reward=` says otherwise (TrainConfig.reward names the choices)."""

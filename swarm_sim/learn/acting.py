@@ -17,10 +17,10 @@ import jax
 import jax.numpy as jnp
 from flax import struct
 
+from swarm_sim.core.types import Array, PolicyFn, PolicyOf
 from swarm_sim.task.env import EnvState, SwarmEnv
 from swarm_sim.task.shield import Barriers
 from swarm_sim.task.worlds import WORLDS
-from swarm_sim.types import Array, PolicyFn, PolicyOf
 
 Observe = Callable[[EnvState, Array, EnvState], Any]
 """(state before, action, state after) -> what the unroll keeps of a step."""

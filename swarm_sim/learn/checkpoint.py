@@ -2,7 +2,7 @@
 
 Every algorithm writes the same format. A checkpoint is one msgpack map:
   format: "swarm-sim-checkpoint", version: VERSION (learn/migrations.py upgrades older files on loading),
-  algorithm: its name in swarm_sim.registry,
+  algorithm: its name in swarm_sim.core.registry,
   policy / swarm / train: the config dicts it was trained with, every field, agent: the algorithm's own config (or None),
   params: the Flax state dict, opt_state (optional), update, key (optional),
   meta: free-form JSON-able notes (command, metrics).
@@ -21,10 +21,10 @@ import jax
 import numpy as np
 from flax import serialization
 
-from swarm_sim import registry
 from swarm_sim.config import PolicyConfig, SwarmConfig, TrainConfig, from_dict, to_dict
-from swarm_sim.errors import UserError
-from swarm_sim.io_utils import atomic_write_bytes
+from swarm_sim.core import registry
+from swarm_sim.core.errors import UserError
+from swarm_sim.core.io_utils import atomic_write_bytes
 from swarm_sim.learn.migrations import VERSION, check_version, migrate
 
 FORMAT = "swarm-sim-checkpoint"

@@ -1,4 +1,4 @@
-"""Controllers by name (swarm_sim.registry): a classical rule, or a learned policy from a checkpoint of any algorithm.
+"""Controllers by name (swarm_sim.core.registry): a classical rule, or a learned policy from a checkpoint of any algorithm.
 
 What `fly`, `eval` and the tests fly: `load_controller(name, policy, swarm, robots)` gives a policy builder and its
 parameters for learn/flights.py's flight program.
@@ -8,10 +8,10 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from swarm_sim import registry
 from swarm_sim.config import SwarmConfig
 from swarm_sim.control.goto import goto_policy_fn
 from swarm_sim.control.reactive import REACTIVE, reactive_policy_of
+from swarm_sim.core import registry
 from swarm_sim.learn import checkpoint
 from swarm_sim.learn.trainer import BEST
 from swarm_sim.task.shield import ShieldConfig

@@ -33,8 +33,8 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any, TypeVar
 
-from swarm_sim import interrupts
-from swarm_sim.errors import UserError
+from swarm_sim.core import interrupts
+from swarm_sim.core.errors import UserError
 
 T = TypeVar("T")
 DEFAULT_TIMEOUT_S = 300  # as jax.distributed.initialize's own default

@@ -24,13 +24,13 @@ import numpy as np
 from flax import struct
 
 from swarm_sim.config import SwarmConfig
+from swarm_sim.core.limits import MAX_TRACED_DRONES, traced_drones
+from swarm_sim.core.types import Array, PolicyOf
 from swarm_sim.learn.acting import Observe, episode_summary, unroll_keys
-from swarm_sim.limits import MAX_TRACED_DRONES, traced_drones
 from swarm_sim.task import metrics, scenarios
 from swarm_sim.task.env import EnvState, SwarmEnv
 from swarm_sim.task.neighbours import CapacityOverflow
 from swarm_sim.task.worlds import WORLDS
-from swarm_sim.types import Array, PolicyOf
 
 
 def flight_observer(env: SwarmEnv) -> Observe:

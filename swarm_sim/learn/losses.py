@@ -13,9 +13,9 @@ import jax
 import jax.numpy as jnp
 from flax import struct
 
+from swarm_sim.core.types import Array
 from swarm_sim.learn.acting import Transitions
 from swarm_sim.task.shield import Barriers, shortfall
-from swarm_sim.types import Array
 
 JointLogProb = Callable[..., Array]
 

@@ -10,10 +10,10 @@ from __future__ import annotations
 
 import json
 
-from swarm_sim.agent_config import GPPOConfig
 from swarm_sim.config import QuadrotorConfig, to_dict
+from swarm_sim.config.agents import GPPOConfig
 from swarm_sim.config.obstacles import ObstacleConfig, SensingConfig
-from swarm_sim.errors import UserError
+from swarm_sim.core.errors import UserError
 
 VERSION = 5
 

@@ -16,9 +16,9 @@ import jax
 import jax.numpy as jnp
 
 from swarm_sim.config import PolicyConfig
+from swarm_sim.core.types import Array, PolicyOf
 from swarm_sim.task import graph
 from swarm_sim.task.env import EnvState
-from swarm_sim.types import Array, PolicyOf
 
 
 class GraphFilter(nn.Module):

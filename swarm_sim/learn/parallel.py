@@ -22,7 +22,7 @@ import numpy as np
 from jax.sharding import Mesh, NamedSharding
 from jax.sharding import PartitionSpec as P
 
-from swarm_sim.errors import UserError
+from swarm_sim.core.errors import UserError
 from swarm_sim.task.worlds import WORLDS
 
 Array = jax.Array

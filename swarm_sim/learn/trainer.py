@@ -26,11 +26,11 @@ import jax
 import jax.numpy as jnp
 from tqdm import tqdm
 
-from swarm_sim import interrupts
-from swarm_sim.compiling import jit_for
 from swarm_sim.config import to_dict
-from swarm_sim.errors import UserError
-from swarm_sim.io_utils import atomic_folder, atomic_write_text
+from swarm_sim.core import interrupts
+from swarm_sim.core.compiling import jit_for
+from swarm_sim.core.errors import UserError
+from swarm_sim.core.io_utils import atomic_folder, atomic_write_text
 from swarm_sim.learn import checkpoint, parallel
 from swarm_sim.learn.acting import eval_stats
 from swarm_sim.learn.agents.common import EVAL_SEED, HELD_OUT_SEED, Agent, TrainState

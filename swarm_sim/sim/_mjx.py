@@ -10,7 +10,7 @@ import io
 
 import jax
 
-from swarm_sim import interrupts
+from swarm_sim.core import interrupts
 
 # SIGINT and SIGTERM are held while mjx imports: it imports trimesh, whose soft imports catch BaseException, so a
 # signal arriving then would be swallowed and resurface as an unrelated TypeError instead of stopping the command

@@ -27,12 +27,12 @@ import numpy as np
 from flax import struct
 
 from swarm_sim.config import DYNAMICS, DroneConfig, QuadrotorConfig, SwarmConfig
+from swarm_sim.core.types import Array
 from swarm_sim.sim import linear, physics, quadrotor
 from swarm_sim.sim._mjx import mjx
 from swarm_sim.sim._mjx import step as mjx_step
 from swarm_sim.sim.obstacles import Obstacles
 from swarm_sim.sim.scene import compile_model
-from swarm_sim.types import Array
 
 
 @struct.dataclass

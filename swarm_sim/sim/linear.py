@@ -21,7 +21,7 @@ import numpy as np
 from flax import struct
 
 from swarm_sim.config import DroneConfig
-from swarm_sim.types import Array
+from swarm_sim.core.types import Array
 
 CHECK_TOLERANCE = 1e-9  # max |error| of the identified map on random states (float64), relative to the state's size
 

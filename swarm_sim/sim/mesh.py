@@ -11,7 +11,7 @@ from pathlib import Path
 
 import numpy as np
 
-from swarm_sim import interrupts
+from swarm_sim.core import interrupts
 
 with interrupts.deferred():  # trimesh's soft imports catch BaseException: a signal now would be swallowed (sim/_mjx.py)
     import trimesh

@@ -36,8 +36,8 @@ import numpy as np
 from flax import struct
 
 from swarm_sim.config import DroneConfig, QuadrotorConfig
+from swarm_sim.core.types import Array
 from swarm_sim.sim.scene import rotor_layout
-from swarm_sim.types import Array
 
 GRAVITY = 9.81  # m/s^2, MuJoCo's default gravity in the generated scenes
 INTEGRATOR_LIMIT = 2.0  # m/s: bound of the vertical integrator (anti-windup), 1.4 g of acceleration at the default gain

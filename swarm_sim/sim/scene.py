@@ -23,8 +23,8 @@ import mujoco
 import numpy as np
 
 from swarm_sim.config import DroneConfig, QuadrotorConfig
-from swarm_sim.errors import UserError
-from swarm_sim.io_utils import atomic_output, atomic_write_bytes
+from swarm_sim.core.errors import UserError
+from swarm_sim.core.io_utils import atomic_output, atomic_write_bytes
 from swarm_sim.sim.mesh import ASSET_DIR, MESH_FILE, mesh_bytes
 from swarm_sim.sim.obstacles import Obstacles, mjcf_assets, mjcf_geoms
 

@@ -23,8 +23,8 @@ import numpy as np
 from flax import struct
 
 from swarm_sim.config import AirframeConfig, DroneConfig, RandomisationConfig
+from swarm_sim.core.types import Array
 from swarm_sim.sim.dynamics import Physical
-from swarm_sim.types import Array
 
 
 @struct.dataclass

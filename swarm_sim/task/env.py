@@ -42,7 +42,8 @@ from flax import struct
 
 from swarm_sim.config import AirframeConfig, RandomisationConfig, SwarmConfig
 from swarm_sim.config.obstacles import OBSTACLE_STREAM
-from swarm_sim.scale import ScaleConfig
+from swarm_sim.config.scale import ScaleConfig
+from swarm_sim.core.types import Array, ScenarioFn
 from swarm_sim.sim._mjx import mjx
 from swarm_sim.sim.dynamics import Dynamics, dynamics_for
 from swarm_sim.sim.obstacles import ObstacleArrays, Obstacles
@@ -50,7 +51,6 @@ from swarm_sim.task import airframe, metrics, obstacle_geometry, obstacle_sensin
 from swarm_sim.task.shield import ShieldConfig, shield_fn
 from swarm_sim.task.sparse_step import SparseGraph
 from swarm_sim.task.topology import DenseGraph, Topology
-from swarm_sim.types import Array, ScenarioFn
 
 ObstacleSampler = Callable[[Array, Array, Array], Any]
 """(key, starts (N, dim), goals (N, dim)) -> the world's ObstacleArrays, drawn on reset (fixed shapes)."""

@@ -19,10 +19,10 @@ import numpy as np
 from scipy.optimize import linear_sum_assignment
 
 from swarm_sim.config import FORMATIONS, STARTS, SwarmConfig, TaskConfig
-from swarm_sim.errors import UserError
-from swarm_sim.io_utils import read_user_text
-from swarm_sim.limits import MAX_COORDINATE_M, MAX_FORMATION_FILE_BYTES, MAX_STEPS
-from swarm_sim.phases import Phases
+from swarm_sim.core.errors import UserError
+from swarm_sim.core.io_utils import read_user_text
+from swarm_sim.core.limits import MAX_COORDINATE_M, MAX_FORMATION_FILE_BYTES, MAX_STEPS
+from swarm_sim.core.phases import Phases
 from swarm_sim.task.dart_throw import dart_throw
 
 ARROW_HALF_ANGLE = math.radians(35.0)  # > 30 deg keeps the two arms' points >= spacing apart

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import jax.numpy as jnp
 
-from swarm_sim.types import Array
+from swarm_sim.core.types import Array
 
 
 def pairwise_distances(pos: Array) -> Array:

@@ -16,7 +16,7 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from swarm_sim.config import SwarmConfig
-from swarm_sim.scale import ScaleConfig
+from swarm_sim.config.scale import ScaleConfig
 from swarm_sim.task import sparse_step
 
 CELL_QUANTILES = (0.5, 0.75, 0.9, 0.95, 0.99, 0.999)

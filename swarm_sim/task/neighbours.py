@@ -24,8 +24,8 @@ import jax.numpy as jnp
 import numpy as np
 from flax import struct
 
+from swarm_sim.core.types import Array
 from swarm_sim.task.worlds import in_any_world
-from swarm_sim.types import Array
 
 HASH_PRIMES = (73856093, 19349663, 83492791)  # the usual spatial-hash multipliers (Teschner et al. 2003)
 

@@ -21,9 +21,9 @@ import jax.numpy as jnp
 import numpy as np
 
 from swarm_sim.config.obstacles import ObstacleConfig
-from swarm_sim.errors import UserError
+from swarm_sim.core.errors import UserError
+from swarm_sim.core.types import Array, ScenarioFn
 from swarm_sim.sim.obstacles import FAR, ObstacleArrays
-from swarm_sim.types import Array, ScenarioFn
 
 EXTENT_DRAWS = 256
 """Scenarios drawn on the host to find how far from the origin a training scenario's starts and goals reach."""

@@ -27,9 +27,9 @@ from pathlib import Path
 
 import numpy as np
 
-from swarm_sim.errors import UserError
-from swarm_sim.io_utils import read_user_text
-from swarm_sim.limits import MAX_COORDINATE_M, MAX_OBSTACLE_FILE_BYTES, MAX_OBSTACLES, MAX_POLYGON_VERTICES
+from swarm_sim.core.errors import UserError
+from swarm_sim.core.io_utils import read_user_text
+from swarm_sim.core.limits import MAX_COORDINATE_M, MAX_OBSTACLE_FILE_BYTES, MAX_OBSTACLES, MAX_POLYGON_VERTICES
 from swarm_sim.sim.obstacles import Obstacles
 
 KINDS = {"circles": "circle", "boxes": "box", "polygons": "polygon"}

@@ -14,8 +14,8 @@ from __future__ import annotations
 import jax
 import jax.numpy as jnp
 
+from swarm_sim.core.types import Array
 from swarm_sim.sim.obstacles import ObstacleArrays
-from swarm_sim.types import Array
 
 
 def _cross(a: Array, b: Array) -> Array:

@@ -17,8 +17,8 @@ import math
 import numpy as np
 
 from swarm_sim.config.obstacles import MAX_OBSTACLE_DENSITY, OBSTACLE_LAYOUTS, OBSTACLE_STREAM, ObstacleConfig
-from swarm_sim.errors import UserError
-from swarm_sim.limits import MAX_OBSTACLES
+from swarm_sim.core.errors import UserError
+from swarm_sim.core.limits import MAX_OBSTACLES
 from swarm_sim.sim.obstacles import Obstacles
 
 FOREST_DRAWS_PER_TREE = 400

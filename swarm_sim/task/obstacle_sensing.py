@@ -29,9 +29,9 @@ import jax
 import jax.numpy as jnp
 
 from swarm_sim.config.obstacles import ObstacleConfig, SensingConfig
+from swarm_sim.core.types import Array
 from swarm_sim.sim.obstacles import ObstacleArrays
 from swarm_sim.task.obstacle_geometry import listed, prism_surfaces
-from swarm_sim.types import Array
 
 Sense = Callable[[Array, ObstacleArrays], Array]
 """(positions (N, dim), obstacles) -> features (N, SensingConfig.width(dim))."""

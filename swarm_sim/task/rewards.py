@@ -21,10 +21,10 @@ from collections.abc import Callable
 import jax.numpy as jnp
 
 from swarm_sim.config import REWARDS, SwarmConfig
-from swarm_sim.errors import UserError
+from swarm_sim.core.errors import UserError
+from swarm_sim.core.types import Array
 from swarm_sim.task import metrics, obstacle_geometry
 from swarm_sim.task.env import EnvState
-from swarm_sim.types import Array
 
 RewardFn = Callable[[EnvState, Array, EnvState], Array]
 """(state before, action, state after) -> the step's reward: () for team, (N,) for per_robot."""

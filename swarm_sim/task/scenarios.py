@@ -16,7 +16,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from swarm_sim.types import Array, ScenarioFn
+from swarm_sim.core.types import Array, ScenarioFn
 
 MAX_LINE_EXTENT = 5.0  # m
 

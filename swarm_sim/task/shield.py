@@ -29,8 +29,8 @@ import jax
 import jax.numpy as jnp
 from flax import struct
 
-from swarm_sim.limits import SHIELD_LOOKAHEAD_S, SHIELD_MARGIN_M
-from swarm_sim.types import Array
+from swarm_sim.core.limits import SHIELD_LOOKAHEAD_S, SHIELD_MARGIN_M
+from swarm_sim.core.types import Array
 
 
 @dataclass(frozen=True)

@@ -16,8 +16,8 @@ import jax
 import jax.numpy as jnp
 from flax import struct
 
+from swarm_sim.core.types import Array
 from swarm_sim.task.neighbours import distance
-from swarm_sim.types import Array
 
 
 @struct.dataclass

@@ -17,14 +17,14 @@ import numpy as np
 from flax import struct
 
 from swarm_sim.config import GraphConfig, SwarmConfig
-from swarm_sim.scale import ScaleConfig
+from swarm_sim.config.scale import ScaleConfig
+from swarm_sim.core.types import Array
 from swarm_sim.task import metrics, neighbours, sparse_graph
 from swarm_sim.task.graph import proximity_weight_fn
 from swarm_sim.task.neighbours import CellGrid, NeighbourList, PartnerSet
 from swarm_sim.task.sparse_graph import NeighbourGraph
 from swarm_sim.task.topology import Measured
 from swarm_sim.task.worlds import in_any_world
-from swarm_sim.types import Array
 
 
 def cell_grid(robots: int, cfg: SwarmConfig, scale: ScaleConfig) -> CellGrid:

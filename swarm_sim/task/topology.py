@@ -31,9 +31,9 @@ import jax.numpy as jnp
 from flax import struct
 
 from swarm_sim.config import GraphConfig, SwarmConfig
+from swarm_sim.core.types import Array
 from swarm_sim.task import graph, metrics
 from swarm_sim.task.shield import nearest
-from swarm_sim.types import Array
 
 
 class Measured(NamedTuple):

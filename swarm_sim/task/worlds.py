@@ -6,7 +6,7 @@ from __future__ import annotations
 
 import jax
 
-from swarm_sim.types import Array
+from swarm_sim.core.types import Array
 
 WORLDS = "worlds"
 """The `axis_name` of every vmap over worlds (learn/acting.py, learn/flights.py, apps/fly.py) and the axis of the device

@@ -8,7 +8,7 @@ import time
 import mujoco
 import pytest
 
-from swarm_sim.limits import MAX_ROBOTS
+from swarm_sim.core.limits import MAX_ROBOTS
 from tests.conftest import ROOT, assert_user_error, in_process, run_cli
 
 

@@ -19,7 +19,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from swarm_sim.limits import MAX_ROBOTS
+from swarm_sim.core.limits import MAX_ROBOTS
 from tests.conftest import ROOT, assert_user_error, run_cli
 
 POLICY = ROOT / "policies" / "gcn_3robots.msgpack"

@@ -20,7 +20,7 @@ from pathlib import Path
 
 import pytest
 
-from swarm_sim import interrupts
+from swarm_sim.core import interrupts
 from tests.conftest import ROOT
 
 TINY = ["--robots", "2", "--worlds", "2", "--horizon", "5", "--eval-episodes", "2", "--hidden", "4", "--no-record"]
@@ -135,7 +135,7 @@ def test_ctrl_c_as_soon_as_the_run_folder_appears_leaves_a_resumable_run(tmp_pat
 
 SIGTERM_MID_RECORDING = r"""
 import os, signal, sys
-from swarm_sim import interrupts
+from swarm_sim.core import interrupts
 from swarm_sim.apps import record
 from swarm_sim.apps.record import rr
 

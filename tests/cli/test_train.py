@@ -11,8 +11,8 @@ import msgpack
 import numpy as np
 import pytest
 
-from swarm_sim import registry
-from swarm_sim.errors import UserError
+from swarm_sim.core import registry
+from swarm_sim.core.errors import UserError
 from swarm_sim.learn import checkpoint
 from tests.conftest import assert_user_error, run_cli
 

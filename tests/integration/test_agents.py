@@ -11,10 +11,10 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from swarm_sim.agent_config import PPOConfig, VPGConfig
-from swarm_sim.compiling import jit_for
 from swarm_sim.config import AirframeConfig, DroneConfig, PolicyConfig, SwarmConfig, TrainConfig
+from swarm_sim.config.agents import PPOConfig, VPGConfig
 from swarm_sim.control.goto import goto_policy_fn
+from swarm_sim.core.compiling import jit_for
 from swarm_sim.learn import acting, losses
 from swarm_sim.learn.agents import gpg, ppo, vpg
 from swarm_sim.learn.agents.common import EVAL_SEED
@@ -170,8 +170,8 @@ def test_short_graph_ppo_run_with_the_teacher_beats_goto_on_safety():
     of 32 worlds: its deterministic policy must collide in at most a quarter as many held-out episodes as go-to-goal's
     (which flies through every crossing) and still bring at least 90% of the robots to their goals. Measured when
     written: go-to-goal collided in 43 of 64 episodes, the trained policy in 5, with every robot at its goal."""
-    from swarm_sim.agent_config import GPPOConfig
     from swarm_sim.config import GraphConfig
+    from swarm_sim.config.agents import GPPOConfig
     from swarm_sim.learn.agents import gppo
 
     tc = TrainConfig(robots=4, worlds=32, updates=25, eval_episodes=64, reward="per_robot", scenario="density")
@@ -192,7 +192,7 @@ def test_short_graph_ppo_run_with_the_teacher_beats_goto_on_safety():
 def test_graph_ppo_adds_the_barrier_loss_to_its_update():
     """With GPPOConfig.barrier_coef the update logs the barrier loss and its gradient moves the actor: the same seed
     and batch without the term end elsewhere."""
-    from swarm_sim.agent_config import GPPOConfig
+    from swarm_sim.config.agents import GPPOConfig
     from swarm_sim.learn.agents import gppo
 
     tc = TrainConfig(robots=3, worlds=2, horizon=8, updates=1, eval_episodes=1, reward="per_robot", scenario="density")

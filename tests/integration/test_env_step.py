@@ -28,7 +28,7 @@ def test_action_clipping_and_velocity_limit():
 @pytest.mark.slow
 def test_closing_velocity_channel_is_observed_the_same_on_the_dense_and_sparse_paths():
     from swarm_sim.config import GraphConfig
-    from swarm_sim.scale import ScaleConfig
+    from swarm_sim.config.scale import ScaleConfig
     from swarm_sim.task.scenarios import density_scenario_fn
 
     cfg = SwarmConfig(graph=GraphConfig(k=3, proximity="inverse", closing_velocity=True))
@@ -49,7 +49,7 @@ def test_closing_velocity_channel_is_observed_the_same_on_the_dense_and_sparse_p
 def test_a_radius_graph_steps_on_the_sparse_path_under_jit_as_on_the_dense_one():
     """The sparse radius graph's bound is a Python number even inside a trace (it once raised under jit)."""
     from swarm_sim.config import GraphConfig
-    from swarm_sim.scale import ScaleConfig
+    from swarm_sim.config.scale import ScaleConfig
 
     cfg = SwarmConfig(graph=GraphConfig(kind="radius", radius=1.5))
     dense = SwarmEnv(8, training_scenario_fn(8), cfg)

@@ -57,7 +57,7 @@ def test_the_examples_evaluation_is_swarm_sims():
 def test_the_examples_ppo_settings_and_seed_are_swarm_sims_own():
     """The example keeps its own copies (it reads nothing of swarm-sim's internals); they must stay what it says they
     are: graph PPO's PPO settings, the training discount and log std, and the held-out evaluation's seed."""
-    from swarm_sim.agent_config import GPPOConfig
+    from swarm_sim.config.agents import GPPOConfig
     from swarm_sim.learn.agents.common import HELD_OUT_SEED
 
     ippo = example()

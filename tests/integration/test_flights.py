@@ -11,8 +11,8 @@ import pytest
 from swarm_sim.apps import fly
 from swarm_sim.config import SwarmConfig
 from swarm_sim.control.reactive import GOTO_AS_REACTIVE, REACTIVE, reactive_policy_of
+from swarm_sim.core.phases import Phases
 from swarm_sim.learn import flights
-from swarm_sim.phases import Phases
 from swarm_sim.task.env import SwarmEnv
 from swarm_sim.task.formations import Scenario, build_scenario, episode_steps
 from swarm_sim.task.scenarios import fixed_scenario_fn

@@ -8,8 +8,8 @@ import pytest
 
 from swarm_sim.apps.fly import FlightRequest, fly_many, fly_scenarios
 from swarm_sim.config import DroneConfig, SwarmConfig
+from swarm_sim.config.scale import ScaleConfig
 from swarm_sim.learn.controllers import load_controller
-from swarm_sim.scale import ScaleConfig
 from swarm_sim.sim.obstacles import Obstacles
 from swarm_sim.task.formations import Scenario
 

@@ -12,7 +12,7 @@ import pytest
 
 from swarm_sim.config import SwarmConfig, TrainConfig
 from swarm_sim.config.obstacles import SensingConfig
-from swarm_sim.scale import ScaleConfig
+from swarm_sim.config.scale import ScaleConfig
 from swarm_sim.sim.obstacles import Obstacles, stack_arrays
 from swarm_sim.task.env import SwarmEnv
 from swarm_sim.task.obstacle_sensing import sense_all

@@ -13,7 +13,7 @@ from rerun.chunk import RrdReader
 
 from swarm_sim.apps import palette, record, viewer
 from swarm_sim.config import TaskConfig
-from swarm_sim.errors import UserError
+from swarm_sim.core.errors import UserError
 
 ROBOTS, SECONDS = 5, 5.0
 TEMPORAL = [

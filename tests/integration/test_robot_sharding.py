@@ -19,11 +19,11 @@ PROGRAM = textwrap.dedent(
     import json
     import numpy as np
     from swarm_sim.apps.fly import FlightRequest, fly_scenarios, segment_program
-    from swarm_sim.errors import UserError
+    from swarm_sim.core.errors import UserError
     from swarm_sim.learn import parallel
     from swarm_sim.learn.controllers import load_controller
-    from swarm_sim.phases import Phases
-    from swarm_sim.scale import ScaleConfig
+    from swarm_sim.core.phases import Phases
+    from swarm_sim.config.scale import ScaleConfig
     from swarm_sim.task import scenarios
     from swarm_sim.task.env import SwarmEnv
     from swarm_sim.task.formations import build_scenario

@@ -13,9 +13,9 @@ import pytest
 
 from swarm_sim.apps import fly as fly_module
 from swarm_sim.apps.fly import fly_scenarios
+from swarm_sim.config.scale import ScaleConfig
 from swarm_sim.learn import acting, flights
 from swarm_sim.learn.controllers import PAPER_POLICY, load_controller
-from swarm_sim.scale import ScaleConfig
 from swarm_sim.task.env import SwarmEnv
 from swarm_sim.task.formations import build_scenario
 from swarm_sim.task.neighbours import CapacityOverflow
@@ -119,7 +119,7 @@ def tight_swap():
     compiling grown programs ahead (as on the CPU): the overflow comes mid-flight, and only that segment is flown
     again, from its own start. Both tests below read this one flight."""
     from swarm_sim.config import SwarmConfig
-    from swarm_sim.phases import Phases
+    from swarm_sim.core.phases import Phases
 
     with pytest.MonkeyPatch.context() as patch:
         patch.setattr(fly_module, "SEGMENT_STEPS", 40)
@@ -164,7 +164,7 @@ def test_programs_compiled_ahead_fly_the_same_numbers(tight_swap, monkeypatch):
     # here: the time the flight has left is taken as endless); an overflow finds its program compiled ahead
     import math
 
-    from swarm_sim.phases import Phases
+    from swarm_sim.core.phases import Phases
 
     monkeypatch.setattr(fly_module, "SEGMENT_STEPS", 40)
     look_ahead = fly_module.CellLists.look_ahead

@@ -12,8 +12,8 @@ import numpy as np
 import pytest
 
 from swarm_sim.config import GraphConfig, SwarmConfig
+from swarm_sim.config.scale import ScaleConfig
 from swarm_sim.learn import networks
-from swarm_sim.scale import ScaleConfig
 from swarm_sim.task import graph, metrics, neighbour_plan, neighbours, sparse_graph, sparse_step
 from swarm_sim.task.neighbours import CellGrid, PartnerSet
 from swarm_sim.task.topology import DenseContacts

@@ -8,7 +8,7 @@ import dataclasses
 import pytest
 
 from swarm_sim.apps.programs import holds
-from swarm_sim.scale import ScaleConfig
+from swarm_sim.config.scale import ScaleConfig
 
 
 @pytest.mark.fast

@@ -13,9 +13,9 @@ import numpy as np
 import pytest
 from flax import serialization
 
-from swarm_sim.agent_config import GPPOConfig, VPGConfig
 from swarm_sim.config import PolicyConfig, SwarmConfig, TrainConfig
-from swarm_sim.errors import UserError
+from swarm_sim.config.agents import GPPOConfig, VPGConfig
+from swarm_sim.core.errors import UserError
 from swarm_sim.learn import checkpoint, migrations
 from swarm_sim.learn.networks import init_params, make_policy
 

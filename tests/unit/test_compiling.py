@@ -7,7 +7,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from swarm_sim import compiling
+from swarm_sim.core import compiling
 
 
 def test_only_programs_that_run_many_times_get_full_optimisation(monkeypatch):

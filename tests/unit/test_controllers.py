@@ -8,11 +8,11 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from swarm_sim import registry
 from swarm_sim.config import SwarmConfig
 from swarm_sim.control.goto import goto_policy_fn
 from swarm_sim.control.reactive import GOTO_AS_REACTIVE, REACTIVE, avoidance_velocity, reactive_policy_fn, reactive_policy_of
-from swarm_sim.errors import UserError
+from swarm_sim.core import registry
+from swarm_sim.core.errors import UserError
 from swarm_sim.learn.controllers import DEFAULT_POLICY, PAPER_POLICY, policy_key
 from swarm_sim.task.env import SwarmEnv
 from swarm_sim.task.scenarios import fixed_scenario_fn

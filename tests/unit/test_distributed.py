@@ -8,7 +8,7 @@ import argparse
 import pytest
 
 from swarm_sim.cli import argtypes
-from swarm_sim.errors import UserError
+from swarm_sim.core.errors import UserError
 from swarm_sim.learn import distributed
 
 LAUNCHER_VARS = ("SLURM_", "OMPI_", "KUBERNETES_", "JAX_COORDINATOR", "CLOUD_TPU", "TPU_")

@@ -8,7 +8,7 @@ import math
 import numpy as np
 import pytest
 
-from swarm_sim.errors import UserError
+from swarm_sim.core.errors import UserError
 from swarm_sim.task import formations as F
 from swarm_sim.task.dart_throw import dart_throw
 

@@ -9,10 +9,10 @@ import json
 import numpy as np
 import pytest
 
-from swarm_sim import limits
 from swarm_sim.cli import argtypes
 from swarm_sim.config import PolicyConfig, SwarmConfig, from_dict, to_dict
-from swarm_sim.errors import UserError
+from swarm_sim.core import limits
+from swarm_sim.core.errors import UserError
 
 
 def test_layer_widths_keep_repeats_where_seed_lists_drop_them():
@@ -62,7 +62,7 @@ def test_closest_pair_matches_brute_force_with_duplicates():
 
 
 def test_writability_is_tried_and_leaves_nothing(tmp_path):
-    from swarm_sim.io_utils import creatable_folder, ensure_writable
+    from swarm_sim.core.io_utils import creatable_folder, ensure_writable
 
     assert ensure_writable(tmp_path / "a.txt") == tmp_path / "a.txt"
     (tmp_path / "afile").write_text("x")
@@ -96,7 +96,7 @@ def test_resume_cuts_the_log_back_to_the_checkpoint(tmp_path):
 
 
 def test_json_output_never_holds_non_finite_numbers():
-    from swarm_sim.io_utils import json_safe
+    from swarm_sim.core.io_utils import json_safe
 
     out = json.dumps(json_safe({"a": float("inf"), "b": [float("nan"), 1.5], "c": None}), allow_nan=False)
     assert json.loads(out) == {"a": None, "b": [None, 1.5], "c": None}
@@ -106,7 +106,7 @@ def test_a_signal_during_a_deferred_block_waits_for_its_end():
     import os
     import signal
 
-    from swarm_sim import interrupts
+    from swarm_sim.core import interrupts
 
     interrupts.install()
     done = []

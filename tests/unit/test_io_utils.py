@@ -5,7 +5,7 @@ from __future__ import annotations
 import os
 import stat
 
-from swarm_sim.io_utils import atomic_write_bytes, atomic_write_text
+from swarm_sim.core.io_utils import atomic_write_bytes, atomic_write_text
 
 
 def test_atomic_writes_get_the_mode_a_plain_open_gives(tmp_path):

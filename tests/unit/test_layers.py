@@ -10,11 +10,7 @@ from pathlib import Path
 from tests.conftest import ROOT
 
 PACKAGE = ROOT / "swarm_sim"
-BASE = {
-    "types", "config", "agent_config", "scale", "errors", "io_utils", "registry", "limits", "interrupts", "compiling",
-    "phases",
-}  # fmt: skip
-# ^ used by every layer
+BASE = {"core", "config"}  # used by every layer
 RANK = {"sim": 1, "task": 2, "control": 3, "learn": 4, "experiments": 5, "apps": 5, "cli": 6, "interop": 6}
 MAX_MODULE_LINES, MAX_FUNCTION_LINES = 400, 60
 

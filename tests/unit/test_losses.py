@@ -126,7 +126,7 @@ def test_barrier_loss_weighs_the_command_the_mean_action_makes():
 
 
 def test_teacher_weight_falls_linearly_to_zero_over_its_share():
-    from swarm_sim.agent_config import GPPOConfig
+    from swarm_sim.config.agents import GPPOConfig
     from swarm_sim.learn.agents.gppo import teacher_weight
 
     cfg = GPPOConfig(teacher="reactive", teacher_coef=2.0, teacher_share=0.5)

@@ -7,7 +7,7 @@ import pytest
 
 from swarm_sim.cli import build_parser
 from swarm_sim.cli.eval_flags import eval_request
-from swarm_sim.errors import UserError
+from swarm_sim.core.errors import UserError
 from swarm_sim.experiments import matrix
 from swarm_sim.experiments.matrix import RunSpec
 

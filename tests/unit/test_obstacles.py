@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from swarm_sim.config.obstacles import ObstacleConfig
-from swarm_sim.errors import UserError
+from swarm_sim.core.errors import UserError
 from swarm_sim.sim.obstacles import Obstacles, box_corners
 from swarm_sim.task import obstacle_geometry
 from swarm_sim.task.formations import build_scenario

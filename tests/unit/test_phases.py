@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from swarm_sim.phases import ORDER, Phases, phase_lines
+from swarm_sim.core.phases import ORDER, Phases, phase_lines
 
 
 def test_nested_phases_count_their_own_time_and_add_up_to_the_wall():

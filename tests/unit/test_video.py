@@ -11,8 +11,8 @@ from swarm_sim.apps import palette, video
 from swarm_sim.apps.paths_plot import check_plot_path, collision_points
 from swarm_sim.apps.video import VideoConfig
 from swarm_sim.config import TaskConfig
-from swarm_sim.errors import UserError
-from swarm_sim.limits import MAX_TRACED_DRONES
+from swarm_sim.core.errors import UserError
+from swarm_sim.core.limits import MAX_TRACED_DRONES
 from swarm_sim.task import metrics
 
 

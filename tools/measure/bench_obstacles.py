@@ -17,8 +17,8 @@ import jax
 
 from swarm_sim.config import SwarmConfig
 from swarm_sim.config.obstacles import ObstacleConfig
+from swarm_sim.config.scale import ScaleConfig
 from swarm_sim.control.goto import goto_policy_fn
-from swarm_sim.scale import ScaleConfig
 from swarm_sim.task import neighbour_plan
 from swarm_sim.task.env import SwarmEnv
 from swarm_sim.task.formations import build_scenario

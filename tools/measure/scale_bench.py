@@ -22,10 +22,10 @@ import time
 import jax
 import jax.numpy as jnp
 
+from swarm_sim.config.scale import ScaleConfig
+from swarm_sim.core.phases import Phases
 from swarm_sim.learn import acting
 from swarm_sim.learn.controllers import PAPER_POLICY, flight_shield, load_controller
-from swarm_sim.phases import Phases
-from swarm_sim.scale import ScaleConfig
 from swarm_sim.task import neighbour_plan, scenarios
 from swarm_sim.task.env import SwarmEnv
 from swarm_sim.task.formations import build_scenario

@@ -19,14 +19,14 @@ import optax
 from flax import struct
 from jax.sharding import Mesh
 
-from swarm_sim import registry
 from swarm_sim.config import TRAINING_SCENARIOS, PolicyConfig, SwarmConfig, TrainConfig
-from swarm_sim.errors import UserError
+from swarm_sim.core import registry
+from swarm_sim.core.errors import UserError
+from swarm_sim.core.types import Array, PolicyOf
 from swarm_sim.learn import acting, parallel
 from swarm_sim.task.env import SwarmEnv
 from swarm_sim.task.scenarios import density_scenario_fn, training_scenario_fn
 from swarm_sim.task.shield import ShieldConfig
-from swarm_sim.types import Array, PolicyOf
 
 EVAL_SEED = 12345  # evaluation scenarios during training are drawn from this seed, never from the training key
 HELD_OUT_SEED = 54321  # the final evaluation of the best checkpoint uses fresh scenarios from this seed

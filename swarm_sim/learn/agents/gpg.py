@@ -13,6 +13,7 @@ import jax
 from jax.sharding import Mesh
 
 from swarm_sim.config import PolicyConfig, SwarmConfig, TrainConfig
+from swarm_sim.core.types import PolicyOf
 from swarm_sim.learn import acting, checkpoint, losses, parallel
 from swarm_sim.learn.agents.common import (
     Agent,
@@ -27,7 +28,6 @@ from swarm_sim.learn.agents.common import (
 )
 from swarm_sim.learn.networks import actor_policy_of, gaussian_log_prob, init_params, make_policy
 from swarm_sim.task import graph
-from swarm_sim.types import PolicyOf
 
 
 def build(tc: TrainConfig, pc: PolicyConfig, swarm: SwarmConfig, agent_cfg=None, mesh: Mesh | None = None) -> Agent:

@@ -19,8 +19,9 @@ import jax
 import jax.numpy as jnp
 from jax.sharding import Mesh
 
-from swarm_sim.agent_config import GPPOConfig
 from swarm_sim.config import PolicyConfig, SwarmConfig, TrainConfig
+from swarm_sim.config.agents import GPPOConfig
+from swarm_sim.core.types import Array, PolicyFn, PolicyOf
 from swarm_sim.learn import acting, checkpoint, losses, parallel
 from swarm_sim.learn.agents.common import (
     Agent,
@@ -38,7 +39,6 @@ from swarm_sim.learn.controllers import load_controller
 from swarm_sim.learn.networks import GCNCritic, actor_policy_of, gaussian_log_prob, init_params, make_policy
 from swarm_sim.task import graph, rewards
 from swarm_sim.task.shield import ShieldConfig, barrier_fn
-from swarm_sim.types import Array, PolicyFn, PolicyOf
 
 
 def networks(pc: PolicyConfig, cfg: GPPOConfig, dim: int):

@@ -14,9 +14,10 @@ import jax
 import jax.numpy as jnp
 from jax.sharding import Mesh
 
-from swarm_sim.agent_config import PPOConfig
 from swarm_sim.config import PolicyConfig, SwarmConfig, TrainConfig
-from swarm_sim.errors import UserError
+from swarm_sim.config.agents import PPOConfig
+from swarm_sim.core.errors import UserError
+from swarm_sim.core.types import PolicyOf
 from swarm_sim.learn import acting, checkpoint, losses, parallel
 from swarm_sim.learn.agents.common import (
     Agent,
@@ -30,7 +31,6 @@ from swarm_sim.learn.agents.common import (
     training_envs,
 )
 from swarm_sim.learn.networks import JointActor, JointCritic, actor_policy_of, gaussian_log_prob
-from swarm_sim.types import PolicyOf
 
 
 def networks(cfg: PPOConfig, dim: int) -> tuple[JointActor, JointCritic]:

@@ -8,13 +8,13 @@ from __future__ import annotations
 import jax
 from jax.sharding import Mesh
 
-from swarm_sim.agent_config import VPGConfig
 from swarm_sim.config import PolicyConfig, SwarmConfig, TrainConfig
+from swarm_sim.config.agents import VPGConfig
+from swarm_sim.core.types import PolicyOf
 from swarm_sim.learn import checkpoint
 from swarm_sim.learn.agents.common import Agent
 from swarm_sim.learn.agents.gpg import policy_gradient_agent
 from swarm_sim.learn.networks import MLPPolicy, actor_policy_of, init_params
-from swarm_sim.types import PolicyOf
 
 
 def network(cfg: VPGConfig, dim: int) -> MLPPolicy:

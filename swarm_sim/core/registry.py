@@ -10,8 +10,8 @@ import importlib
 from dataclasses import dataclass
 from types import ModuleType
 
-from swarm_sim.agent_config import GPPOConfig, PPOConfig, VPGConfig
-from swarm_sim.errors import UserError
+from swarm_sim.config.agents import GPPOConfig, PPOConfig, VPGConfig
+from swarm_sim.core.errors import UserError
 
 
 @dataclass(frozen=True)

@@ -10,7 +10,7 @@ import tempfile
 from collections.abc import Iterator
 from pathlib import Path
 
-from swarm_sim.errors import UserError
+from swarm_sim.core.errors import UserError
 
 
 @contextlib.contextmanager

@@ -1,6 +1,6 @@
 """The algorithms' own settings (stored in checkpoints as `agent`): frozen, typed config dataclasses, one per
-algorithm that has any (GPG has none: TrainConfig and PolicyConfig are all it uses). Kept apart from config.py,
-which holds the settings every run shares, so neither module outgrows its reader.
+algorithm that has any (GPG has none: TrainConfig and PolicyConfig are all it uses). The settings every run shares
+are in config/swarm.py.
 """
 
 from __future__ import annotations
@@ -8,7 +8,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from swarm_sim.limits import SHIELD_LOOKAHEAD_S, SHIELD_MARGIN_M
+from swarm_sim.core.limits import SHIELD_LOOKAHEAD_S, SHIELD_MARGIN_M
 
 
 @dataclass(frozen=True)

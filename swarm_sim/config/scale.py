@@ -1,5 +1,5 @@
 """How a swarm's per-step work is laid out as N grows (dense or sparse graph, MJX or linear physics): chosen when an
-env is built, never stored in checkpoints. Its own module because config/ holds the checkpointed settings."""
+env is built, never stored in checkpoints: the run-time layout, apart from the checkpointed settings beside it."""
 
 from __future__ import annotations
 
