@@ -1,5 +1,6 @@
 """Several processes, one training run: `swarm-sim train --coordinator` on 2 local CPU processes (2 host devices
-each, JAX's Gloo collectives) against 1 process on 4 devices, and the start-up errors that must not hang.
+each, JAX's Gloo collectives) against the same run in one process on one device, and the start-up errors that must
+not hang.
 
 Each process runs in its own empty folder with `--out run`, so what a process wrote is what its folder holds.
 """
@@ -19,7 +20,7 @@ import numpy as np
 import pytest
 from flax import serialization
 
-from tests.conftest import NO_CACHE, ROOT, TEST_XLA_FLAGS, assert_user_error
+from tests.conftest import NO_CACHE, ROOT, TEST_XLA_FLAGS, assert_user_error, in_process
 
 pytestmark = pytest.mark.slow
 
@@ -112,9 +113,13 @@ def spied_summary(proc: subprocess.CompletedProcess) -> dict:
     return summary
 
 
-def test_two_processes_train_like_one_process_on_four_devices(tmp_path):
-    started = [launch(tmp_path, "one", TRAIN, 4), *two_processes(tmp_path, "p", TRAIN, TRAIN, spy=True)]
-    one, p0, p1 = finish(started, timeout=900)  # the reference runs alongside the two processes
+def test_two_processes_train_like_one_process(tmp_path):
+    """The two processes' run equals the same run in one process on one device (this test's, through main(argv)
+    while they train: no third process to start and compile side by side)."""
+    started = two_processes(tmp_path, "p", TRAIN, TRAIN, spy=True)
+    (tmp_path / "work" / "one").mkdir()
+    one = in_process(*TRAIN, cwd=tmp_path / "work" / "one")
+    p0, p1 = finish(started, timeout=900)
     assert one.returncode == p0.returncode == p1.returncode == 0, (one.stderr[-2000:], p0.stderr[-2000:], p1.stderr[-2000:])
     work = tmp_path / "work"
     reference, run = work / "one" / "run", work / "p0" / "run"
@@ -122,7 +127,7 @@ def test_two_processes_train_like_one_process_on_four_devices(tmp_path):
     assert os.listdir(work / "p1") == []  # process 1 wrote nothing
     assert "trained 2 updates" in p0.stdout and "trained" not in p1.stdout  # and reported nothing
     for a, b in zip(params_of(reference), params_of(run), strict=True):
-        np.testing.assert_allclose(a, b, rtol=1e-5, atol=1e-6)  # equal up to the all-reduce's summation order
+        np.testing.assert_allclose(a, b, rtol=1e-5, atol=1e-6)  # equal up to the summation order
     rows = [[json.loads(x) for x in (r / "metrics.jsonl").read_text().splitlines()] for r in (reference, run)]
     assert len(rows[0]) == len(rows[1]) == 2
     for a, b in zip(*rows, strict=True):
