@@ -175,25 +175,22 @@ def test_tilt_and_yaw_bounded_under_policy_like_commands():
     assert np.mean(np.abs(held - cmds)) < 0.15  # tracking, on average over the run, within 0.15 m/s
 
 
-@pytest.mark.slow
-def test_shipped_quadrotor_policy_lands_every_robot_on_the_quadrotor():
-    """policies/gppo_quadrotor_8robots (trained on this airframe) flies an 11-robot arrowhead from random starts on
-    the quadrotor with every robot within epsilon of its goal, no collision and a final goal error no worse than
-    go-to-goal's; the velocity-trained gppo_10robots
-    orbits its goals there (docs/quadrotor.md)."""
+def test_shipped_quadrotor_policy_flies_its_own_quadrotor_and_lands_a_few_robots():
+    """policies/gppo_quadrotor_8robots (trained on this airframe, its checkpoint records the quadrotor) flies the
+    rigid body when no dynamics is asked for, and lands a 4-robot arrowhead from a line 2 m off within 5 s without a
+    collision. Its quality at size (every robot of 11-, 64- and 256-robot formations at its goal, as close as
+    go-to-goal, where the velocity-trained policies orbit theirs) is a benchmark: tools/measure/sim_to_sim.py,
+    the transfer table of docs/quadrotor.md."""
     from pathlib import Path
 
-    from swarm_sim.apps.fly import FlightRequest, build_scenario, fly_many
+    from swarm_sim.apps.fly import FlightRequest, build_scenario, fly
 
-    policies = Path(__file__).resolve().parents[2] / "policies"
-    scenario = [build_scenario(11, "arrowhead", "random", 0)]
-    trained, _ = fly_many(scenario, FlightRequest(policy=policies / "gppo_quadrotor_8robots.msgpack", dynamics="quadrotor"))
-    assert trained[0]["robots_at_goal"] == 11 and trained[0]["collisions"] == 0, trained
-    goto, _ = fly_many(scenario, FlightRequest("goto", dynamics="quadrotor"))
-    # its odd actor stops on the goal (PolicyConfig.odd): as close as go-to-goal, where a biased one stopped 6.6 mm off
-    assert trained[0]["mean_dist_m"] <= goto[0]["mean_dist_m"] + 1e-4, (trained[0]["mean_dist_m"], goto[0]["mean_dist_m"])
-    transferred, _ = fly_many(scenario, FlightRequest(policy=policies / "gppo_10robots.msgpack", dynamics="quadrotor"))
-    assert transferred[0]["robots_at_goal"] < 11
+    policy = Path(__file__).resolve().parents[2] / "policies" / "gppo_quadrotor_8robots.msgpack"
+    scenario = build_scenario(4, "arrowhead", "line", 0, distance=2.0)
+    assert np.min(np.linalg.norm(scenario.goals - scenario.starts, axis=1)) > 0.5  # every robot has somewhere to go
+    summary, _ = fly(scenario, FlightRequest(policy=policy, duration=5.0))
+    assert summary["dynamics"] == "quadrotor"
+    assert summary["robots_at_goal"] == 4 and summary["collisions"] == 0, summary
 
 
 RATE_TOLERANCES = {"delay_s": 0.03, "t63_s": 0.03, "rise_s": 0.04, "overshoot": 0.03, "tilt_deg": 3.0, "sag_m": 0.01}
