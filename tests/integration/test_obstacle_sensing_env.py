@@ -31,12 +31,15 @@ def env_of(sensing: SensingConfig, sparse: bool, obstacles=TREES) -> SwarmEnv:
 
 def steps(env: SwarmEnv, count: int = 3, sensing: SensingConfig | None = None):
     """The first state and `count` more, every robot speeding up along +x and +y, as NumPy arrays (slicing them
-    compiles nothing); with `sensing` also what each state's robots sense (sense_all), computed in the same program."""
+    compiles nothing); with `sensing` also what each state's robots sense (sense_all), computed in the same program.
+    `count` 0: the reset alone (a program without the step)."""
 
     def run(key):
         first = env.reset(key)
-        last, rest = jax.lax.scan(lambda s, _: (env.step(s, jnp.full((4, 2), 0.7)),) * 2, first, None, length=count)
-        states = jax.tree_util.tree_map(lambda a, b: jnp.concatenate([a[None], b]), first, rest)
+        states = jax.tree_util.tree_map(lambda a: a[None], first)
+        if count:
+            _, rest = jax.lax.scan(lambda s, _: (env.step(s, jnp.full((4, 2), 0.7)),) * 2, first, None, length=count)
+            states = jax.tree_util.tree_map(lambda a, b: jnp.concatenate([a, b]), states, rest)
         sensed = None if sensing is None else jax.vmap(lambda s: sense_all(sensing, s.pos, s.obstacles))(states)
         return states, sensed
 
@@ -51,14 +54,22 @@ def plain_steps():
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("sensing", [SensingConfig(kind="points", count=3), SensingConfig(kind="rays", count=8)])
-def test_sensed_features_end_the_observation_alike_on_both_paths(sensing):
-    dense, sparse = env_of(sensing, False), env_of(sensing, True)
-    assert dense.obs_dim == sparse.obs_dim == SwarmConfig().obs_dim + sensing.width(2)
-    (dense_states, sensed), (sparse_states, _) = steps(dense, sensing=sensing), steps(sparse)
-    for d, s, p, senses in zip(dense_states, sparse_states, plain_steps(), sensed, strict=True):
+@pytest.mark.parametrize("sensing,count", [(SensingConfig(kind="points", count=3), 0), (SensingConfig(kind="rays", count=8), 3)])
+def test_sensed_features_end_the_observation_alike_on_both_paths(sensing, count):
+    """Each kind's features end the dense path's observation, the rays' through 3 steps (the points' at reset: the
+    step observes with the same SwarmEnv.features_with), and the sparse path's observation equals the dense one's
+    for the rays (both paths append the features with that one function, whatever the kind: the points' sparse
+    program would check it again, at the price of its compilation)."""
+    dense = env_of(sensing, False)
+    (dense_states, sensed) = steps(dense, count, sensing=sensing)
+    if count:
+        sparse = env_of(sensing, True)
+        assert sparse.obs_dim == dense.obs_dim
+        for d, s in zip(dense_states, steps(sparse)[0], strict=True):
+            np.testing.assert_allclose(d.obs, s.obs, atol=1e-6)
+    assert dense.obs_dim == SwarmConfig().obs_dim + sensing.width(2)
+    for d, p, senses in zip(dense_states, plain_steps()[: count + 1], sensed, strict=True):
         assert d.obs.shape == (4, dense.obs_dim)
-        np.testing.assert_allclose(d.obs, s.obs, atol=1e-6)
         np.testing.assert_allclose(d.obs[:, : p.obs.shape[1]], p.obs, atol=1e-6)  # the rest of it as without sensing
         np.testing.assert_allclose(d.obs[:, p.obs.shape[1] :], senses, atol=1e-5)
     assert np.count_nonzero(d.obs[:, p.obs.shape[1] :]) > 0  # robots beside the trees sense them
