@@ -45,6 +45,16 @@ def shard_worlds_fn(mesh: Mesh | None) -> Callable[[Array], Array]:
     return lambda x: jax.lax.with_sharding_constraint(x, sharding)
 
 
+def replicated_fn(init: Callable, mesh: Mesh | None) -> Callable:
+    """`init` with its result placed whole on every device of `mesh`, as an update returns its state: the update's
+    first call then compiles the program every later call runs (from a state on one device it compiled one of its
+    own). On one device, `init` itself."""
+    if mesh is None or mesh.size == 1:
+        return init
+    whole = NamedSharding(mesh, P())
+    return lambda *args: jax.device_put(init(*args), whole)
+
+
 def check_divisible(worlds: int, mesh: Mesh | None, what: str = "--worlds") -> None:
     if mesh is None or worlds % mesh.size == 0:
         return

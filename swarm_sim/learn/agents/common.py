@@ -72,7 +72,9 @@ def build_agent(
 ) -> Agent:
     """The Agent of algorithm `algo` (registry name), its worlds split over `devices` devices (default: all visible,
     as `swarm-sim train` and `eval` use; on one device the mesh changes nothing)."""
-    return registry.algorithm(algo).build(tc, pc, swarm, agent_cfg, parallel.world_mesh(devices))
+    mesh = parallel.world_mesh(devices)
+    agent = registry.algorithm(algo).build(tc, pc, swarm, agent_cfg, mesh)
+    return dataclasses.replace(agent, init=parallel.replicated_fn(agent.init, mesh))
 
 
 def training_envs(tc: TrainConfig, swarm: SwarmConfig) -> tuple[SwarmEnv, SwarmEnv]:
