@@ -158,12 +158,12 @@ def start(folder: RunFolder, agent: Agent, resume: bool) -> LoopState:
     """
     ts = agent.init(agent.train_cfg.seed)
     if not resume:
-        folder.create(state := LoopState(initial_params(agent, ts)))
+        folder.create(state := LoopState(placed_like(initial_params(agent, ts), ts)))
         return state
     blob = checkpoint.load(folder.path / CHECKPOINT)
     checkpoint.check_algorithm(blob, agent.algorithm, folder.path / CHECKPOINT)
     best_params = best_of(folder.path, agent) if (folder.path / BEST).is_file() else None
-    ts = TrainState(
+    restored = TrainState(
         params=checkpoint.restore_params(blob, ts.params),
         opt_state=checkpoint.restore_opt_state(blob, ts.opt_state),
         key=jnp.asarray(blob["key"], jnp.uint32),
@@ -171,7 +171,15 @@ def start(folder: RunFolder, agent: Agent, resume: bool) -> LoopState:
     )
     folder.truncate_metrics(blob["update"])
     best = blob["meta"].get("best_eval") if best_params is not None else None  # a best without its file is none
-    return LoopState(ts, best=best, best_params=best_params)
+    return LoopState(placed_like(restored, ts), best=best, best_params=best_params)
+
+
+def placed_like(ts: TrainState, fresh: TrainState) -> TrainState:
+    """`ts` (arrays read from a file) placed as agent.init placed `fresh` (whole on every device of a mesh): the
+    first update then runs the program every later one runs instead of compiling one of its own."""
+    if all(len(leaf.sharding.device_set) == 1 for leaf in jax.tree_util.tree_leaves(fresh)):
+        return ts  # one device: as read
+    return jax.tree_util.tree_map(lambda x, like: jax.device_put(x, like.sharding), ts, fresh)
 
 
 def initial_params(agent: Agent, ts: TrainState) -> TrainState:
