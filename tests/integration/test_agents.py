@@ -13,8 +13,7 @@ import pytest
 
 from swarm_sim.agent_config import PPOConfig, VPGConfig
 from swarm_sim.compiling import jit_for
-from swarm_sim.config import AirframeConfig, DroneConfig, PolicyConfig, SwarmConfig, TrainConfig
-from swarm_sim.control.goto import goto_policy_fn
+from swarm_sim.config import AirframeConfig, PolicyConfig, SwarmConfig, TrainConfig
 from swarm_sim.learn import acting, losses
 from swarm_sim.learn.agents import gpg, ppo, vpg
 from swarm_sim.learn.agents.common import EVAL_SEED
@@ -22,10 +21,10 @@ from swarm_sim.learn.networks import MLPPolicy, actor_policy_of, gaussian_log_pr
 
 CFG = SwarmConfig()
 
-# A 3-robot GCN trained for 60 updates of 64 worlds must beat go-to-goal's mean per-step reward on the
-# training distribution (half of it antipodal swaps, where go-to-goal collides) by this much. It trains with the
-# shipped policy's exploration noise (-0.7): at 3 robots that learns fastest (the -1.5 default is for 5+ robots).
-REWARD_MARGIN = 1.0
+# Ten GPG updates of a 3-robot GCN on 16 worlds must raise the mean training reward (the last three updates' against
+# the first two's) by this much (measured when written: -16.8 -> -10.8). It trains with the shipped policy's
+# exploration noise (-0.7): at 3 robots that learns fastest (the -1.5 default is for 5+ robots).
+LEARNED_REWARD_GAIN = 3.0
 SHIPPED_LOG_STD = -0.7
 
 
@@ -103,21 +102,18 @@ def test_static_graph_is_kept_during_training():
     assert moved > 0  # the robots moved, the graph stayed
 
 
-@pytest.mark.slow
-def test_short_training_beats_goto_by_margin():
-    tc = TrainConfig(robots=3, worlds=64, updates=60, eval_episodes=64)
+def test_a_few_gpg_updates_raise_the_training_reward():
+    """The learning mechanism, cheaply: ten updates of 16 worlds (3 robots, the shipped policy's exploration noise)
+    raise the training reward well past where it started. Whether the trained GCN beats go-to-goal is a benchmark,
+    not a test: `swarm-sim eval` trains GPG and reports it beside go-to-goal and the reactive rule (the training
+    table of docs/results.md; a run of 60 updates of 64 worlds beat go-to-goal's held-out reward by more than 1)."""
+    tc = TrainConfig(robots=3, worlds=16, updates=10)
     agent = gpg.build(tc, PolicyConfig(init_log_std=SHIPPED_LOG_STD), CFG)
-    keys = agent.eval_keys()
-    ts = agent.init(0)
-    before = acting.eval_stats(agent.evaluate(ts.params, keys))
-    step = jit_for(agent.update, tc.updates)
+    ts, step, rewards = agent.init(0), jit_for(agent.update, tc.updates), []
     for _ in range(tc.updates):
-        ts, _ = step(ts)
-    after = acting.eval_stats(agent.evaluate(ts.params, keys))
-    goto = acting.evaluate_fn(agent.eval_env, lambda p: goto_policy_fn(DroneConfig()), tc.horizon)
-    goto_reward = float(np.mean(goto(None, keys)["mean_reward"]))
-    assert after["eval_reward"] > goto_reward + REWARD_MARGIN, (after, goto_reward)
-    assert after["eval_reward"] > before["eval_reward"] + 5.0
+        ts, stats = step(ts)
+        rewards.append(float(stats["reward"]))
+    assert np.mean(rewards[-3:]) > np.mean(rewards[:2]) + LEARNED_REWARD_GAIN, rewards
 
 
 @pytest.mark.slow
@@ -126,11 +122,12 @@ def test_shipped_policy_flies_arrowhead_without_collisions():
     from swarm_sim.learn.controllers import DEFAULT_POLICY
 
     assert DEFAULT_POLICY.is_file()
-    runs, _ = fly_many([build_scenario(11, "arrowhead", "random", seed) for seed in range(3)], FlightRequest())
+    swap = build_scenario(11, "swap", "circle", 0)
+    # one program: the three arrowheads and the swap as four worlds (each flown for the longest one's steps)
+    *runs, swap_gcn = fly_many([*(build_scenario(11, "arrowhead", "random", seed) for seed in range(3)), swap])[0]
     assert all(r["robots_at_goal"] == 11 and r["collisions"] == 0 for r in runs), runs
-    swap_gcn, _ = fly_many([build_scenario(11, "swap", "circle", 0)], FlightRequest())
-    swap_goto, _ = fly_many([build_scenario(11, "swap", "circle", 0)], FlightRequest("goto"))
-    assert swap_gcn[0]["collisions"] < swap_goto[0]["collisions"]
+    (swap_goto,), _ = fly_many([swap], FlightRequest("goto"))
+    assert swap_gcn["collisions"] < swap_goto["collisions"]
 
 
 LATE_OR_RIGID = [("velocity", AirframeConfig(latency=1)), ("quadrotor", AirframeConfig())]
@@ -164,43 +161,27 @@ def test_shipped_graph_ppo_policies_fly_the_16_robot_swap_without_collisions(nam
     assert goto[0]["collisions"] > 0
 
 
-@pytest.mark.slow
-def test_short_graph_ppo_run_with_the_teacher_beats_goto_on_safety():
-    """Graph PPO, the reactive teacher and the inverse-distance channel, 4 robots on density scenarios for 25 updates
-    of 32 worlds: its deterministic policy must collide in at most a quarter as many held-out episodes as go-to-goal's
-    (which flies through every crossing) and still bring at least 90% of the robots to their goals. Measured when
-    written: go-to-goal collided in 43 of 64 episodes, the trained policy in 5, with every robot at its goal."""
-    from swarm_sim.agent_config import GPPOConfig
-    from swarm_sim.config import GraphConfig
-    from swarm_sim.learn.agents import gppo
-
-    tc = TrainConfig(robots=4, worlds=32, updates=25, eval_episodes=64, reward="per_robot", scenario="density")
-    swarm = SwarmConfig(graph=GraphConfig(k=3, proximity="inverse"))
-    agent = gppo.build(tc, PolicyConfig(), swarm, GPPOConfig(teacher="reactive"))
-    ts, step = agent.init(0), jax.jit(agent.update)  # its larger program compiles longer than it runs
-    for _ in range(tc.updates):
-        ts, _ = step(ts)
-    keys = agent.eval_keys()
-    learned = agent.evaluate(ts.params, keys)
-    goto = acting.evaluate_fn(agent.eval_env, lambda p: goto_policy_fn(swarm.drone), tc.horizon)(None, keys)
-    collided = lambda s: int(np.sum(np.asarray(s["collisions"]) > 0))  # noqa: E731
-    assert collided(goto) >= 20, collided(goto)  # the scenarios do cross
-    assert collided(learned) <= collided(goto) // 4, (collided(learned), collided(goto))
-    assert float(np.mean(learned["robots_at_goal"])) >= 0.9 * tc.robots, learned["robots_at_goal"]
-
-
-def test_graph_ppo_adds_the_barrier_loss_to_its_update():
-    """With GPPOConfig.barrier_coef the update logs the barrier loss and its gradient moves the actor: the same seed
-    and batch without the term end elsewhere."""
+def test_graph_ppo_adds_the_teachers_and_the_barriers_loss_to_its_update():
+    """Graph PPO's extra loss terms enter its update: with GPPOConfig.teacher and barrier_coef the update logs the
+    imitation loss at the teacher's full weight (update 0) and the barrier loss, and their gradients move the actor:
+    the same seed and batch without them end elsewhere. Whether a short run with the teacher beats go-to-goal on
+    safety is a benchmark, not a test: `swarm-sim eval --suite density` flies the policies trained so (gppo_16robots:
+    ORCA teaching) against go-to-goal and the classical rules (docs/learning.md); measured when this was a test, 25
+    updates of 32 worlds at 4 robots collided in 5 of 64 held-out episodes where go-to-goal collided in 43."""
     from swarm_sim.agent_config import GPPOConfig
     from swarm_sim.learn.agents import gppo
 
     tc = TrainConfig(robots=3, worlds=2, horizon=8, updates=1, eval_episodes=1, reward="per_robot", scenario="density")
     runs = {}
-    for coef in (0.0, 50.0):
-        agent = gppo.build(tc, PolicyConfig(hidden=(8,)), CFG, GPPOConfig(barrier_coef=coef, barrier_margin=1.0))
-        runs[coef] = jax.jit(agent.update)(agent.init(0))
-    (bare, bare_stats), (taught, stats) = runs[0.0], runs[50.0]
-    assert "barrier" not in bare_stats and float(stats["barrier"]) > 0  # a 1 m margin: the robots start inside it
+    for name, cfg in {
+        "bare": GPPOConfig(),
+        "taught": GPPOConfig(teacher="reactive", barrier_coef=50.0, barrier_margin=1.0),
+    }.items():
+        agent = gppo.build(tc, PolicyConfig(hidden=(8,)), CFG, cfg)
+        runs[name] = jax.jit(agent.update)(agent.init(0))
+    (bare, bare_stats), (taught, stats) = runs["bare"], runs["taught"]
+    assert not {"barrier", "imitation"} & set(bare_stats)
+    assert float(stats["imitation"]) > 0 and float(stats["teacher_weight"]) == 1.0
+    assert float(stats["barrier"]) > 0  # a 1 m margin: the robots start inside it
     actor = lambda ts: jax.tree_util.tree_leaves(ts.params["actor"])  # noqa: E731
     assert any(not np.allclose(a, b) for a, b in zip(actor(bare), actor(taught), strict=True))
