@@ -102,14 +102,16 @@ def test_training_on_mixed_airframes_records_them_and_resumes(tmp_path):
     flags += ["--eval-every", "1", "--eval-episodes", "2", "--hidden", "4", "--no-record", "--teacher", "reactive"]
     mixed = ["--latency", "2", "--randomise-lag", "0.1,0.3", "--randomise-gain", "0.8,1.1", "--second-order-share", "0.5"]
     mixed += ["--quadrotor-share", "0.5", "--command-history", "3", "--settle-penalty", "0.5"]
-    proc = run_cli("train", *flags, *mixed, "--updates", "1", "--out", str(run))
+    # stopped after the first of two updates and resumed: one schedule, so the resume reuses what the run traced
+    proc = run_cli("train", *flags, *mixed, "--updates", "2", "--stop-after", "1", "--out", str(run))
     assert proc.returncode == 0, proc.stderr
     config = json.loads((run / "config.json").read_text())
     randomise = config["train"]["randomise"]
     assert randomise["lag"] == [0.1, 0.3] and randomise["gain"] == [0.8, 1.1] and randomise["quadrotor"] == 0.5
     assert config["swarm"]["command_history"] == 3 and config["swarm"]["task"]["settle_penalty"] == 0.5
     assert_user_error(run_cli("train", "--resume", str(run), "--command-history", "1"), "--command-history 1", "does not match")
-    assert run_cli("train", "--resume", str(run), "--updates", "2", "--no-record").returncode == 0
+    assert run_cli("train", "--resume", str(run), "--no-record").returncode == 0
+    assert checkpoint.load(run / "checkpoint.msgpack")["update"] == 2
     flown = json.loads(run_cli("fly", "--robots", "4", "--formation", "line", "--policy", str(run), "--latency", "1",
                                "--duration", "2", "--json").stdout)  # fmt: skip
     assert flown["dynamics"] == "velocity" and flown["airframe"]["latency"] == 1

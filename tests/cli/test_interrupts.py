@@ -233,11 +233,11 @@ def test_sigterm_dropped_inside_a_gc_callback_still_stops_training(tmp_path):
 @pytest.mark.slow
 def test_sigterm_stops_training_at_every_moment(tmp_path):
     """SIGTERM while the process starts (imports, build), while the first update compiles (the run folder has just
-    appeared, cold cache), between updates and during an evaluation: always exit 143 and the interrupted line."""
+    appeared) and during an evaluation: always exit 143 and the interrupted line. (Between updates: the resumed run
+    of test_sigterm_saves_a_checkpoint_and_resume_after_sigkill_logs_every_update_once and the coordinated run.)"""
     moments = {
         "starting": lambda run: (time.sleep(3), True)[1],
         "compiling": lambda run: run.exists(),
-        "between updates": lambda run: len(logged_updates(run)) >= 2,
         "evaluating": lambda run: len(logged_updates(run)) >= 1,
     }
     for name, ready in moments.items():

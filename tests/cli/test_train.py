@@ -43,7 +43,8 @@ def assert_training_recordings(run, rows: list[dict]) -> None:
 
     from swarm_sim.apps import record
 
-    assert sorted(p.name for p in (run / "recordings").iterdir()) == ["eval-update00001.rrd", "eval-update00002.rrd"]
+    names = [f"eval-update{r['update']:05d}.rrd" for r in rows]
+    assert sorted(p.name for p in (run / "recordings").iterdir()) == names
     for path in (run / "recordings").iterdir():
         assert path.read_bytes()[:4] == record.RRD_MAGIC
         assert {"/world/drones", "/metrics/reward"} <= set(RrdReader(path).store().schema().entity_paths())
@@ -56,7 +57,7 @@ def assert_training_recordings(run, rows: list[dict]) -> None:
     static = static_values(run / "training.rrd")
     assert static["RecordingInfo:name"] == [f"training {run.name}: gpg, 3 robots"]  # named by its run, not by the clock
     (notes,) = static["TextDocument:text"]
-    assert "eval-update00001.rrd, eval-update00002.rrd" in notes and f"swarm-sim view {run}/training.rrd" in notes
+    assert ", ".join(names) in notes and f"swarm-sim view {run}/training.rrd" in notes
     assert "eval_collisions counts the collision pairs of all of them" in notes and "2 episodes" in notes
     (flight_summary,) = static_values(run / "recordings" / "eval-update00001.rrd")["TextDocument:text"]
     assert "episode 1 of 2" in flight_summary
@@ -76,74 +77,79 @@ def static_values(path) -> dict:
 
 @pytest.mark.slow
 def test_gpg_train_resume_and_fly(cli, tmp_path):
+    """A run stopped after two of its three updates and resumed (one schedule: the resume reuses what the first
+    command traced), recording every evaluation; extending a run's --updates on resume: the PPO test below."""
     run = tmp_path / "run"
-    tiny = [*TINY, "--hidden", "8"]
-    proc = cli("train", *tiny, "--updates", "2", "--out", str(run))  # with recordings
+    tiny = [*TINY, "--hidden", "8", "--updates", "3"]
+    proc = cli("train", *tiny, "--stop-after", "2", "--out", str(run))  # with recordings
+    assert proc.returncode == 0, proc.stderr
+    assert len(metrics_rows(run)) == 2
+    config = (run / "config.json").read_bytes()
+    assert json.loads(config)["algorithm"] == "gpg"
+    assert_user_error(cli("train", *tiny, "--out", str(run)), "already exists", "--resume")
+    assert (run / "config.json").read_bytes() == config
+    proc = cli("train", "--resume", str(run))
     assert proc.returncode == 0, proc.stderr
     for name in RUN_FILES:
         assert (run / name).is_file(), name
     rows = metrics_rows(run)
-    assert len(rows) == 2
+    assert [r["update"] for r in rows] == [1, 2, 3]
     assert_training_recordings(run, rows)
-    config = (run / "config.json").read_bytes()
-    assert json.loads(config)["algorithm"] == "gpg"
-    assert_user_error(cli("train", *tiny, "--updates", "2", "--out", str(run)), "already exists", "--resume")
-    assert (run / "config.json").read_bytes() == config
-    proc = cli("train", "--resume", str(run), "--updates", "3", "--no-record")
-    assert proc.returncode == 0, proc.stderr
-    assert [r["update"] for r in metrics_rows(run)] == [1, 2, 3]
     assert checkpoint.load(run / "checkpoint.msgpack")["update"] == 3
     assert_user_error(cli("train", "--resume", str(run), "--hops", "3"), "does not match")
     out = fly_json(cli, "--robots", "5", "--formation", "line", "--policy", str(run))
     assert out["policy"].endswith("best.msgpack") and out["robots"] == 5
 
 
-@pytest.mark.slow
-@pytest.mark.parametrize("algo", ["vpg", "ppo"])
-def test_baseline_train_resume_and_fly(algo, cli, tmp_path):
-    run = tmp_path / algo
-    proc = cli("train", "--algo", algo, *TINY, "--updates", "2", "--out", str(run), "--no-record")
-    assert proc.returncode == 0, proc.stderr
+def assert_run_files(run, algo: str, updates: int) -> dict:
+    """A finished run without recordings (--no-record): its files, the algorithm named in each, a row with an
+    evaluation per update and both checkpoints in swarm-sim's format; the last checkpoint, loaded."""
     for name in RUN_FILES:
         assert (run / name).is_file(), name
     assert not (run / "recordings").exists() and not (run / "training.rrd").exists()  # --no-record
     assert json.loads((run / "config.json").read_text())["algorithm"] == algo
     assert json.loads((run / "summary.json").read_text())["algorithm"] == algo
     rows = metrics_rows(run)
-    assert [r["update"] for r in rows] == [1, 2] and all("eval_success" in r for r in rows)
+    assert [r["update"] for r in rows] == list(range(1, updates + 1)) and all("eval_success" in r for r in rows)
     for name in ("checkpoint.msgpack", "best.msgpack"):
         raw = msgpack.unpackb((run / name).read_bytes(), strict_map_key=False)
         assert raw["format"] == "swarm-sim-checkpoint" and raw["algorithm"] == algo and raw["agent"] is not None
     blob = checkpoint.load(run / "checkpoint.msgpack")
-    assert blob["update"] == 2 and blob["algorithm"] == algo and blob["train"].robots == 3
-    assert f"fly it: swarm-sim fly --robots {3 if algo == 'ppo' else 11} " in proc.stdout
+    assert blob["update"] == updates and blob["algorithm"] == algo and blob["train"].robots == 3
+    return blob
 
+
+@pytest.mark.slow
+def test_ppo_train_resume_and_fly(cli, tmp_path):
+    """PPO trains, a resume extends its --updates, and its centralised actor flies only its training swarm size.
+    (VPG's run, resume and flight: test_stop_after_then_resume_is_the_run_trained_straight.)"""
+    run = tmp_path / "ppo"
+    proc = cli("train", "--algo", "ppo", *TINY, "--updates", "2", "--out", str(run), "--no-record")
+    assert proc.returncode == 0, proc.stderr
+    blob = assert_run_files(run, "ppo", 2)
+    assert "fly it: swarm-sim fly --robots 3 " in proc.stdout
     proc = cli("train", "--resume", str(run), "--updates", "3", "--no-record")
     assert proc.returncode == 0, proc.stderr
     assert [r["update"] for r in metrics_rows(run)] == [1, 2, 3]
     resumed = checkpoint.load(run / "checkpoint.msgpack")
-    assert resumed["update"] == 3 and resumed["algorithm"] == algo and resumed["agent"] == blob["agent"]
-
-    if algo == "ppo":  # the centralised actor flies only its training swarm size
-        out = fly_json(cli, "--robots", "3", "--policy", str(run))
-        assert out["robots"] == 3 and out["policy"].endswith("best.msgpack")
-        proc = cli("fly", "--robots", "5", "--policy", str(run), "--json")
-        assert_user_error(proc, "flies only 3 robots, not 5", "--robots 3")
-        assert proc.stdout == ""
-    else:  # the per-robot MLP flies any number
-        out = fly_json(cli, "--robots", "5", "--formation", "line", "--policy", str(run))
-        assert out["robots"] == 5 and out["policy"].endswith("best.msgpack")
-        before = (run / "checkpoint.msgpack").read_bytes()
-        proc = cli("train", "--resume", str(run), "--algo", "gpg", "--updates", "4", "--no-record")
-        assert_user_error(proc, "--algo gpg does not match the run's vpg", "drop those flags")
-        assert (run / "checkpoint.msgpack").read_bytes() == before and len(metrics_rows(run)) == 3
+    assert resumed["update"] == 3 and resumed["algorithm"] == "ppo" and resumed["agent"] == blob["agent"]
+    out = fly_json(cli, "--robots", "3", "--policy", str(run))
+    assert out["robots"] == 3 and out["policy"].endswith("best.msgpack")
+    proc = cli("fly", "--robots", "5", "--policy", str(run), "--json")
+    assert_user_error(proc, "flies only 3 robots, not 5", "--robots 3")
+    assert proc.stdout == ""
 
 
 @pytest.mark.slow
 def test_stop_after_then_resume_is_the_run_trained_straight(cli, tmp_path):
+    """VPG: a run stopped and resumed twice equals the run trained straight, row for row; the straight run's files,
+    its per-robot MLP flying 5 robots, a fine-tune from it, and a resume that changes the algorithm refused."""
     straight, stopped = tmp_path / "straight", tmp_path / "stopped"
     args = ["--algo", "vpg", *TINY, "--updates", "3", "--no-record"]
-    assert cli("train", *args, "--out", str(straight)).returncode == 0
+    proc = cli("train", *args, "--out", str(straight))
+    assert proc.returncode == 0, proc.stderr
+    assert_run_files(straight, "vpg", 3)
+    assert "fly it: swarm-sim fly --robots 11 " in proc.stdout
     proc = cli("train", *args, "--out", str(stopped), "--stop-after", "1")
     assert proc.returncode == 0, proc.stderr
     assert f"stopped after update 1 of 3; checkpoint in {stopped}; continue with: swarm-sim train --resume" in proc.stdout
@@ -170,6 +176,13 @@ def test_stop_after_then_resume_is_the_run_trained_straight(cli, tmp_path):
     # (three updates moved that run's parameters far from the seed's, where a fine-tune that ignored the file would be)
     for a, b in zip(jax.tree_util.tree_leaves(start["params"]), jax.tree_util.tree_leaves(end["params"]), strict=True):
         np.testing.assert_allclose(a, b, atol=1e-6)
+
+    out = fly_json(cli, "--robots", "5", "--formation", "line", "--policy", str(straight))  # the per-robot MLP: any number
+    assert out["robots"] == 5 and out["policy"].endswith("best.msgpack")
+    before = (straight / "checkpoint.msgpack").read_bytes()
+    proc = cli("train", "--resume", str(straight), "--algo", "gpg", "--updates", "4", "--no-record")
+    assert_user_error(proc, "--algo gpg does not match the run's vpg", "drop those flags")
+    assert (straight / "checkpoint.msgpack").read_bytes() == before and len(metrics_rows(straight)) == 3
 
 
 def test_init_from_refuses_a_missing_file_or_another_algorithms_checkpoint(tmp_path):

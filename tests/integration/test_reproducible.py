@@ -1,6 +1,6 @@
-"""Pinned behaviour: a tiny training run and four flights through the CLI give the numbers recorded in
+"""Pinned behaviour: a tiny training run and its flight through the CLI give the numbers recorded in
 docs/data/golden.json before the package was reorganised: counts exactly, floats to float32 rounding, which differs in
-the last bits between CPU models (tools/dev/golden.py; its `check` also covers a tiny eval)."""
+the last bits between CPU models (tools/dev/golden.py; its `check` also covers the shipped flights and a tiny eval)."""
 
 from __future__ import annotations
 
@@ -20,9 +20,11 @@ def golden_tool():
 
 
 @pytest.mark.slow
-def test_training_and_flights_are_as_recorded(tmp_path, monkeypatch):
-    """The golden tool's commands through main(argv) in this process (the same code as its subprocesses, with the
-    programs earlier tests compiled); `python tools/dev/golden.py check` runs them as processes."""
+def test_training_and_its_flight_are_as_recorded(tmp_path, monkeypatch):
+    """The golden tool's tiny training run (every metrics row and the held-out summary) and its flight through
+    main(argv) in this process (the same code as its subprocesses, with the programs earlier tests compiled). The
+    record's other flights (the shipped policy and go-to-goal, about half of this test's time) and its tiny eval are
+    checked by `python tools/dev/golden.py check docs/data/golden.json`, which runs them all as processes."""
     golden = golden_tool()
 
     def cli(*args: str) -> str:
@@ -31,10 +33,13 @@ def test_training_and_flights_are_as_recorded(tmp_path, monkeypatch):
         return proc.stdout
 
     monkeypatch.setattr(golden, "cli", cli)
+    shipped = len(golden.FLIGHTS)  # the flights before the run's own, last in the record
+    monkeypatch.setattr(golden, "FLIGHTS", [])
     recorded = json.loads((ROOT / "docs" / "data" / "golden.json").read_text())
     got = golden.training_and_flights(tmp_path)
-    assert got["train_rows"] and got["flights"]
-    assert golden.diff({k: recorded[k] for k in got}, got) == []
+    assert got["train_rows"] and len(got["flights"]) == 1
+    want = {"train_rows": recorded["train_rows"], "train_summary": recorded["train_summary"]}
+    assert golden.diff({**want, "flights": recorded["flights"][shipped:]}, got) == []
 
 
 def test_the_check_tolerates_last_bits_and_nothing_more():

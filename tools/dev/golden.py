@@ -11,7 +11,7 @@ booleans are compared exactly; floats to float32 rounding (FLOAT_RTOL, FLOAT_ATO
 rounded to one unit of their last printed digit (PRINTED_ATOL). XLA's CPU code rounds the last bits differently on
 different CPU models: on the AMD EPYC of 2026-12-18 the losses and rewards differed from the record by 1e-7 relative,
 with every count and success the same. On one machine the numbers are identical run after run.
-tests/integration/test_reproducible.py checks the training and flight part in the test suite.
+tests/integration/test_reproducible.py checks the training run and its flight in the test suite.
 """
 
 from __future__ import annotations
