@@ -7,10 +7,10 @@ import functools
 import pytest
 
 
-@pytest.fixture(autouse=True, scope="session")
+@pytest.fixture(autouse=True, scope="module")
 def one_agent_per_setting():
-    """`swarm-sim train` calls learn/agents/common.build_agent once per command; in this process several commands
-    train the same settings (a run, its --resume, a --stop-after beside the same run trained straight). The same
+    """`swarm-sim train` calls learn/agents/common.build_agent once per command; in this process a module's commands
+    often train the same settings (a run, its --resume, a --stop-after beside the same run trained straight). The same
     settings get the same Agent object here, so jax.jit finds the update and evaluator it traced for the earlier
     command instead of tracing and lowering them again, as `swarm-sim eval` shares them across its runs
     (experiments/runner.py agent_and_update). An Agent is frozen and its functions pure: a command's numbers are
