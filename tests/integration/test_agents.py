@@ -1,5 +1,6 @@
 """The algorithms as Agents: what each builds (networks, envs, evaluator), VPG's update is GPG's estimator on an MLP,
-a static training graph is kept, and a short GPG run beats go-to-goal."""
+a static training graph is kept, a few GPG updates raise the reward, graph PPO's extra loss terms enter its update,
+and the shipped policies fly where go-to-goal or the previous default collide."""
 
 from __future__ import annotations
 
@@ -162,26 +163,29 @@ def test_shipped_graph_ppo_policies_fly_the_16_robot_swap_without_collisions(nam
 
 
 def test_graph_ppo_adds_the_teachers_and_the_barriers_loss_to_its_update():
-    """Graph PPO's extra loss terms enter its update: with GPPOConfig.teacher and barrier_coef the update logs the
-    imitation loss at the teacher's full weight (update 0) and the barrier loss, and their gradients move the actor:
-    the same seed and batch without them end elsewhere. Whether a short run with the teacher beats go-to-goal on
-    safety is a benchmark, not a test: `swarm-sim eval --suite density` flies the policies trained so (gppo_16robots:
+    """Each extra term of graph PPO's loss enters its update: with GPPOConfig.teacher the update logs the imitation
+    loss at the teacher's full weight (update 0), with barrier_coef the barrier loss, and each term's gradient moves
+    the actor: the same seed and batch without it end elsewhere. Whether a short run with the teacher beats go-to-goal
+    on safety is a benchmark, not a test: `swarm-sim eval --suite density` flies the policies trained so (gppo_16robots:
     ORCA teaching) against go-to-goal and the classical rules (docs/learning.md); measured when this was a test, 25
     updates of 32 worlds at 4 robots collided in 5 of 64 held-out episodes where go-to-goal collided in 43."""
     from swarm_sim.agent_config import GPPOConfig
     from swarm_sim.learn.agents import gppo
 
     tc = TrainConfig(robots=3, worlds=2, horizon=8, updates=1, eval_episodes=1, reward="per_robot", scenario="density")
-    runs = {}
-    for name, cfg in {
+    variants = {
         "bare": GPPOConfig(),
-        "taught": GPPOConfig(teacher="reactive", barrier_coef=50.0, barrier_margin=1.0),
-    }.items():
+        "taught": GPPOConfig(teacher="reactive"),
+        "barrier": GPPOConfig(barrier_coef=50.0, barrier_margin=1.0),
+    }
+    runs = {}
+    for name, cfg in variants.items():
         agent = gppo.build(tc, PolicyConfig(hidden=(8,)), CFG, cfg)
         runs[name] = jax.jit(agent.update)(agent.init(0))
-    (bare, bare_stats), (taught, stats) = runs["bare"], runs["taught"]
-    assert not {"barrier", "imitation"} & set(bare_stats)
-    assert float(stats["imitation"]) > 0 and float(stats["teacher_weight"]) == 1.0
-    assert float(stats["barrier"]) > 0  # a 1 m margin: the robots start inside it
-    actor = lambda ts: jax.tree_util.tree_leaves(ts.params["actor"])  # noqa: E731
-    assert any(not np.allclose(a, b) for a, b in zip(actor(bare), actor(taught), strict=True))
+    stats = {name: run[1] for name, run in runs.items()}
+    assert not {"barrier", "imitation"} & set(stats["bare"])
+    assert float(stats["taught"]["imitation"]) > 0 and float(stats["taught"]["teacher_weight"]) == 1.0
+    assert float(stats["barrier"]["barrier"]) > 0  # a 1 m margin: the robots start inside it
+    actor = lambda name: jax.tree_util.tree_leaves(runs[name][0].params["actor"])  # noqa: E731
+    for name in ("taught", "barrier"):
+        assert any(not np.allclose(a, b) for a, b in zip(actor("bare"), actor(name), strict=True)), name
