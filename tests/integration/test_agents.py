@@ -131,17 +131,17 @@ def test_shipped_policy_flies_arrowhead_without_collisions():
     assert swap_gcn["collisions"] < swap_goto["collisions"]
 
 
-LATE_OR_RIGID = [("velocity", AirframeConfig(latency=1)), ("quadrotor", AirframeConfig())]
-
-
 @pytest.mark.slow
-@pytest.mark.parametrize("dynamics, airframe", LATE_OR_RIGID, ids=["latency-1", "quadrotor"])
-def test_the_default_policy_flies_the_swap_on_a_late_or_rigid_airframe_where_the_previous_one_collides(dynamics, airframe):
+def test_the_default_policy_flies_the_swap_on_a_late_airframe_where_the_previous_one_collides():
+    """The 16-robot swap a control step late: the default crosses cleanly, the previous default collides. The same
+    comparison on the rigid-body quadrotor (and on every other airframe cell) is a benchmark, not a test:
+    `swarm-sim eval --suite robustness` (docs/robustness.md, its quadrotor rows). A learned policy flown by `fly` on
+    the quadrotor: tests/cli/test_dynamics_cli.py."""
     from swarm_sim.apps.fly import FlightRequest, build_scenario, fly_many
     from swarm_sim.learn.controllers import PREVIOUS_POLICY
 
     scenario = [build_scenario(16, "swap", "circle", 0)]
-    request = FlightRequest(dynamics=dynamics, airframe=airframe)
+    request = FlightRequest(airframe=AirframeConfig(latency=1))
     (default,), _ = fly_many(scenario, request)
     (previous,), _ = fly_many(scenario, dataclasses.replace(request, policy=PREVIOUS_POLICY))
     assert default["robots_at_goal"] == 16 and default["collisions"] == 0, default
