@@ -189,3 +189,33 @@ def test_graph_ppo_adds_the_teachers_and_the_barriers_loss_to_its_update():
     actor = lambda name: jax.tree_util.tree_leaves(runs[name][0].params["actor"])  # noqa: E731
     for name in ("taught", "barrier"):
         assert any(not np.allclose(a, b) for a, b in zip(actor("bare"), actor(name), strict=True)), name
+
+
+def test_graph_ppos_delay_aware_barrier_reads_each_worlds_commands_in_flight():
+    """GPPOConfig.barrier_predict: the barriers graph PPO collects in a world with latency are the shield's constraints
+    at the positions its pending commands lead to (the env's own airframe queue after two steps), not at the robots'
+    positions; without the flag, at the positions themselves."""
+    from swarm_sim.config import RandomisationConfig
+    from swarm_sim.config.agents import GPPOConfig
+    from swarm_sim.learn.agents import gppo
+    from swarm_sim.task.env import SwarmEnv
+    from swarm_sim.task.scenarios import fixed_scenario_fn
+    from swarm_sim.task.shield import ShieldConfig, barrier_fn
+
+    starts = np.array([[0.0, 0.0], [0.6, 0.0], [0.0, 0.7]])
+    env = SwarmEnv(3, fixed_scenario_fn(starts, -starts), CFG, randomise=RandomisationConfig(latency=2, min_latency=2))
+    state = env.reset(jax.random.PRNGKey(0))
+    for action in np.random.default_rng(0).uniform(-1.0, 1.0, (2, 3, 2)):  # robots commanded apart: offsets change
+        state = env.step(state, jnp.asarray(action, jnp.float32))
+    pending = np.asarray(state.airframe.pending)  # (2, robots, dim): both commands still in flight
+    assert np.abs(pending).sum() > 0
+    cfg = GPPOConfig(barrier_coef=1.0)
+    shield = ShieldConfig(margin=cfg.barrier_margin, lookahead=cfg.barrier_lookahead)
+    ahead = CFG.drone.control_dt * float(state.airframe.gain) * pending.sum(axis=0)
+    moved = barrier_fn(shield, CFG.task.delta, env.topology.nearest, lambda s: jnp.asarray(ahead))(state)
+    for predict, want in ((True, moved), (False, barrier_fn(shield, CFG.task.delta, env.topology.nearest)(state))):
+        got = gppo.barriers_fn(dataclasses.replace(cfg, barrier_predict=predict), CFG)(env)(state)
+        np.testing.assert_allclose(np.asarray(got.bounds), np.asarray(want.bounds), rtol=1e-5, atol=1e-6)
+    assert not np.allclose(
+        np.asarray(moved.bounds), np.asarray(barrier_fn(shield, CFG.task.delta, env.topology.nearest)(state).bounds)
+    )
