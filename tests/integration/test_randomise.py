@@ -45,7 +45,9 @@ def test_default_env_draws_its_scenario_from_the_reset_key_and_randomises_nothin
 def test_randomisation_is_seeded_per_world():
     env = SwarmEnv(3, training_scenario_fn(3), CFG, randomise=FULL)
     keys = jax.random.split(jax.random.PRNGKey(0), 12)
-    a, b = jax.vmap(env.reset)(keys), jax.vmap(env.reset)(keys)
+    # traced twice (a draw that did not come from the key would differ between the traces), compiled once: the
+    # second finds the first's program in the compilation cache; op by op (eagerly) each took longer than that
+    a, b = (jax.jit(jax.vmap(env.reset))(keys) for _ in range(2))
     for x, y in zip(jax.tree_util.tree_leaves(a), jax.tree_util.tree_leaves(b), strict=True):
         np.testing.assert_array_equal(x, y)
     mass, tau = np.asarray(a.airframe.physical.mass), np.asarray(a.airframe.physical.time_constant)
@@ -70,7 +72,7 @@ def test_min_latency_puts_a_delay_in_every_world():
     """Latencies drawn from min_latency..latency: with 1..2 no world is undelayed, and both delays occur."""
     env = SwarmEnv(1, fixed_scenario_fn(np.zeros((1, 2)), np.ones((1, 2))), CFG,
                    randomise=RandomisationConfig(latency=2, min_latency=1))  # fmt: skip
-    drawn = np.asarray(jax.vmap(env.reset)(jax.random.split(jax.random.PRNGKey(3), 64)).airframe.latency)
+    drawn = np.asarray(jax.jit(jax.vmap(env.reset))(jax.random.split(jax.random.PRNGKey(3), 64)).airframe.latency)
     assert set(drawn.tolist()) == {1, 2}
     with pytest.raises(ValueError, match="smallest latency"):
         RandomisationConfig(latency=1, min_latency=2)
