@@ -69,8 +69,8 @@ def test_parallel_env_steps_swarm_sims_env(native):
     env, reward = native
     par = interop.parallel_env(robots=ROBOTS, horizon=HORIZON)
     obs, infos = par.reset(seed=11)
-    state = env.reset(jax.random.PRNGKey(11))
-    step = jax.jit(env.step)
+    step, reward = jax.jit(env.step), jax.jit(reward)  # programs: op by op (eagerly) they took longer
+    state = jax.jit(env.reset)(jax.random.PRNGKey(11))
     rng = np.random.default_rng(0)
     for t in range(HORIZON):
         np.testing.assert_allclose(np.stack([obs[a] for a in par.agents]), state.obs, rtol=1e-6, atol=1e-6)
@@ -100,7 +100,8 @@ def test_pettingzoos_own_api_and_seed_tests():
 def test_jax_env_under_jit_and_vmap_auto_resets():
     env = interop.jax_env(robots=ROBOTS, horizon=2)
     keys = jax.random.split(jax.random.PRNGKey(5), WORLDS)
-    obs, state = jax.jit(jax.vmap(env.reset))(keys)
+    reset = jax.jit(jax.vmap(env.reset))
+    obs, state = reset(keys)
     step = jax.jit(jax.vmap(env.step))
     zero = {a: jnp.full((WORLDS, 2), 0.5) for a in env.agents}
     obs, state, rew, done, infos = step(keys, state, zero)
@@ -108,11 +109,11 @@ def test_jax_env_under_jit_and_vmap_auto_resets():
     assert infos["adjacency"].shape == (WORLDS, ROBOTS, ROBOTS) and infos["at_goal"].shape == (WORLDS, ROBOTS)
     obs, state, rew, done, infos = step(keys, state, zero)
     assert bool(done["__all__"].all()) and all(bool(done[a].all()) for a in env.agents)
-    fresh_obs, fresh = jax.vmap(env.reset)(keys)  # the episode ended: the state is a new one drawn from the step's key
+    fresh_obs, fresh = reset(keys)  # the episode ended: the state is a new one drawn from the step's key
     assert state.t.tolist() == [0] * WORLDS
     np.testing.assert_array_equal(state.pos, fresh.pos)
     np.testing.assert_array_equal(obs["drone_1"], fresh_obs["drone_1"])
-    one_obs, _ = env.reset(keys[1])  # vmap's world 1 is the unbatched call on its key
+    one_obs, _ = env.jitted["reset"](keys[1])  # vmap's world 1 is the unbatched call on its key
     np.testing.assert_allclose(fresh_obs["drone_0"][1], one_obs["drone_0"], rtol=1e-6, atol=1e-6)
 
 
