@@ -1,5 +1,6 @@
 """Flights among obstacles: the obstacle metric against brute force on the dense and the sparse path, the baselines
-around a tree and a wall where go-to-goal hits them, quadrotors stopped by a wall, and the scene in MJX."""
+around a tree and a wall where go-to-goal hits them (one program per controller), quadrotors stopped by a wall, and
+the scene in MJX."""
 
 from __future__ import annotations
 
@@ -54,42 +55,43 @@ def test_obstacle_collisions_equal_brute_force(sparse):
     assert ((status == 2).any(axis=0) == want).all()  # shown in collision exactly where it touched
 
 
-def test_reactive_and_orca_pass_a_tree_that_goto_hits():
-    tree = Obstacles(circles=np.array([[0.0, 0.05, 0.5]]))
-    scn = Scenario(np.array([[-4.0, 0.0]]), np.array([[4.0, 0.0]]), "tree", "line", 0)
-    (goto,), _ = fly_many([scn], FlightRequest("goto", duration=20.0, obstacles=tree))
-    assert goto["obstacle_collisions"] == 1 and goto["safe_robots"] == 0
+# A tree in one world's path, a wall across both paths of another: each controller flies both worlds in one program
+TREE_AND_WALL = Obstacles(circles=np.array([[0.0, 8.05, 0.5]]), boxes=np.array([[0.0, 0.0, 0.1, 1.0, 0.0]]))
+WALL_PAIR = Scenario(np.array([[-4.0, 0.3], [-4.0, -0.6]]), np.array([[6.0, 0.3], [6.0, -0.6]]), "wall", "line", 0)
+TREE_PAIR = Scenario(np.array([[-4.0, 8.0], [-4.0, 11.0]]), np.array([[4.0, 8.0], [4.0, 11.0]]), "tree", "line", 0)
+
+
+def test_reactive_and_orca_pass_a_tree_and_orca_goes_round_a_wall_that_goto_hits():
+    """The tree is 0.05 m off the first robot's straight path (the second flies clear of it); the wall is 2 m across
+    both straight paths. ORCA slides along the wall (its preferred velocity turned right) and round its end. A wall
+    much wider than the goal's distance x tan(ORCAParams.turn) would hold it where that slide stops: a local minimum
+    of ORCA's, not of the obstacle handling."""
+    flown = {}
+    for controller in ("goto", "reactive", "orca"):
+        request = FlightRequest(controller, duration=30.0, obstacles=TREE_AND_WALL, keep_trajectory=controller != "reactive")
+        flown[controller] = fly_many([WALL_PAIR, TREE_PAIR], request)
+    (wall, tree), traj = flown["goto"]
+    assert tree["obstacle_collisions"] == 1 and tree["safe_robots"] == 1
+    assert wall["obstacle_collisions"] == 2 and (traj["pos"][-1, :, 0] > 5.9).all()  # through the wall: scored
     for controller in ("reactive", "orca"):
-        (s,), _ = fly_many([scn], FlightRequest(controller, duration=20.0, obstacles=tree))
-        assert s["obstacle_collisions"] == 0 and s["success"], (controller, s)
-
-
-def test_orca_goes_round_a_wall_between_start_and_goal():
-    # 2 m across both straight paths; ORCA slides along it (its preferred velocity turned right) and round its end. A
-    # wall much wider than the goal's distance x tan(ORCAParams.turn) would hold it where that slide stops: a local
-    # minimum of ORCA's, not of the obstacle handling.
-    wall = Obstacles(boxes=np.array([[0.0, 0.0, 0.1, 1.0, 0.0]]))
-    scn = Scenario(np.array([[-4.0, 0.3], [-4.0, -0.6]]), np.array([[6.0, 0.3], [6.0, -0.6]]), "wall", "line", 0)
-    (orca,), traj = fly_many([scn], FlightRequest("orca", duration=30.0, obstacles=wall, keep_trajectory=True))
+        (_, tree), _ = flown[controller]
+        assert tree["obstacle_collisions"] == 0 and tree["success"], (controller, tree)
+    (orca, _), traj = flown["orca"]
     assert orca["obstacle_collisions"] == 0 and orca["collisions"] == 0
     assert orca["robots_at_goal"] == 2 and orca["success"]
-    assert traj["obstacles"] and np.allclose(np.sort(traj["obstacles"][0], axis=0)[[0, -1]], [[-0.1, -1.0], [0.1, 1.0]])
-    (goto,), _ = fly_many([scn], FlightRequest("goto", duration=30.0, obstacles=wall))
-    assert goto["obstacle_collisions"] == 2
+    wall_outline = traj["obstacles"][-1]  # circles first, then boxes
+    assert np.allclose(np.sort(wall_outline, axis=0)[[0, -1]], [[-0.1, -1.0], [0.1, 1.0]])
 
 
-def test_a_wall_stops_quadrotors_that_velocity_drones_fly_through():
+def test_a_wall_stops_quadrotors():
+    """The contact holds the quadrotors' spheres at the wall's face (velocity drones fly through a wall, and the metric
+    scores it: the go-to-goal flight above)."""
     wall = Obstacles(boxes=np.array([[0.0, 0.0, 0.1, 4.0, 0.0]]))
     scn = Scenario(np.array([[-2.0, 0.0], [-2.0, 1.5]]), np.array([[2.0, 0.0], [2.0, 1.5]]), "wall", "line", 0)
-    for dynamics in ("velocity", "quadrotor"):
-        request = FlightRequest("goto", dynamics=dynamics, duration=8.0, obstacles=wall, keep_trajectory=True)
-        (s,), traj = fly_many([scn], request)
-        final_x = traj["pos"][-1, :, 0]
-        assert s["obstacle_collisions"] == 2
-        if dynamics == "velocity":
-            assert (final_x > 1.9).all()  # through the wall: the metric scores it
-        else:
-            assert (final_x < -0.1 + 0.02).all()  # the contact holds the drones' spheres at the wall's face
+    request = FlightRequest("goto", dynamics="quadrotor", duration=8.0, obstacles=wall, keep_trajectory=True)
+    (s,), traj = fly_many([scn], request)
+    assert s["obstacle_collisions"] == 2 and s["dynamics"] == "quadrotor"
+    assert (traj["pos"][-1, :, 0] < -0.1 + 0.02).all()
 
 
 def test_the_quadrotor_scene_with_obstacles_steps_in_mjx_like_mujoco_c():
