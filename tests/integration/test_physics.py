@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import functools
+
 import jax
 import jax.numpy as jnp
 import mujoco
@@ -15,10 +17,11 @@ from swarm_sim.sim.scene import compile_model, scene_xml
 TRAJ_TOL = 1e-4  # m: MJX (float32) vs MuJoCo C (float64) over 200 control steps
 
 
-def _mjx_blocks_trajectory(drone: DroneConfig, pos0: np.ndarray, cmds: np.ndarray) -> np.ndarray:
-    """Positions (T, N, dim) of the blocks engine for commands cmds (T, N, dim)."""
+@functools.cache
+def _blocks_program(drone: DroneConfig):
+    """(the one-drone MJX model, jit(data, cmds (T, N, dim)) -> (data after, positions (T, N, dim))) of a drone
+    config: calls of equal shapes run one traced and compiled program."""
     _, mx = sim.drone_block_model(drone)
-    data = sim.init_blocks(mx, drone, jnp.asarray(pos0, jnp.float32), jnp.zeros(pos0.shape, jnp.float32))
 
     @jax.jit
     def run(data, cmds):
@@ -26,9 +29,20 @@ def _mjx_blocks_trajectory(drone: DroneConfig, pos0: np.ndarray, cmds: np.ndarra
             d = sim.step_blocks(mx, d, c, drone.substeps)
             return d, sim.positions(d, drone)
 
-        return jax.lax.scan(body, data, cmds)[1]
+        return jax.lax.scan(body, data, cmds)
 
-    return np.asarray(run(data, jnp.asarray(cmds, jnp.float32)))
+    return mx, run
+
+
+def _mjx_blocks_trajectory(drone: DroneConfig, pos0: np.ndarray, cmds: np.ndarray, chunk: int | None = None) -> np.ndarray:
+    """Positions (T, N, dim) of the blocks engine for commands cmds (T, N, dim), `chunk` steps a call (default all)."""
+    mx, run = _blocks_program(drone)
+    data = sim.init_blocks(mx, drone, jnp.asarray(pos0, jnp.float32), jnp.zeros(pos0.shape, jnp.float32))
+    chunk, out = chunk or len(cmds), []
+    for lo in range(0, len(cmds), chunk):
+        data, pos = run(data, jnp.asarray(cmds[lo : lo + chunk], jnp.float32))
+        out.append(np.asarray(pos))
+    return np.concatenate(out)
 
 
 @pytest.mark.parametrize("planar", [True, False])
@@ -50,12 +64,14 @@ def test_mjx_blocks_match_mujoco_c_on_full_scene(planar):
 
 
 def test_hover_without_drift_60s():
+    """Three drones hold still for 60 s in MJX (200 control steps a call: the 3-D full-scene comparison's program) and
+    in MuJoCo C."""
     drone = DroneConfig(planar=False)
     steps = int(round(60.0 / drone.control_dt))
-    pos0 = np.array([[0.0, 0.0, drone.altitude], [2.0, 0.0, drone.altitude]])
-    traj = _mjx_blocks_trajectory(drone, pos0, np.zeros((steps, 2, 3)))
-    assert np.max(np.abs(traj - pos0)) < 1e-5
-    m = compile_model(2, drone, pos0[:, :2])
+    pos0 = np.array([[0.0, 0.0, drone.altitude], [2.0, 0.0, drone.altitude], [4.0, 0.0, drone.altitude]])
+    traj = _mjx_blocks_trajectory(drone, pos0, np.zeros((steps, 3, 3)), chunk=200)
+    assert traj.shape == (steps, 3, 3) and np.max(np.abs(traj - pos0)) < 1e-5
+    m = compile_model(3, drone, pos0[:, :2])
     ref = sim.mujoco_c_trajectory(m, np.zeros(m.nq), np.zeros((steps, m.nu)), drone.substeps)
     assert np.max(np.abs(ref)) < 1e-9
 
@@ -88,23 +104,32 @@ def test_velocity_tracking_time_constant_and_clipping():
     np.testing.assert_allclose(v_end[1], [drone.v_max, -drone.v_max], atol=1e-3)  # actuator ctrlrange clips
 
 
-@pytest.mark.parametrize("seed", range(4))
-def test_random_scenes_compile_and_step_without_nan(seed):
-    rng = np.random.default_rng(seed)
-    n = int(rng.integers(1, 40))
-    drone = DroneConfig(planar=bool(rng.integers(2)))
-    m = compile_model(n, drone, rng.uniform(-20, 20, (n, 2)))
-    assert m.nu == n * drone.dim and m.nq == n * drone.dim
-    d = mujoco.MjData(m)
-    d.ctrl[:] = rng.uniform(-1, 1, m.nu)
-    for _ in range(20):
-        mujoco.mj_step(m, d)
-    assert np.all(np.isfinite(d.qpos))
-    _, mx = sim.drone_block_model(drone)
-    pos = jnp.asarray(rng.uniform(-50, 50, (n, drone.dim)), jnp.float32)
-    data = sim.init_blocks(mx, drone, pos, jnp.zeros_like(pos))
-    data = jax.jit(lambda d: sim.step_blocks(mx, d, jnp.ones((n, drone.dim)) * 0.5, 20))(data)
-    assert np.all(np.isfinite(np.asarray(data.qpos)))
+def test_random_scenes_compile_and_step_without_nan():
+    """Four random scenes (robot count, planar or 3-D, homes) built and stepped in MuJoCo C, and random positions of
+    each stepped in MJX: the scenes of one kind in one program (the blocks step independently, vmapped over robots,
+    so a scene's robots are rows of the batch)."""
+    positions = {True: [], False: []}  # planar -> each scene's (n, dim) MJX start positions
+    for seed in range(4):
+        rng = np.random.default_rng(seed)
+        n = int(rng.integers(1, 40))
+        drone = DroneConfig(planar=bool(rng.integers(2)))
+        m = compile_model(n, drone, rng.uniform(-20, 20, (n, 2)))
+        assert m.nu == n * drone.dim and m.nq == n * drone.dim, seed
+        d = mujoco.MjData(m)
+        d.ctrl[:] = rng.uniform(-1, 1, m.nu)
+        for _ in range(20):
+            mujoco.mj_step(m, d)
+        assert np.all(np.isfinite(d.qpos)), seed
+        positions[drone.planar].append(rng.uniform(-50, 50, (n, drone.dim)))
+    assert all(positions.values())  # both kinds among the scenes
+    for planar, scenes in positions.items():
+        drone = DroneConfig(planar=planar)
+        _, mx = sim.drone_block_model(drone)
+        pos = jnp.asarray(np.concatenate(scenes), jnp.float32)
+        data = jax.jit(functools.partial(sim.step_blocks, mx, substeps=20))(
+            sim.init_blocks(mx, drone, pos, jnp.zeros_like(pos)), jnp.full(pos.shape, 0.5)
+        )
+        assert np.all(np.isfinite(np.asarray(data.qpos))), planar
 
 
 def test_scene_has_mesh_collision_shape_and_velocity_actuators():
