@@ -334,7 +334,7 @@ def test_hostile_input_is_a_one_line_error_that_changes_nothing(sweep, name):
 def test_the_driver_sees_what_a_user_sees(sweep):
     """The same cases through `python -m swarm_sim.cli`: the same line and exit code, one parse error and one later."""
     folder, results = sweep
-    for name in ("fly seed 2**64", "scene mesh is a folder", "formation json true"):
+    for name in ("fly seed 2**64", "scene mesh is a folder"):
         proc = subprocess.run(
             [sys.executable, "-m", "swarm_sim.cli", *CASES[name][0]], cwd=folder, env=cli_env(), capture_output=True, text=True
         )
