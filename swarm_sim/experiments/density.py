@@ -273,7 +273,7 @@ def fly_group(
     from swarm_sim.config import AirframeConfig, SwarmConfig
     from swarm_sim.config.scale import ScaleConfig
     from swarm_sim.learn import flights
-    from swarm_sim.learn.controllers import flight_shield, load_controller
+    from swarm_sim.learn.controllers import flight_shield, load_controller, policy_key
     from swarm_sim.task.env import SwarmEnv
     from swarm_sim.task.formations import episode_steps
     from swarm_sim.task.scenarios import fixed_scenario_fn
@@ -285,9 +285,14 @@ def fly_group(
     dense = ScaleConfig(sparse_from=limits.MAX_ROBOTS + 1, linear_from=limits.MAX_ROBOTS + 1)
     dynamics, perturbed = AIRFRAMES[airframe]
     policy_of, params, swarm, _ = load_controller(controller, policy, SwarmConfig(), n, dynamics)
+    policy_of = flights.shared(policy_key(controller, policy, SwarmConfig(), n, dynamics), lambda: policy_of)
     fn = fixed_scenario_fn(scns[0].starts, scns[0].goals, swarm.drone.dim, swarm.drone.altitude)
     shield = flight_shield(controller, policy, ShieldConfig() if shielded else None)  # a shield-trained policy: its own
     env = SwarmEnv(n, fn, swarm, scale=dense, airframe=AirframeConfig(**perturbed), shield=shield)
+    # a flyer's groups of one size and airframe share one program, traced once: the layouts (and obstacles) are its
+    # arguments, not part of it, as in apps/fly.py
+    key = ("density", n, swarm, dense, env.airframe, shield, policy_of)
+    program = flights.shared(key, lambda: flights.flights_fn(env, policy_of))
     steps = [episode_steps(s, swarm) for s in scns]
     among = None
     if obstacles is not None:
@@ -296,7 +301,7 @@ def fly_group(
 
         among = stack_arrays(obstacles, grid_config(swarm.sensing))  # one shape: the flights share one program
     numbers, _ = flights.fly_batch(
-        flights.flights_fn(env, policy_of), params, [s.starts for s in scns], [s.goals for s in scns], steps,
+        program, params, [s.starts for s in scns], [s.goals for s in scns], steps,
         [s.seed for s in scns], swarm, obstacles=among,
     )  # fmt: skip
     counts = [{"obstacles": o.count} for o in obstacles] if obstacles is not None else [{}] * len(scns)
