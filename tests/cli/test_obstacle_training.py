@@ -12,13 +12,14 @@ from swarm_sim.experiments.density import POLICIES
 from tests.conftest import assert_user_error, run_cli
 
 TINY = ["train", "--algo", "gppo", "--robots", "4", "--worlds", "2", "--updates", "2", "--horizon", "8"]
-TINY += ["--eval-every", "1", "--eval-episodes", "2", "--no-record"]
+TINY += ["--eval-every", "2", "--eval-episodes", "2", "--no-record"]  # one evaluation, the last stage's: one evaluator
 
 
 @pytest.mark.slow
 def test_train_among_a_forest_curriculum_then_fly_and_benchmark_it(tmp_path):
-    """Two updates, one per density of the curriculum, the reactive rule teaching; the run senses the nearest
-    obstacles (the default among them), fly flies it among a forest, and the density suite benchmarks it there."""
+    """Two updates, one per density of the curriculum, the reactive rule teaching, evaluated after the second; the run
+    senses the nearest obstacles (the default among them), fly flies it among a forest, and the density suite
+    benchmarks it there."""
     run = tmp_path / "run"
     proc = run_cli(*TINY, "--obstacles", "forest", "--obstacle-curriculum", "0,0.2", "--teacher", "reactive", "--out", str(run))
     assert proc.returncode == 0, proc.stderr
@@ -26,7 +27,7 @@ def test_train_among_a_forest_curriculum_then_fly_and_benchmark_it(tmp_path):
     assert config["swarm"]["sensing"]["kind"] == "points"
     assert config["train"]["obstacles"] == "forest" and config["train"]["obstacle_curriculum"] == [0.0, 0.2]
     rows = [json.loads(line) for line in (run / "metrics.jsonl").read_text().splitlines()]
-    assert [round(r["obstacle_density"], 3) for r in rows] == [0.0, 0.2]
+    assert [round(r["obstacle_density"], 3) for r in rows] == [0.0, 0.2] and "eval_success" in rows[-1]
     fly = run_cli("fly", "--robots", "4", "--formation", "line", "--policy", str(run), "--obstacles", "forest", "--json")
     assert fly.returncode == 0, fly.stderr
     summary = json.loads(fly.stdout)
