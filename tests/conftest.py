@@ -22,35 +22,26 @@ TEST_JAX_ENV = {
     # on CPUs whose tuning features XLA writes into the entry (AMD Zen 4: +prefer-no-gather) a 2.5 kB error line per
     # program that claims the host lacks them. They would stand beside the one line a refused command prints.
     "TF_CPP_MIN_LOG_LEVEL": "3",
-    # a size limit turns on JAX's file lock around every cache read and write, so the xdist workers and the processes
-    # they start share one cache safely (without one JAX writes entries unlocked); far above what a run writes
-    "JAX_COMPILATION_CACHE_MAX_SIZE": str(64 << 30),
 }
-SHARED_CACHE_ENV = "SWARM_SIM_TEST_CACHE"
-"""Set by the first pytest process (xdist's controller) to the cache it made; its workers inherit it and use it."""
 
 
 def pytest_configure(config):
-    """One persistent compilation cache for the test run, every xdist worker and every process they start, made empty
-    by the first process and deleted by it at the end: a program compiled once (the 11-robot flight, the 3-robot
-    training step), by either worker, is read back by later tests and their subprocesses instead of compiled again.
-    It changes wall time, never results (an entry is the executable of the same program). JAX locks the cache
-    folder around each read and write (TEST_JAX_ENV's size limit turns that on), so two processes never see an entry
-    half written; tests that start processes side by side still turn it off (`NO_CACHE`): they would wait on the lock."""
-    config.swarm_sim_cache = None  # the folder this process made and deletes; None in a worker
-    cache = os.environ.get(SHARED_CACHE_ENV)
-    if cache is None or not Path(cache).is_dir():
-        cache = config.swarm_sim_cache = tempfile.mkdtemp(prefix="swarm-sim-test-cache-")
-        os.environ[SHARED_CACHE_ENV] = cache
-    os.environ[CACHE_ENV] = cache
+    """A persistent compilation cache for this test process and every process it starts, one per xdist worker, made
+    empty here and deleted at the end: a program compiled once (the 11-robot flight, the 3-robot training step) is
+    read back by later tests and their subprocesses instead of compiled again. It changes wall time, never results
+    (an entry is the executable of the same program). A worker runs one test at a time, so no two processes write
+    one entry at once (JAX writes entries without a lock unless it also evicts, and its eviction rereads every entry
+    on every write); tests that start processes side by side turn it off (`NO_CACHE`)."""
+    worker = getattr(config, "workerinput", {}).get("workerid", "main")
+    config.swarm_sim_cache = tempfile.mkdtemp(prefix=f"swarm-sim-test-cache-{worker}-")
+    os.environ[CACHE_ENV] = config.swarm_sim_cache
     flags = os.environ.get("XLA_FLAGS", "")
     if TEST_XLA_FLAGS not in flags:
         os.environ["XLA_FLAGS"] = f"{flags} {TEST_XLA_FLAGS}".strip()
     os.environ.update(TEST_JAX_ENV)
     import jax  # noqa: PLC0415  (after the variables are set: jax reads them when imported)
 
-    jax.config.update("jax_compilation_cache_dir", cache)
-    jax.config.update("jax_compilation_cache_max_size", int(TEST_JAX_ENV["JAX_COMPILATION_CACHE_MAX_SIZE"]))
+    jax.config.update("jax_compilation_cache_dir", config.swarm_sim_cache)
 
 
 SHARED_FIXTURE_MODULES = {
@@ -93,9 +84,7 @@ def pytest_collection_modifyitems(config, items):
 
 
 def pytest_unconfigure(config):
-    if getattr(config, "swarm_sim_cache", None):
-        shutil.rmtree(config.swarm_sim_cache, ignore_errors=True)
-        os.environ.pop(SHARED_CACHE_ENV, None)
+    shutil.rmtree(getattr(config, "swarm_sim_cache", ""), ignore_errors=True)
 
 
 NO_CACHE = {"JAX_ENABLE_COMPILATION_CACHE": "false"}
