@@ -213,9 +213,8 @@ def test_graph_ppos_delay_aware_barrier_reads_each_worlds_commands_in_flight():
     shield = ShieldConfig(margin=cfg.barrier_margin, lookahead=cfg.barrier_lookahead)
     ahead = CFG.drone.control_dt * float(state.airframe.gain) * pending.sum(axis=0)
     moved = barrier_fn(shield, CFG.task.delta, env.topology.nearest, lambda s: jnp.asarray(ahead))(state)
-    for predict, want in ((True, moved), (False, barrier_fn(shield, CFG.task.delta, env.topology.nearest)(state))):
+    plain = barrier_fn(shield, CFG.task.delta, env.topology.nearest)(state)
+    for predict, want in ((True, moved), (False, plain)):
         got = gppo.barriers_fn(dataclasses.replace(cfg, barrier_predict=predict), CFG)(env)(state)
         np.testing.assert_allclose(np.asarray(got.bounds), np.asarray(want.bounds), rtol=1e-5, atol=1e-6)
-    assert not np.allclose(
-        np.asarray(moved.bounds), np.asarray(barrier_fn(shield, CFG.task.delta, env.topology.nearest)(state).bounds)
-    )
+    assert not np.allclose(np.asarray(moved.bounds), np.asarray(plain.bounds))
