@@ -159,7 +159,10 @@ def check_no_idle_flags(algo: str, flags: dict, tc, pc) -> None:
     if agent.get("teacher", "none") == "none" and agent.keys() & {"teacher_share", "teacher_coef"}:
         raise UserError("--teacher-share and --teacher-coef weigh the teacher's regression: add --teacher NAME, or drop them")
     if agent.get("barrier_coef", 0.0) == 0 and agent.keys() & {"barrier_margin", "barrier_lookahead", "barrier_predict"}:
-        raise UserError("--barrier-margin, -lookahead and -predict shape the barrier loss: add --barrier-coef W, or drop them")
+        raise UserError(
+            "--barrier-margin, --barrier-lookahead and --barrier-predict shape the barrier loss: add --barrier-coef W, "
+            "or drop them"
+        )
     if task and tc.reward != "per_robot":
         raise UserError(
             "--collision-penalty, --settle-penalty and --goal-precision weigh the per-robot reward: add --reward per_robot "

@@ -103,6 +103,10 @@ CASES: dict[str, tuple[list[str], tuple[str, ...]]] = {
         ["train", "--algo", "gppo", "--teacher-share", "0.5"],
         ("--teacher-share", "--teacher NAME"),
     ),
+    "train barrier predict without its loss": (
+        ["train", "--algo", "gppo", "--barrier-predict"],
+        ("--barrier-predict", "--barrier-coef W"),
+    ),
     "train teacher coef with teacher none": (
         ["train", "--algo", "gppo", "--teacher", "none", "--teacher-coef", "2"],
         ("--teacher-coef", "--teacher NAME"),

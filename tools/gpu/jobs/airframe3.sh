@@ -11,8 +11,7 @@
 #   fine-tunes `ft` (DEFAULT continued with the shield and the goal-precision term on), `ftbar` (the shipped
 #   policies/gppo_airframe3_16robots continued bare with the barrier loss), each to FT_UPDATES updates, and `ftb03`,
 #   `ftb1`, `ftb03w`, `ftb03p`, `ftb1p` (airframe2 continued FT_MORE updates with a light barrier loss; `p`:
-#   delay-aware, `--barrier-predict`) (its settings edited in the
-#   copy, then `train --resume`). ROUND names the runs (ROUND-VARIANT; air3 for the third round, air4
+#   delay-aware, `--barrier-predict`); each fine-tune's settings are edited in its copy, then `train --resume`. ROUND names the runs (ROUND-VARIANT; air3 for the third round, air4
 #   for the barrier round: `ROUND=air4 VARIANTS="bar3 bar10 ..." DEFAULT=policies/gppo_airframe3_16robots.msgpack`).
 # A shield-trained checkpoint also gets a copy without its shield, runs/last/NAME-bare.msgpack, to fly it both ways.
 # Results in $OUT (at most 8 files come back): versions.txt, train.log, validation.md/.json/.log, runs.tgz (the run
